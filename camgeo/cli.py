@@ -27,9 +27,11 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from .examples import EXAMPLES_DIR as _EXAMPLES_DIR
+from .examples import example_names, load_example
+
 __all__ = ["main", "build_parser", "example_names", "load_example"]
 
-_EXAMPLES_DIR = Path(__file__).with_name("examples")
 _IMAGE_EXT = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".exr")
 
 
@@ -42,21 +44,6 @@ class _UsageError(Exception):
 
 
 # ------------------------------------------------------------------ cameras
-def example_names() -> List[str]:
-    """Names of the embedded example cameras (``camgeo/examples/*.json``)."""
-    return sorted(p.stem for p in _EXAMPLES_DIR.glob("*.json"))
-
-
-def load_example(name: str) -> Any:
-    """The embedded example camera ``name`` (see :func:`example_names`)."""
-    from .io import load_camera
-
-    path = _EXAMPLES_DIR / f"{name}.json"
-    if not path.is_file():
-        raise ValueError(f"unknown example camera {name!r}; examples: {', '.join(example_names())}")
-    return load_camera(path)
-
-
 def _example_comment(name: str) -> str:
     try:
         return str(json.loads((_EXAMPLES_DIR / f"{name}.json").read_text()).get("comment", ""))

@@ -41,7 +41,7 @@ def _load_camera(spec: str) -> Any:
     import camgeo
 
     if spec.startswith("example:"):
-        from camgeo.cli import load_example
+        from camgeo.examples import load_example
 
         try:
             return load_example(spec.split(":", 1)[1])
@@ -293,7 +293,8 @@ def _cmd_export(args: argparse.Namespace) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     from .demo import run_demo
 
-    run_demo(args)
+    dac, untrained = _predictor(args)
+    run_demo(dac, untrained, size=args.size, kind=args.kind, seed=args.seed, output=args.output)
     return 0
 
 

@@ -13,7 +13,6 @@ and prints the metrics table.  Python use: :func:`demo_cameras`, :func:`run_demo
 
 from __future__ import annotations
 
-import argparse
 import json
 import math
 import sys
@@ -36,7 +35,7 @@ def demo_cameras(size: str = "medium") -> List[Tuple[str, Any]]:
         size: ``"small"``, ``"medium"`` or ``"large"`` (see :data:`SIZES`).
     """
     import camgeo
-    from camgeo.cli import load_example
+    from camgeo.examples import load_example
 
     if size not in SIZES:
         raise ValueError(f"size must be one of {sorted(SIZES)}, got {size!r}")
@@ -132,26 +131,37 @@ def _table(results: List[Dict[str, Any]]) -> str:
     return "\n".join(lines)
 
 
-def run_demo(args: argparse.Namespace) -> Dict[str, Any]:
-    """``dac demo`` (arguments of :func:`dac_models.cli.build_parser`); returns the metrics document."""
-    from .cli import _predictor
+def run_demo(predictor: Any, untrained: bool = False, *, size: str = "medium", kind: str = "indoor", seed: int = 0,
+             output: Any = "dac_demo") -> Dict[str, Any]:
+    """``dac demo``: render, predict and score the demo scenes; write the figure and ``metrics.json``.
 
-    dac, untrained = _predictor(args)
-    results = run_demo_views(dac, size=args.size, kind=args.kind, seed=args.seed)
-    from .infer import DEFAULT_MODEL_NAME
+    Args:
+        predictor: a :class:`~dac_models.infer.DepthAnyCamera`.
+        untrained: the predictor's model is randomly initialised (the figure and the output say so).
+        size: see :func:`demo_cameras`.
+        kind: ``"indoor"`` or ``"outdoor"`` scenes.
+        seed: scene seed.
+        output: output directory.
 
+    Returns:
+        The metrics document written to ``<output>/metrics.json``.
+    """
+    from .checkpoint import DEFAULT_MODEL_NAME
+
+    dac = predictor
+    results = run_demo_views(dac, size=size, kind=kind, seed=seed)
     if untrained:
         label = f"{dac.name} (UNTRAINED: random init)"
     elif dac.source == "default":
         label = f"{DEFAULT_MODEL_NAME} (shipped default model)"
     else:
         label = f"{dac.name} ({dac.source})"
-    title = f"Depth Any Camera demo -- {label} -- synthetic {args.kind} scenes, zero-shot on fisheye / 360"
-    out = Path(args.output)
+    title = f"Depth Any Camera demo -- {label} -- synthetic {kind} scenes, zero-shot on fisheye / 360"
+    out = Path(output)
     write_figure(results, out / "demo.png", title)
     doc = {
         "model": dac.name, "weights": None if untrained else dac.source, "untrained": untrained,
-        "size": args.size, "kind": args.kind, "seed": args.seed, "depth": "range (m)",
+        "size": size, "kind": kind, "seed": seed, "depth": "range (m)",
         "cameras": {r["label"]: {
             "metrics": r["metrics"], "camera": r["camera"].to_dict(), "pitch_deg": math.degrees(r["pitch"]),
             "roll_deg": math.degrees(r["roll"]), "patch_hw": [r["pred"].patch.height, r["pred"].patch.width],

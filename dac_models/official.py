@@ -32,6 +32,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 import torch
 
 from .backbones.timm_backbone import WeightsNotFoundError
+from .checkpoint import state_dict_diff
 from .config import DACConfig
 from .model import DACModel, official_to_ours_key
 
@@ -498,10 +499,8 @@ def map_official_state_dict(sd: Mapping[str, torch.Tensor], model: torch.nn.Modu
                 bad_unused.append(f"{k}: {tuple(v.shape)} (expected {_UNUSED[k]})")
             continue
         mapped[official_to_ours_key(k)] = v
-    missing = [k for k in ours if k not in mapped]
-    unexpected = [k for k in mapped if k not in ours]
-    shapes = [f"{k}: checkpoint {tuple(mapped[k].shape)} vs model {tuple(ours[k].shape)}"
-              for k in ours if k in mapped and tuple(mapped[k].shape) != tuple(ours[k].shape)]
+    missing, unexpected, diff_shapes = state_dict_diff(mapped, ours)
+    shapes = [f"{k}: checkpoint {a} vs model {b}" for k, a, b in diff_shapes]
     if missing or unexpected or shapes or bad_unused:
         from .model import ours_to_official_key
 

@@ -11,7 +11,6 @@ import os
 import subprocess
 import sys
 import types
-from pathlib import Path
 
 import numpy as np
 import pytest
@@ -21,7 +20,7 @@ cv2 = pytest.importorskip("cv2")
 
 import camgeo  # noqa: E402
 import dac_models  # noqa: E402
-from dac_models import cli, infer  # noqa: E402
+from dac_models import checkpoint, cli, infer  # noqa: E402
 from dac_models.data.io import write_rgb  # noqa: E402
 from dac_models.data.render import render_view  # noqa: E402
 
@@ -124,7 +123,7 @@ def test_demo_with_weights_in_process(setup, tmp_path, capsys):
 
 
 def test_demo_without_default_weights_says_how_to_train(monkeypatch, tmp_path, capsys):
-    monkeypatch.setattr(infer, "WEIGHTS_DIR", tmp_path / "no_weights")
+    monkeypatch.setattr(checkpoint, "WEIGHTS_DIR", tmp_path / "no_weights")
     assert cli.main(["demo", "--size", "small", "-o", str(tmp_path / "o")]) == 1
     err = capsys.readouterr().err
     assert "dac train --config" in err and "dac_small_synthetic.safetensors" in err
@@ -133,7 +132,7 @@ def test_demo_without_default_weights_says_how_to_train(monkeypatch, tmp_path, c
 
 def test_export_then_predict_with_default(setup, monkeypatch, tmp_path):
     root, weights = setup
-    monkeypatch.setattr(infer, "WEIGHTS_DIR", tmp_path / "weights")
+    monkeypatch.setattr(checkpoint, "WEIGHTS_DIR", tmp_path / "weights")
     assert cli.main(["export", str(weights)]) == 0
     assert infer.default_weights_path().is_file() and infer.default_config_path().is_file()
     assert cli.main(["predict", str(root / "imgs" / "view1.png"), "--camera", str(root / "cam.json"),
@@ -195,7 +194,5 @@ def test_eval_and_train_dispatch(monkeypatch, capsys):
 
 
 def test_train_passthrough_reaches_the_trainer(capsys):
-    if not (Path(dac_models.__file__).parent / "train.py").is_file():
-        pytest.skip("dac_models.train is not there yet")
     assert cli.main(["train", "--config", "tiny_cpu", "--print-config"]) == 0
     assert "tiny_cpu" in capsys.readouterr().out

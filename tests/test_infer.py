@@ -19,7 +19,7 @@ torch = pytest.importorskip("torch")
 
 import camgeo  # noqa: E402
 import dac_models  # noqa: E402
-from dac_models import infer  # noqa: E402
+from dac_models import checkpoint, infer  # noqa: E402
 from dac_models.data.render import render_view  # noqa: E402
 from dac_models.infer import (  # noqa: E402
     CheckpointError,
@@ -379,13 +379,13 @@ def test_checkpoint_errors(net, tmp_path):
 
 
 def test_default_weights_missing_message(monkeypatch, tmp_path):
-    monkeypatch.setattr(infer, "WEIGHTS_DIR", tmp_path / "weights")
+    monkeypatch.setattr(checkpoint, "WEIGHTS_DIR", tmp_path / "weights")
     with pytest.raises(DefaultWeightsMissingError, match="dac train --config"):
         DepthAnyCamera.default(device="cpu")
 
 
 def test_default_weights_load(monkeypatch, tmp_path, net):
-    monkeypatch.setattr(infer, "WEIGHTS_DIR", tmp_path)
+    monkeypatch.setattr(checkpoint, "WEIGHTS_DIR", tmp_path)
     save_model(net, infer.default_weights_path())
     dac = DepthAnyCamera.default(device="cpu")
     assert dac.name == "dac_tiny" and dac.source == "default"

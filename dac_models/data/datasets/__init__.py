@@ -1,5 +1,6 @@
 """Dataset adapters: each reads one published layout and yields :class:`~dac_models.data.Sample`."""
 
+from . import _builtin  # noqa: F401  (registers the built-in adapters)
 from .base import DatasetAdapter, create_dataset, dataset_class, list_datasets, register_dataset
 from .driving import DDADDataset, IntrinsicsJsonDataset, LyftDataset, camera_from_K
 from .folder import CamgeoFolderDataset, write_camgeo_folder

@@ -49,8 +49,7 @@ def register_dataset(name: str) -> Callable[[T], T]:
 
 
 def _ensure_builtin() -> None:
-    from .. import testsets  # noqa: F401  (the paper's evaluation sets)
-    from . import driving, folder, omnidata, synthetic  # noqa: F401
+    from . import _builtin  # noqa: F401  (imports every built-in adapter module)
 
 
 def list_datasets() -> List[str]:

@@ -1,0 +1,111 @@
+"""Inputs of the predictor: image files and arrays -> a float ``(3, H, W)`` tensor, cameras from dicts or files.
+
+Every check names the offending item: a missing file, a wrong dtype or channel count, a float
+image outside ``[0, 1]``, an image whose size is not its camera's.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+from typing import Any, Mapping, Union
+
+import numpy as np
+
+__all__ = ["load_image", "image_tensor", "as_camera"]
+
+PathLike = Union[str, "os.PathLike[str]"]
+
+
+def _torch() -> Any:
+    import torch
+
+    return torch
+
+
+def load_image(path: PathLike) -> np.ndarray:
+    """Read an 8-bit image file as ``(H, W, 3)`` uint8 RGB; errors name the file."""
+    from ..data.io import read_rgb
+
+    p = Path(path)
+    if not p.is_file():
+        raise ValueError(f"image file {str(p)!r} does not exist")
+    return read_rgb(p)
+
+
+def image_tensor(image: Any, camera: Any, index: str = "") -> Any:
+    """Image (path, HW/HWC NumPy, CHW Torch) -> float32 (3, H, W) tensor in [0, 1] (CPU)."""
+    torch = _torch()
+    where = f" (item {index})" if index else ""
+    if isinstance(image, (str, os.PathLike)):
+        image = load_image(image)
+    if isinstance(image, np.ndarray):
+        a = image
+        if a.ndim == 2:
+            a = a[..., None]
+        if a.ndim != 3 or a.shape[2] not in (1, 3, 4):
+            raise ValueError(f"image{where} must be HW or HWC with 1, 3 or 4 channels, got shape {image.shape}")
+        h, w = a.shape[:2]
+        if a.shape[2] == 4:
+            a = a[..., :3]
+        if a.dtype == np.uint8:
+            f = a.astype(np.float32) / 255.0
+        elif a.dtype == np.uint16:
+            f = a.astype(np.float32) / 65535.0
+        elif a.dtype in (np.float32, np.float64, np.float16):
+            f = a.astype(np.float32)
+            _check_unit_range(f, where)
+        else:
+            raise TypeError(f"image{where} dtype must be uint8, uint16 or float in [0, 1], got {a.dtype}")
+        t = torch.from_numpy(np.ascontiguousarray(f.transpose(2, 0, 1)))
+    elif isinstance(image, torch.Tensor):
+        t = image.detach()
+        if t.ndim == 4 and t.shape[0] == 1:
+            t = t[0]
+        if t.ndim == 2:
+            t = t[None]
+        if t.ndim != 3 or t.shape[0] not in (1, 3, 4):
+            raise ValueError(f"image tensor{where} must be CHW with 1, 3 or 4 channels, got {tuple(image.shape)}")
+        h, w = int(t.shape[1]), int(t.shape[2])
+        t = t[:3]
+        if t.dtype == torch.uint8:
+            t = t.float() / 255.0
+        elif t.is_floating_point():
+            t = t.float()
+            _check_unit_range(t.cpu().numpy(), where)
+        else:
+            raise TypeError(f"image tensor{where} dtype must be uint8 or float in [0, 1], got {t.dtype}")
+        t = t.cpu()
+    else:
+        raise TypeError(f"image{where} must be a file path, a NumPy array or a Torch tensor, got {type(image).__name__}")
+    if t.shape[0] == 1:
+        t = t.expand(3, -1, -1)
+    if (w, h) != (camera.width, camera.height):
+        raise ValueError(
+            f"image{where} is {w}x{h} (WxH) but the camera is {camera.width}x{camera.height}; the camera must "
+            "describe this image (after resizing an image use camera.scaled(...))"
+        )
+    return t.contiguous()
+
+
+def _check_unit_range(a: np.ndarray, where: str) -> None:
+    if not np.all(np.isfinite(a)):
+        raise ValueError(f"image{where} has non-finite values")
+    lo, hi = float(a.min(initial=0.0)), float(a.max(initial=0.0))
+    if lo < -1e-3 or hi > 1.0 + 1e-3:
+        raise ValueError(f"float image{where} must lie in [0, 1], got values in [{lo:g}, {hi:g}] "
+                         "(pass uint8 for 0..255 images)")
+
+
+def as_camera(camera: Any, where: str = "") -> Any:
+    from camgeo.cameras.base import CameraModel, camera_from_dict
+
+    if isinstance(camera, CameraModel):
+        return camera
+    if isinstance(camera, Mapping):
+        return camera_from_dict(camera)
+    if isinstance(camera, (str, os.PathLike)):
+        from camgeo.io import load_camera
+
+        return load_camera(camera)
+    raise TypeError(f"camera{where} must be a camgeo camera, a camera dict or a camera file, got {type(camera).__name__}")
