@@ -88,7 +88,15 @@ __all__ = [
 ]
 
 
+#: Subpackages reachable as attributes without an explicit import (``camgeo.io.CameraFileError``).
+_SUBMODULES = ("io", "cameras", "erp", "warping", "depth", "rotation", "colmap", "fitting", "pointcloud")
+
+
 def __getattr__(name: str) -> Any:
+    if name in _SUBMODULES:
+        module = importlib.import_module(f".{name}", __name__)
+        globals()[name] = module
+        return module
     mod = _LAZY.get(name)
     if mod is None:
         raise AttributeError(f"module 'camgeo' has no attribute {name!r}")
@@ -98,4 +106,4 @@ def __getattr__(name: str) -> Any:
 
 
 def __dir__() -> list[str]:
-    return sorted(set(globals()) | set(_LAZY))
+    return sorted(set(globals()) | set(_LAZY) | set(_SUBMODULES))

@@ -389,7 +389,7 @@ def test_errors_name_file_place_and_expectation(tmp_path):
     with pytest.raises(CameraFileError, match=r"camgeo-camera/1"):
         load_camera(p, format="camgeo-json")
     p.write_text('{"something": "else"}')
-    with pytest.raises(CameraFileError, match="not a camera file camgeo recognises"):
+    with pytest.raises(CameraFileError, match=r"not a camera format camgeo reads \(looks like a JSON document with top-level keys something\); supported: .*kalibr"):
         load_camera(p)
     with pytest.raises(CameraFileError, match="no such file"):
         load_camera(tmp_path / "missing.json")

@@ -20,11 +20,24 @@ from pathlib import Path
 from typing import Any, Dict, Mapping, Optional, Union
 
 from ..cameras import CameraModel
-from ._base import CameraFileError, FileFormat, formats
+from ._base import (
+    MAX_DEPTH,
+    MAX_FILE_BYTES,
+    MAX_IMAGE_SIDE,
+    CameraFileError,
+    FileFormat,
+    Probe,
+    formats,
+    read_bytes,
+)
+from ._detect import looks_like
 
 __all__ = [
     "CameraFileError",
     "FileFormat",
+    "MAX_FILE_BYTES",
+    "MAX_DEPTH",
+    "MAX_IMAGE_SIDE",
     "formats",
     "list_formats",
     "detect_format",
@@ -37,7 +50,6 @@ __all__ = [
 PathLike = Union[str, "Path"]
 _EXT = {".json": "camgeo-json", ".yaml": "camgeo-yaml", ".yml": "camgeo-yaml", ".txt": "colmap-text",
         ".bin": "colmap-bin", ".xml": "opencv-file"}
-_HEAD_LIMIT = 64 * 1024 * 1024
 
 
 def list_formats() -> list:
@@ -55,21 +67,22 @@ def _format(name: str, path: Any) -> FileFormat:
 def detect_format(path: PathLike) -> str:
     """The format of an existing camera file, from its content.
 
+    Files over :data:`MAX_FILE_BYTES` are refused before anything is parsed.
+
     Raises:
-        CameraFileError: the file is missing, or matches no format or several.
+        CameraFileError: the file is missing or too large, or matches no format or several.
     """
     p = Path(path)
-    if not p.is_file():
+    if not p.exists():
         raise CameraFileError(p, "no such file")
-    size = p.stat().st_size
-    with open(p, "rb") as fh:
-        head = fh.read(min(size, _HEAD_LIMIT))
+    head = Probe(p, read_bytes(p))
     hits = [f.name for f in formats().values() if f.sniff(p, head)]
     if len(hits) == 1:
         return hits[0]
     if not hits:
         raise CameraFileError(
-            p, f"not a camera file camgeo recognises; pass format= (one of {', '.join(list_formats())})"
+            p, f"not a camera format camgeo reads (looks like {looks_like(head)}); "
+               f"supported: {', '.join(list_formats())} (pass format= to force one)"
         )
     raise CameraFileError(p, f"ambiguous: the content fits formats {hits}; pass format=")
 
@@ -89,8 +102,10 @@ def load_cameras(path: PathLike, format: Optional[str] = None, **options: Any) -
         (int), nerfstudio frame paths, or ``"camera"`` for single-camera files.
     """
     p = Path(path)
-    if not p.is_file():
+    if not p.exists():
         raise CameraFileError(p, "no such file")
+    if p.is_dir():
+        raise CameraFileError(p, "is a directory, not a camera file")
     fmt = _format(format, p) if format is not None else _format(detect_format(p), p)
     return fmt.read(p, dict(options))
 

@@ -10,9 +10,21 @@ from typing import Any, Callable, Dict, Mapping, Optional, Sequence, Tuple
 
 from ..cameras import CameraModel
 
-__all__ = ["CameraFileError", "FileFormat", "register_format", "formats", "Cameras"]
+__all__ = ["CameraFileError", "FileFormat", "register_format", "formats", "Cameras", "MAX_FILE_BYTES",
+           "MAX_DEPTH", "MAX_IMAGE_SIDE", "MAX_MATRIX_ELEMENTS"]
 
 Cameras = Dict[Any, CameraModel]
+
+#: Camera files larger than this are refused before anything is parsed (calibration
+#: files are kilobytes; the largest real ones, COLMAP ``cameras.bin`` and nerfstudio
+#: ``transforms.json`` of big captures, stay far below).
+MAX_FILE_BYTES = 16 * 1024 * 1024
+#: Deepest nesting of mappings/sequences accepted in JSON, YAML and XML files.
+MAX_DEPTH = 64
+#: Largest image width or height (pixels) a camera file may declare.
+MAX_IMAGE_SIDE = 1 << 20
+#: Largest number of elements of one matrix in a FileStorage file (checked before allocation).
+MAX_MATRIX_ELEMENTS = 1 << 20
 
 
 class CameraFileError(ValueError):
@@ -95,15 +107,53 @@ def number(path: Path, value: Any, where: str) -> float:
     return v
 
 
-def integer(path: Path, value: Any, where: str) -> int:
-    """A positive integer (a float with an integer value is accepted)."""
+def integer(path: Path, value: Any, where: str, limit: Optional[int] = None) -> int:
+    """A positive integer (a float with an integer value is accepted), at most ``limit``."""
     if isinstance(value, bool):
         raise CameraFileError(path, f"expected a positive integer, got {value!r}", where)
-    if isinstance(value, float) and value.is_integer():
+    if isinstance(value, float) and math.isfinite(value) and value.is_integer():
         value = int(value)
     if not isinstance(value, int) or value <= 0:
-        raise CameraFileError(path, f"expected a positive integer, got {value!r}", where)
+        raise CameraFileError(path, f"expected a positive integer, got {value!r:.40}", where)
+    if limit is not None and value > limit:
+        raise CameraFileError(path, f"{value} is larger than the limit {limit}", where)
     return value
+
+
+def image_side(path: Path, value: Any, where: str) -> int:
+    """An image width or height: a positive integer of at most ``MAX_IMAGE_SIDE`` pixels."""
+    return integer(path, value, where, MAX_IMAGE_SIDE)
+
+
+def matrix(path: Path, value: Any, where: str, shapes: Sequence[Tuple[int, int]]) -> Any:
+    """A matrix of one of ``shapes`` from a NumPy array (FileStorage), nested lists
+    (Kalibr) or a ROS ``{rows, cols, data}`` mapping, as a float64 array."""
+    import numpy as np
+
+    if isinstance(value, Mapping) and "data" in value:
+        rows = integer(path, get(path, value, "rows", where, "integer"), f"{where}/rows", MAX_MATRIX_ELEMENTS)
+        cols = integer(path, get(path, value, "cols", where, "integer"), f"{where}/cols", MAX_MATRIX_ELEMENTS)
+        data = numbers(path, value["data"], f"{where}/data")
+        if len(data) != rows * cols:
+            raise CameraFileError(path, f"rows {rows} x cols {cols} needs {rows * cols} values, got {len(data)}", where)
+        arr = np.array(data, dtype=np.float64).reshape(rows, cols)
+    elif isinstance(value, np.ndarray):
+        arr = value.astype(np.float64)
+        if not np.isfinite(arr).all():
+            raise CameraFileError(path, "matrix has non-finite entries", where)
+    elif isinstance(value, list) and value and all(isinstance(r, list) for r in value):
+        n = len(value[0])
+        if any(len(r) != n for r in value):
+            raise CameraFileError(path, "matrix rows have different lengths", where)
+        arr = np.array([numbers(path, r, f"{where}[{i}]") for i, r in enumerate(value)], dtype=np.float64)
+    else:
+        raise CameraFileError(path, f"expected a matrix, got {value!r:.60}", where)
+    if arr.ndim != 2:
+        raise CameraFileError(path, f"expected a 2-D matrix, got shape {arr.shape}", where)
+    if tuple(arr.shape) not in [tuple(s) for s in shapes]:
+        want = " or ".join(f"{r}x{c}" for r, c in shapes)
+        raise CameraFileError(path, f"expected a {want} matrix, got {arr.shape[0]}x{arr.shape[1]}", where)
+    return arr
 
 
 def numbers(path: Path, value: Any, where: str, length: Optional[int] = None) -> list:
@@ -149,63 +199,201 @@ def zero_params(path: Path, camera: CameraModel, names: Sequence[str], fmt: str,
         raise CameraFileError(path, f"format {fmt!r} cannot store non-zero {bad}", where)
 
 
-def read_text(path: Path) -> str:
-    """File contents as UTF-8 text (a CameraFileError for binary data)."""
+def vector(path: Path, value: Any, where: str, lengths: Optional[Sequence[int]] = None) -> list:
+    """A coefficient vector from a list, a 1xN / Nx1 matrix (FileStorage array or ROS
+    ``{rows, cols, data}``) or a single number; optionally of one of ``lengths``."""
+    import numpy as np
+
+    if value is None:
+        vals: list = []
+    elif isinstance(value, np.ndarray):
+        if value.ndim > 2 or (value.ndim == 2 and min(value.shape) > 1):
+            raise CameraFileError(path, f"expected a 1xN or Nx1 vector, got shape {value.shape}", where)
+        vals = [number(path, v, f"{where}[{i}]") for i, v in enumerate(value.ravel().tolist())]
+    elif isinstance(value, Mapping):
+        m = matrix(path, value, where, [(1, n) for n in range(0, 15)] + [(n, 1) for n in range(0, 15)])
+        vals = [float(v) for v in m.ravel()]
+    elif isinstance(value, (int, float)) and not isinstance(value, bool):
+        vals = [number(path, value, where)]
+    else:
+        vals = numbers(path, value, where)
+    if lengths is not None and len(vals) not in lengths:
+        raise CameraFileError(path, f"expected {' or '.join(map(str, lengths))} coefficients, got {len(vals)}", where)
+    return vals
+
+
+def read_bytes(path: Path) -> bytes:
+    """The file's bytes, refusing files over ``MAX_FILE_BYTES`` before reading them."""
     try:
-        return path.read_text(encoding="utf-8")
+        size = path.stat().st_size
+        if size > MAX_FILE_BYTES:
+            raise CameraFileError(path, f"file of {size} bytes is larger than the {MAX_FILE_BYTES // (1024 * 1024)} MiB "
+                                        "limit for camera files")
+        with open(path, "rb") as fh:
+            data = fh.read(MAX_FILE_BYTES + 1)
+    except IsADirectoryError:
+        raise CameraFileError(path, "is a directory, not a camera file") from None
+    except OSError as exc:
+        raise CameraFileError(path, f"cannot read: {exc.strerror or exc}") from None
+    if len(data) > MAX_FILE_BYTES:
+        raise CameraFileError(path, f"larger than the {MAX_FILE_BYTES // (1024 * 1024)} MiB limit for camera files")
+    return data
+
+
+def decode(path: Path, data: bytes) -> str:
+    """UTF-8 text (a leading BOM dropped); a CameraFileError for binary data."""
+    try:
+        text = data.decode("utf-8")
     except UnicodeDecodeError as exc:
         raise CameraFileError(path, f"not a UTF-8 text file ({exc.reason} at byte {exc.start})") from None
+    return text[1:] if text.startswith("\ufeff") else text
+
+
+def read_text(path: Path) -> str:
+    """File contents as UTF-8 text (size-limited; a CameraFileError for binary data)."""
+    return decode(path, read_bytes(path))
+
+
+def nesting_depth(text: str) -> int:
+    """Deepest ``[``/``{`` nesting of a JSON text (strings skipped), without recursion."""
+    import re
+
+    import numpy as np
+
+    if text.count("[") + text.count("{") <= MAX_DEPTH:
+        return 0
+    bare = re.sub(r'"(?:[^"\\]|\\.)*"', "", text)
+    b = np.frombuffer(bare.encode("utf-8", "replace"), dtype=np.uint8)
+    step = (np.isin(b, (ord("["), ord("{"))).astype(np.int64) - np.isin(b, (ord("]"), ord("}"))))
+    return int(np.cumsum(step).max(initial=0))
+
+
+def load_json_text(path: Path, text: str) -> Any:
+    """Parsed JSON, depth-limited, with the line and column of a syntax error."""
+    import json
+
+    if nesting_depth(text) > MAX_DEPTH:
+        raise CameraFileError(path, f"JSON nesting deeper than {MAX_DEPTH} levels")
+    try:
+        return json.loads(text)
+    except json.JSONDecodeError as exc:
+        raise CameraFileError(path, f"invalid JSON: {exc.msg}", f"line {exc.lineno}, column {exc.colno}") from None
+    except (RecursionError, ValueError) as exc:  # ValueError: an integer with too many digits
+        raise CameraFileError(path, f"invalid JSON: {exc}") from None
 
 
 def load_json(path: Path) -> Any:
     """Parsed JSON, with the line and column of a syntax error."""
-    import json
-
-    try:
-        return json.loads(read_text(path))
-    except json.JSONDecodeError as exc:
-        raise CameraFileError(path, f"invalid JSON: {exc.msg}", f"line {exc.lineno}, column {exc.colno}") from None
+    return load_json_text(path, read_text(path))
 
 
-def load_yaml(path: Path) -> Any:
-    """Parsed YAML (safe loader), with the line of a syntax error."""
+def _yaml_checked(path: Path, text: str) -> Any:
+    """PyYAML safe loading after a token scan that refuses aliases and deep nesting."""
     try:
         import yaml
     except ImportError:  # pragma: no cover - pyyaml is a declared dependency of the cv extra
         raise CameraFileError(path, "reading YAML needs PyYAML (pip install pyyaml)") from None
+    loader = getattr(yaml, "CSafeLoader", yaml.SafeLoader)
+    opening = (yaml.BlockMappingStartToken, yaml.BlockSequenceStartToken, yaml.FlowMappingStartToken,
+               yaml.FlowSequenceStartToken)
+    closing = (yaml.BlockEndToken, yaml.FlowMappingEndToken, yaml.FlowSequenceEndToken)
     try:
-        return yaml.safe_load(read_text(path))
+        depth = 0
+        for tok in yaml.scan(text, Loader=loader):
+            if isinstance(tok, opening):
+                depth += 1
+                if depth > MAX_DEPTH:
+                    m = tok.start_mark
+                    raise CameraFileError(path, f"YAML nesting deeper than {MAX_DEPTH} levels",
+                                          f"line {m.line + 1}, column {m.column + 1}")
+            elif isinstance(tok, closing):
+                depth -= 1
+            elif isinstance(tok, (yaml.AliasToken, yaml.AnchorToken)):
+                m = tok.start_mark
+                raise CameraFileError(path, "YAML anchors and aliases are not supported in camera files",
+                                      f"line {m.line + 1}, column {m.column + 1}")
+        return yaml.load(text, Loader=loader)
     except yaml.MarkedYAMLError as exc:
         mark = exc.problem_mark
         where = f"line {mark.line + 1}, column {mark.column + 1}" if mark is not None else None
         raise CameraFileError(path, f"invalid YAML: {exc.problem}", where) from None
     except yaml.YAMLError as exc:
         raise CameraFileError(path, f"invalid YAML: {exc}") from None
+    except (RecursionError, ValueError, TypeError, OverflowError) as exc:
+        raise CameraFileError(path, f"invalid YAML: {exc}") from None
+
+
+def parse_yaml_text(path: Path, text: str) -> Any:
+    """A YAML document: OpenCV's dialect when the file starts with ``%YAML:1.0``
+    (as OpenCV-based tools read it), standard YAML otherwise."""
+    from . import _filestorage
+
+    if _filestorage.is_filestorage(text[:64].encode("utf-8", "replace")) == "yaml":
+        return _filestorage.parse_yaml(path, text)
+    return _yaml_checked(path, text)
+
+
+def load_yaml(path: Path) -> Any:
+    """Parsed YAML (see :func:`parse_yaml_text`), with the line of a syntax error."""
+    return parse_yaml_text(path, read_text(path))
+
+
+class Probe(bytes):
+    """A file's bytes as handed to the sniffers, with each parse done once and cached."""
+
+    path: Path
+    _cache: Dict[str, Any]
+
+    def __new__(cls, path: Path, data: bytes) -> Probe:
+        obj = super().__new__(cls, data)
+        obj.path = path
+        obj._cache = {}
+        return obj
+
+    def _get(self, kind: str, fn: Callable[[], Any]) -> Any:
+        if kind not in self._cache:
+            try:
+                self._cache[kind] = fn()
+            except CameraFileError:
+                self._cache[kind] = None
+        return self._cache[kind]
+
+    def text(self) -> Optional[str]:
+        return self._get("text", lambda: decode(self.path, bytes(self)))
+
+    def json(self) -> Any:
+        def parse() -> Any:
+            t = self.text()
+            return load_json_text(self.path, t) if t is not None and t.lstrip().startswith("{") else None
+
+        return self._get("json", parse)
+
+    def yaml(self) -> Any:
+        def parse() -> Any:
+            t = self.text()
+            if t is None or t.lstrip().startswith("{"):
+                return None
+            return parse_yaml_text(self.path, t)
+
+        return self._get("yaml", parse)
 
 
 def sniff_json(head: bytes) -> Any:
     """The parsed JSON document if ``head`` is a complete JSON object, else None."""
-    import json
-
-    s = head.lstrip()
-    if not s.startswith(b"{"):
-        return None
-    try:
-        return json.loads(head.decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError):
-        return None
+    if isinstance(head, Probe):
+        return head.json()
+    return Probe(Path("<head>"), head).json()
 
 
 def sniff_yaml(head: bytes) -> Any:
-    """The parsed YAML mapping if ``head`` parses as one (OpenCV %YAML:1.0 files excluded)."""
-    try:
-        import yaml
-    except ImportError:  # pragma: no cover
-        return None
-    if head.lstrip().startswith(b"%YAML:1.0") or head.lstrip().startswith(b"{"):
-        return None
-    try:
-        doc = yaml.safe_load(head.decode("utf-8"))
-    except Exception:  # noqa: BLE001 - any parse failure means "not this format"
-        return None
+    """The parsed YAML mapping if ``head`` parses as one (OpenCV's dialect for
+    ``%YAML:1.0`` files), else None."""
+    doc = head.yaml() if isinstance(head, Probe) else Probe(Path("<head>"), head).yaml()
     return doc if isinstance(doc, dict) else None
+
+
+def has_header(head: bytes) -> bool:
+    """Whether the file starts with OpenCV's ``%YAML:1.0`` line."""
+    from ._filestorage import is_filestorage
+
+    return is_filestorage(bytes(head[:64])) == "yaml"

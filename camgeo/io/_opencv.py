@@ -2,9 +2,14 @@
 written by OpenCV's calibration samples after ``calibrateCamera``,
 ``fisheye::calibrate`` and ``omnidir::calibrate``.
 
-Keys read: ``camera_matrix`` (aliases ``cameraMatrix``, ``K``),
-``distortion_coefficients`` (``distCoeffs``, ``dist_coeffs``, ``D``), ``xi``,
-``image_width`` / ``image_height``, and which model the coefficients belong to:
+The file is parsed by camgeo's own FileStorage reader (:mod:`._filestorage`);
+OpenCV is needed neither to read nor to write.
+
+Keys read: ``camera_matrix`` (aliases ``cameraMatrix``, ``K`` and the old
+calibration tutorial's ``Camera_Matrix``), ``distortion_coefficients``
+(``distCoeffs``, ``dist_coeffs``, ``D``, ``Distortion_Coefficients``), ``xi``,
+``image_width`` / ``image_height`` (``image_Width`` / ``image_Height``), and which
+model the coefficients belong to:
 ``xi`` present -> Mei (``cv2.omnidir``); ``fisheye_model: 1`` (the calibration
 tutorial's flag) -> Kannala-Brandt (``cv2.fisheye``); a ``camera_model`` string
 (written by camgeo) names the camgeo model.  Otherwise the length of the
@@ -16,12 +21,28 @@ refused unless ``model=`` is passed.  No pixel shift (OpenCV is camgeo's convent
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Dict, Optional
+from typing import Any, Dict, List, Optional, Tuple
 
-from ._base import CameraFileError, Cameras, FileFormat, build, register_format
+import numpy as np
 
-_K_KEYS = ("camera_matrix", "cameraMatrix", "K")
-_D_KEYS = ("distortion_coefficients", "distCoeffs", "dist_coeffs", "D")
+from . import _filestorage as fs
+from ._base import (
+    CameraFileError,
+    Cameras,
+    FileFormat,
+    build,
+    image_side,
+    matrix,
+    number,
+    read_bytes,
+    register_format,
+    vector,
+)
+
+_K_KEYS = ("camera_matrix", "cameraMatrix", "K", "Camera_Matrix")
+_D_KEYS = ("distortion_coefficients", "distCoeffs", "dist_coeffs", "D", "Distortion_Coefficients")
+_W_KEYS = ("image_width", "image_Width")
+_H_KEYS = ("image_height", "image_Height")
 _OPENCV_ORDER = ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4", "tau_x", "tau_y")
 _MODEL_ALIASES = {
     "opencv": "opencv",
@@ -33,96 +54,40 @@ _MODEL_ALIASES = {
 }
 
 
-def _cv2(path: Path):
-    try:
-        import cv2
-    except ImportError:
-        raise CameraFileError(
-            path, "reading/writing OpenCV FileStorage files needs OpenCV (pip install opencv-contrib-python-headless)"
-        ) from None
-    return cv2
-
-
-def _node(fs: Any, keys):
+def _find(doc: Dict[str, Any], keys: Tuple[str, ...]) -> Tuple[Optional[str], Any]:
     for k in keys:
-        n = fs.getNode(k)
-        if not n.empty() and not n.isNone():
-            return k, n
+        if doc.get(k) is not None:
+            return k, doc[k]
     return None, None
 
 
-def _mat(path: Path, node: Any, key: str):
-    import numpy as np
-
-    if node.isReal() or node.isInt():
-        return np.array([[node.real()]])
-    if node.isSeq():
-        return np.array([[node.at(i).real() for i in range(node.size())]])
-    if node.isMap():
-        m = node.mat()
-        if m is not None:
-            return np.asarray(m, dtype=np.float64)
-    raise CameraFileError(path, "expected an OpenCV matrix or a number", key)
+def camera_matrix(path: Path, K: np.ndarray, where: str) -> Dict[str, float]:
+    """fx, fy, cx, cy of a 3x3 camera matrix ``[[fx, 0, cx], [0, fy, cy], [0, 0, 1]]`` (skew refused)."""
+    if abs(K[1, 0]) > 0 or abs(K[2, 0]) > 0 or abs(K[2, 1]) > 0 or K[2, 2] != 1.0:
+        raise CameraFileError(path, f"expected [[fx, s, cx], [0, fy, cy], [0, 0, 1]], got {K.tolist()}", where)
+    if abs(K[0, 1]) > 1e-12 * abs(K[0, 0]):
+        raise CameraFileError(path, f"skew K[0,1] = {K[0, 1]} is not supported by camgeo models", where)
+    return {"fx": float(K[0, 0]), "fy": float(K[1, 1]), "cx": float(K[0, 2]), "cy": float(K[1, 2])}
 
 
-def read(path: Path, options: Dict[str, Any]) -> Cameras:
-    import numpy as np
-
-    cv2 = _cv2(path)
-    try:
-        fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_READ)
-    except cv2.error as exc:
-        raise CameraFileError(path, f"OpenCV cannot parse this FileStorage file: {str(exc).strip()}") from None
-    if not fs.isOpened():
-        raise CameraFileError(path, "OpenCV cannot open this file as FileStorage")
-    try:
-        kkey, knode = _node(fs, _K_KEYS)
-        if knode is None:
-            raise CameraFileError(path, f"missing the camera matrix (expected one of the keys {list(_K_KEYS)})")
-        K = _mat(path, knode, kkey)
-        if K.shape != (3, 3):
-            raise CameraFileError(path, f"expected a 3x3 camera matrix, got shape {K.shape}", kkey)
-        if abs(K[1, 0]) > 0 or abs(K[2, 0]) > 0 or abs(K[2, 1]) > 0 or K[2, 2] != 1.0:
-            raise CameraFileError(path, f"expected [[fx, s, cx], [0, fy, cy], [0, 0, 1]], got {K.tolist()}", kkey)
-        if abs(K[0, 1]) > 1e-12 * abs(K[0, 0]):
-            raise CameraFileError(path, f"skew K[0,1] = {K[0, 1]} is not supported by camgeo models", kkey)
-        dkey, dnode = _node(fs, _D_KEYS)
-        D = _mat(path, dnode, dkey).ravel() if dnode is not None else np.zeros(0)
-        size = options.get("image_size")
-        if size is not None:
-            width, height = int(size[0]), int(size[1])
-        else:
-            wn, hn = fs.getNode("image_width"), fs.getNode("image_height")
-            if wn.empty() or hn.empty():
-                raise CameraFileError(
-                    path,
-                    "missing image_width / image_height (OpenCV's omnidir sample does not write them); "
-                    "pass image_size=(width, height)",
-                )
-            width, height = int(wn.real()), int(hn.real())
-        xkey, xnode = _node(fs, ("xi",))
-        xi = float(_mat(path, xnode, "xi").ravel()[0]) if xnode is not None else None
-        tag = fs.getNode("camera_model")
-        tag = tag.string() if not tag.empty() else ""
-        fish = fs.getNode("fisheye_model")
-        fisheye = None if fish.empty() else bool(int(fish.real()))
-    finally:
-        fs.release()
-
+def _pick_model(path: Path, doc: Dict[str, Any], options: Dict[str, Any], n_coeffs: int,
+                dkey: Optional[str]) -> str:
     model: Optional[str] = options.get("model")
-    if model is None and tag:
-        if tag not in _MODEL_ALIASES:
-            raise CameraFileError(path, f"unknown camera_model {tag!r}; expected one of {sorted(_MODEL_ALIASES)}",
+    tag = doc.get("camera_model")
+    if model is None and tag is not None:
+        if not isinstance(tag, str) or tag not in _MODEL_ALIASES:
+            raise CameraFileError(path, f"unknown camera_model {tag!r:.40}; expected one of {sorted(_MODEL_ALIASES)}",
                                   "camera_model")
-        model = _MODEL_ALIASES[tag]
+        model = tag
     if model is None:
-        if xi is not None:
+        fish = doc.get("fisheye_model")
+        if doc.get("xi") is not None:
             model = "mei"
-        elif fisheye is not None:
-            model = "kannala_brandt" if fisheye else "opencv"
-        elif D.size == 0:
+        elif fish is not None:
+            model = "kannala_brandt" if number(path, fish, "fisheye_model") else "opencv"
+        elif n_coeffs == 0:
             model = "pinhole"
-        elif D.size == 4:
+        elif n_coeffs == 4:
             raise CameraFileError(
                 path,
                 "4 distortion coefficients are ambiguous (cv2.fisheye k1..k4 or standard k1,k2,p1,p2) and the file "
@@ -131,9 +96,34 @@ def read(path: Path, options: Dict[str, Any]) -> Cameras:
             )
         else:
             model = "opencv"
-    model = _MODEL_ALIASES.get(model, model)
-    p = {"fx": K[0, 0], "fy": K[1, 1], "cx": K[0, 2], "cy": K[1, 2]}
-    d = [float(v) for v in D]
+    if model not in _MODEL_ALIASES:
+        raise CameraFileError(path, f"OpenCV files store pinhole, opencv, kannala_brandt or mei, not {model!r}")
+    return _MODEL_ALIASES[model]
+
+
+def read(path: Path, options: Dict[str, Any]) -> Cameras:
+    doc = fs.parse(path, read_bytes(path))
+    kkey, K = _find(doc, _K_KEYS)
+    if kkey is None:
+        raise CameraFileError(path, f"missing the camera matrix (expected one of the keys {list(_K_KEYS)})")
+    p: Dict[str, float] = camera_matrix(path, matrix(path, K, kkey, [(3, 3)]), kkey)
+    dkey, D = _find(doc, _D_KEYS)
+    d = vector(path, D, dkey or "distortion_coefficients")
+    size = options.get("image_size")
+    if size is not None:
+        width, height = image_side(path, size[0], "image_size"), image_side(path, size[1], "image_size")
+    else:
+        wkey, w = _find(doc, _W_KEYS)
+        hkey, h = _find(doc, _H_KEYS)
+        if wkey is None or hkey is None:
+            raise CameraFileError(
+                path,
+                "missing image_width / image_height (OpenCV's omnidir sample does not write them); "
+                "pass image_size=(width, height)",
+            )
+        width, height = image_side(path, w, wkey), image_side(path, h, hkey)
+    xi = vector(path, doc.get("xi"), "xi", (1,))[0] if doc.get("xi") is not None else None
+    model = _pick_model(path, doc, options, len(d), dkey)
     if model == "pinhole":
         if any(d):
             raise CameraFileError(path, f"camera_model pinhole but non-zero distortion {d}", dkey)
@@ -145,69 +135,68 @@ def read(path: Path, options: Dict[str, Any]) -> Cameras:
         if len(d) != 4:
             raise CameraFileError(path, f"cv2.fisheye has 4 coefficients k1..k4, got {len(d)}", dkey)
         p.update(zip(("k1", "k2", "k3", "k4"), d))
-    elif model == "mei":
+    else:  # mei
         if xi is None:
             raise CameraFileError(path, "a Mei (omnidir) camera needs the key 'xi'")
         if len(d) not in (0, 4):
             raise CameraFileError(path, f"cv2.omnidir has 4 coefficients k1, k2, p1, p2, got {len(d)}", dkey)
         p["xi"] = xi
         p.update(zip(("k1", "k2", "p1", "p2"), d))
-    else:
-        raise CameraFileError(path, f"OpenCV files store pinhole, opencv, kannala_brandt or mei, not {model!r}")
-    return {"camera": build(path, model, width, height, {k: float(v) for k, v in p.items()}, "<file>")}
+    return {"camera": build(path, model, width, height, p, kkey)}
 
 
-def write(cameras: Cameras, path: Path, options: Dict[str, Any]) -> None:
-    import numpy as np
+def opencv_distortion(cam: Any) -> List[float]:
+    """The shortest standard OpenCV coefficient vector (5, 8, 12 or 14) holding the camera's terms."""
+    vals = [cam.params.get(k, 0.0) for k in _OPENCV_ORDER]
+    last = max([i for i, v in enumerate(vals) if v != 0.0], default=-1)
+    n = next(n for n in (5, 8, 12, 14) if n > last)
+    return vals[:n]
 
-    if len(cameras) != 1:
-        raise CameraFileError(path, f"an OpenCV calibration file holds one camera, got {len(cameras)}")
-    cam = next(iter(cameras.values()))
+
+def entries(path: Path, cam: Any) -> List[Tuple[str, Any]]:
+    """The keys camgeo writes for one camera, in order."""
     p = cam.params
     if cam.model not in ("pinhole", "opencv", "kannala_brandt", "mei"):
         raise CameraFileError(
             path, f"OpenCV files store pinhole, opencv, kannala_brandt or mei cameras, not {cam.model!r}; "
             f"fit one first (camgeo.fit(camera, 'mei'))"
         )
-    cv2 = _cv2(path)
-    K = np.array([[p["fx"], 0.0, p["cx"]], [0.0, p["fy"], p["cy"]], [0.0, 0.0, 1.0]])
     if cam.model == "opencv":
-        vals = [p.get(k, 0.0) for k in _OPENCV_ORDER]
-        last = max([i for i, v in enumerate(vals) if v != 0.0], default=-1)
-        n = next(n for n in (5, 8, 12, 14) if n > last)
-        D = np.array(vals[:n])
+        D = opencv_distortion(cam)
     elif cam.model == "kannala_brandt":
-        D = np.array([p["k1"], p["k2"], p["k3"], p["k4"]])
+        D = [p["k1"], p["k2"], p["k3"], p["k4"]]
     elif cam.model == "mei":
-        D = np.array([p["k1"], p["k2"], p["p1"], p["p2"]])
+        D = [p["k1"], p["k2"], p["p1"], p["p2"]]
     else:
-        D = np.zeros(5)
-    fs = cv2.FileStorage(str(path), cv2.FILE_STORAGE_WRITE)
-    if not fs.isOpened():
-        raise CameraFileError(path, "OpenCV cannot open this file for writing (extension .yaml, .yml, .xml or .json)")
-    try:
-        fs.write("camera_model", cam.model)
-        fs.write("image_width", int(cam.width))
-        fs.write("image_height", int(cam.height))
-        if cam.model in ("opencv", "kannala_brandt", "pinhole"):
-            fs.write("fisheye_model", int(cam.model == "kannala_brandt"))
-        fs.write("camera_matrix", K)
-        fs.write("distortion_coefficients", D.reshape(-1, 1))
-        if cam.model == "mei":
-            fs.write("xi", float(p["xi"]))
-    finally:
-        fs.release()
+        D = [0.0] * 5
+    out: List[Tuple[str, Any]] = [("camera_model", cam.model), ("image_width", int(cam.width)),
+                                  ("image_height", int(cam.height))]
+    if cam.model != "mei":
+        out.append(("fisheye_model", int(cam.model == "kannala_brandt")))
+    out += [("camera_matrix", cam.K), ("distortion_coefficients", np.array(D).reshape(-1, 1))]
+    if cam.model == "mei":
+        out.append(("xi", float(p["xi"])))
+    return out
+
+
+def write(cameras: Cameras, path: Path, options: Dict[str, Any]) -> None:
+    if len(cameras) != 1:
+        raise CameraFileError(path, f"an OpenCV calibration file holds one camera, got {len(cameras)}")
+    ent = entries(path, next(iter(cameras.values())))
+    ext = path.suffix.lower()
+    text = fs.dump_xml(ent) if ext == ".xml" else fs.dump_json(ent) if ext == ".json" else fs.dump_yaml(ent)
+    path.write_text(text, encoding="utf-8")
 
 
 def _sniff(path: Path, head: bytes) -> bool:
-    s = head.lstrip()
-    if s.startswith(b"%YAML:1.0") or (s.startswith(b"%YAML") and b"opencv-matrix" in head):
-        return True
-    if s.startswith(b"<?xml") and b"<opencv_storage>" in head:
-        return True
-    if s.startswith(b"{") and b'"opencv-matrix"' in head:
-        return True
-    return False
+    from ._base import Probe
+
+    probe = head if isinstance(head, Probe) else Probe(path, head)
+    kind = fs.is_filestorage(bytes(probe[:4096]))
+    if kind is None and not (probe.lstrip().startswith(b"{") and b'"opencv-matrix"' in probe):
+        return False
+    doc = probe._get("filestorage", lambda: fs.parse(path, bytes(probe)))
+    return isinstance(doc, dict) and any(doc.get(k) is not None for k in _K_KEYS)
 
 
 register_format(
