@@ -78,6 +78,7 @@ nav:
       - Training: dac/training.md
       - Inference: dac/inference.md
       - Evaluation: dac/evaluation.md
+      - "Weights: names, download": dac/weights.md
       - Official weights: dac/official_weights.md
       - Demo: dac/demo.md
       - "Experiment: DAC vs baseline": dac/experiment.md

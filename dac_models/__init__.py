@@ -39,8 +39,13 @@ _LAZY = {
     "PerspectiveTransform": "transforms",
     "Trainer": "train",
     "load_official": "official",
-    "list_pretrained": "official",
     "OfficialCheckpointError": "official",
+    "load": "loading",
+    "LoadInfo": "loading",
+    "ModelNotFoundError": "loading",
+    "list_pretrained": "pretrained",
+    "get_pretrained_cfg": "pretrained",
+    "PretrainedCfg": "pretrained",
 }
 
 __all__ = [

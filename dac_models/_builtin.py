@@ -49,13 +49,31 @@ def _pretrained(name: str) -> Callable[[], Any]:
     return config
 
 
-PRETRAINED_NAMES = {  # released DAC checkpoints (dac_models.official.PRETRAINED has files and licence)
-    "dac_resnet101.indoor": "DAC indoor R101 + IDiscERP (weights: dac_resnet101_indoor.pt, HF yuliangguo/depth-any-camera)",
-    "dac_swinl.indoor": "DAC indoor Swin-L + IDiscERP (weights: dac_swinl_indoor.pt, HF yuliangguo/depth-any-camera)",
-    "dac_resnet101.outdoor": "DAC outdoor R101 + IDisc (weights: dac_resnet101_outdoor.pt, HF yuliangguo/depth-any-camera)",
-    "dac_swinl.outdoor": "DAC outdoor Swin-L + MSDeformAttn + IDisc (weights: dac_swinl_outdoor.pt, HF "
-                         "yuliangguo/depth-any-camera)",
-}
+def releases() -> Dict[str, Any]:
+    """The four networks the DAC authors released (HF ``yuliangguo/depth-any-camera``): the one table of them."""
+    from .pretrained import OFFICIAL_LICENCE, PretrainedCfg
+
+    def rel(name: str, official_model: str, encoder: str, attn_dec: bool, outdoor: bool, desc: str):
+        stem = name.replace(".", "_")
+        return PretrainedCfg(name, f"{stem}.pt", f"{stem}.json", official_model, encoder, attn_dec,
+                             (450, 600) if outdoor else (500, 700), (0.01, 200.0) if outdoor else (0.01, 80.0),
+                             OUTDOOR_CAMERAS if outdoor else INDOOR_CAMERAS, desc, licence=OFFICIAL_LICENCE)
+
+    table = (
+        rel("dac_resnet101.indoor", "IDiscERP", "resnet101", False, False,
+            "DAC indoor, ResNet-101 + FPN + IDiscERP head (spherical PE, masked AFP)"),
+        rel("dac_swinl.indoor", "IDiscERP", "swin_large_22k", False, False,
+            "DAC indoor, Swin-L (official layout) + FPN + IDiscERP head"),
+        rel("dac_resnet101.outdoor", "IDisc", "resnet101", False, True,
+            "DAC outdoor, ResNet-101 + FPN + planar iDisc head"),
+        rel("dac_swinl.outdoor", "IDisc", "swin_large_22k", True, True,
+            "DAC outdoor, Swin-L + multi-scale deformable-attention decoder + planar iDisc head"),
+    )
+    return {p.name: p for p in table}
+
+
+#: deprecated model names -> the one name each model has now
+ALIASES = {"dac_resnet101_outdoor": "dac_resnet101.outdoor"}
 
 
 def _idisc(erp: bool) -> Callable[..., Any]:
@@ -118,11 +136,6 @@ def model_configs() -> Dict[str, Any]:
             training_cameras=INDOOR_CAMERAS, **common,
             description="DAC indoor: Swin-L + IDiscERP head (official dac_swinl_indoor structure)",
         ),
-        "dac_resnet101_outdoor": DACConfig(
-            name="dac_resnet101_outdoor", backbone="resnet101", head="idisc", head_kwargs=dict(OFFICIAL_HEAD),
-            erp_height=1400, patch_size=(450, 600), depth_range=(0.01, 200.0), training_cameras=OUTDOOR_CAMERAS,
-            description="DAC outdoor: ResNet-101 + planar iDisc head on ERP patches (official outdoor models)",
-        ),
         "idisc_resnet101": DACConfig(
             name="idisc_resnet101", backbone="resnet101", head="idisc", head_kwargs=dict(OFFICIAL_HEAD),
             **common, training_cameras=INDOOR_CAMERAS,
@@ -142,5 +155,8 @@ def dac_models_register(registry) -> None:
                            tiny_kwargs=TINY_HEAD)
     for name, cfg in model_configs().items():
         registry.register_model(name, cfg, description=cfg.description)
-    for name, desc in PRETRAINED_NAMES.items():
-        registry.register_model(name, _pretrained(name), description=desc)
+    for name, info in releases().items():
+        registry.register_model(name, _pretrained(name), description=f"{info.description} (weights: "
+                                f"{info.filename}, HF {info.hf_hub_id})", pretrained=info)
+    for alias, name in ALIASES.items():
+        registry.register_model_alias(alias, name)

@@ -4,7 +4,8 @@ Subcommands::
 
     dac predict IMAGE... --camera CAMERA [--weights W] [--pitch-deg P --roll-deg R] -o OUT/
     dac demo [--weights W | --random-init] [--size small|medium|large] [-o OUT/]
-    dac models [--json]
+    dac models [--json] [--pretrained]
+    dac download NAME... [--force]
     dac eval ...        (dac_models.evaluate.main)
     dac train ...       (dac_models.train.main)
     dac export CHECKPOINT [-o WEIGHTS.safetensors]
@@ -204,48 +205,73 @@ def _cmd_predict(args: argparse.Namespace) -> int:
             stems[stem] = 0
         write_prediction(pred, image, out, stem, png_scale=args.png_scale, png_kind=args.png_kind,
                          ply=not args.no_ply, preview=not args.no_preview,
-                         extra={"image": str(path), "model": dac.name, "weights": dac.source, "untrained": untrained})
+                         extra={"image": str(path), "model": dac.name, "weights": dac.source, "untrained": untrained,
+                                "weights_info": dac.load_info.to_dict() if dac.load_info is not None else None})
     print(f"dac predict: wrote {len(images)} prediction(s) to {out}/ (16-bit PNG: "
           f"{args.png_kind} x {args.png_scale:g}, i.e. {'mm' if args.png_scale == 1000 else 'units'})")
     return 0
 
 
 def _pretrained_rows() -> List[Dict[str, Any]]:
-    from .infer import DEFAULT_MODEL_NAME, default_config_path, default_weights_path
+    """The shipped models and the released ones, with what is on disk (never touches the network)."""
+    from .checkpoint import DEFAULT_MODEL_NAME, WEIGHTS_DIR
+    from .hub import cached_files
+    from .pretrained import get_pretrained_cfg, list_pretrained
 
-    rows = [{
-        "name": DEFAULT_MODEL_NAME, "source": "shipped", "path": str(default_weights_path()),
-        "available": default_weights_path().is_file() and default_config_path().is_file(),
-        "description": "tiny DAC model trained on synthetic perspective views (dac demo / --weights default)",
-    }]
-    try:
-        official = importlib.import_module("dac_models.official")
-    except ImportError:
-        official = None
-    lister = getattr(official, "list_pretrained", None) if official is not None else None
-    if callable(lister):
-        resolve = getattr(official, "resolve_file", None)
-        for item in lister():
-            if isinstance(item, str):
-                path, avail = "", None
-                if callable(resolve):
-                    try:
-                        path, avail = str(resolve(item, kind="weights")), True
-                    except (OSError, ValueError):
-                        avail = False
-                rows.append({"name": item, "source": "official", "path": path, "available": avail,
-                             "description": "released DAC checkpoint (dac_models.official; never downloaded)"})
-            else:
-                get = item.get if isinstance(item, dict) else (lambda k, d=None, o=item: getattr(o, k, d))
-                rows.append({"name": str(get("name", "?")), "source": "official", "path": str(get("path", "") or ""),
-                             "available": get("available", None), "description": str(get("description", "") or "")})
+    rows = []
+    for w in sorted(WEIGHTS_DIR.glob("*.safetensors")):
+        if w.with_suffix(".json").is_file():
+            rows.append({"name": w.stem, "source": "shipped", "path": str(w), "available": True,
+                         "size": w.stat().st_size + w.with_suffix(".json").stat().st_size, "revision": None,
+                         "spec": "default" if w.stem == DEFAULT_MODEL_NAME else str(w),
+                         "description": "shipped with dac_models" + (" (the default model)" if
+                                                                     w.stem == DEFAULT_MODEL_NAME else "")})
+    if not any(r["spec"] == "default" for r in rows):
+        rows.insert(0, {"name": DEFAULT_MODEL_NAME, "source": "shipped", "path": "", "available": False, "size": None,
+                        "revision": None, "spec": "default", "description": "the default model (not produced yet)"})
+    for name in list_pretrained():
+        cfg = get_pretrained_cfg(name)
+        files = cached_files(cfg)
+        weights = files[cfg.filename]
+        rows.append({"name": name, "source": f"hub:{cfg.hf_hub_id}", "path": weights["path"] or "",
+                     "available": weights["path"] is not None,
+                     "size": sum(f["size"] or 0 for f in files.values()) if weights["path"] else None,
+                     "revision": weights["revision"], "spec": name, "files": files, "description": cfg.description})
     return rows
+
+
+def _size(n: Optional[int]) -> str:
+    if n is None:
+        return "-"
+    for unit in ("B", "KB", "MB", "GB"):
+        if n < 1024 or unit == "GB":
+            return f"{n:.0f} {unit}" if unit == "B" else f"{n:.1f} {unit}"
+        n /= 1024  # type: ignore[assignment]
+    return str(n)  # pragma: no cover
+
+
+def _print_pretrained(rows: List[Dict[str, Any]]) -> None:
+    from .hub import cache_dir
+
+    print(f"Pretrained weights (hub cache: {cache_dir()}; `dac download NAME` fetches, `--weights NAME` uses):")
+    for r in rows:
+        state = "cached" if r["available"] and r["source"] != "shipped" else ("shipped" if r["available"] else
+                                                                             "missing")
+        rev = f"  rev {r['revision'][:12]}" if r.get("revision") else ""
+        print(f"  {r['name']:<26} {state:<8} {_size(r['size']):>9}  {r['description']}{rev}")
 
 
 def _cmd_models(args: argparse.Namespace) -> int:
     from .registry import get_registry
 
     reg = get_registry()
+    if args.pretrained:
+        rows = _pretrained_rows()
+        if args.json:
+            print(json.dumps({"pretrained": rows}, indent=2))
+        else:
+            _print_pretrained(rows)
+        return 0
     doc: Dict[str, Any] = {"backbones": [], "heads": [], "models": [], "pretrained": _pretrained_rows()}
     for kind, key in (("backbone", "backbones"), ("head", "heads")):
         for e in reg.entries(kind):
@@ -275,10 +301,31 @@ def _cmd_models(args: argparse.Namespace) -> int:
         else:
             print(f"  {r['name']:<34} {r['backbone']} + {r['head']}, ERP {r['erp_height']}, patch "
                   f"{r['patch_size'][0]}x{r['patch_size'][1]}")
-    print("Pretrained weights:")
-    for r in doc["pretrained"]:
-        state = {True: "available", False: "missing", None: "unknown"}[r["available"]]
-        print(f"  {r['name']:<34} {state:<9} {r['source']:<8} {r['path']}")
+    _print_pretrained(doc["pretrained"])
+    return 0
+
+
+def _cmd_download(args: argparse.Namespace) -> int:
+    from .hub import fetch_pretrained, offline
+    from .pretrained import get_pretrained_cfg, list_pretrained
+    from .registry import UnknownNameError, get_registry
+
+    if offline():
+        raise CLIError("HF_HUB_OFFLINE is set: downloading is off (unset it to fetch; `dac models --pretrained` "
+                       "shows what is cached)")
+    names = list_pretrained() if args.names == ["all"] else args.names
+    cfgs = []
+    for name in names:
+        try:
+            cfgs.append(get_pretrained_cfg(get_registry().resolve_alias(name)))
+        except UnknownNameError as exc:
+            raise CLIError(f"{exc} (or 'all')") from None
+    for cfg in cfgs:
+        got = fetch_pretrained(cfg, download=True, verify=True, force=args.force)
+        files = ", ".join(f"{Path(p).name} ({_size(Path(p).stat().st_size)})" for p in (got.weights, got.config) if p)
+        what = "downloaded" if got.downloaded else "already cached"
+        print(f"dac download: {cfg.name}: {what}, sha256 verified against the hub: {files}; revision "
+              f"{got.revision or '?'}; in {Path(got.weights).parent}")
     return 0
 
 
@@ -318,7 +365,8 @@ def _passthrough(name: str, argv: Sequence[str]) -> int:
 # ------------------------------------------------------------------- parser
 def _add_model_args(p: argparse.ArgumentParser, random_help: str) -> None:
     p.add_argument("--weights", default="default",
-                   help="'default' (shipped model), a checkpoint directory or a .safetensors file with its .json")
+                   help="'default' (shipped model), a released name (dac models --pretrained; downloaded on first "
+                        "use), a checkpoint directory, a .safetensors file with its .json, or an official .pt")
     p.add_argument("--random-init", nargs="?", const="dac_tiny", default=None, metavar="MODEL",
                    help=random_help)
     p.add_argument("--device", default=None, help="torch device (default: cuda if available, else cpu)")
@@ -360,7 +408,17 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = sub.add_parser("models", help="list backbones, heads, model configs and pretrained weights")
     p.add_argument("--json", action="store_true", help="machine-readable output")
+    p.add_argument("--pretrained", action="store_true",
+                   help="only the models with weights: shipped ones and the released ones, with what is cached")
     p.set_defaults(func=_cmd_models)
+
+    p = sub.add_parser("download", help="fetch released weights into the Hugging Face cache and verify them",
+                       description="Download released weights (dac models --pretrained lists them) into the standard "
+                                   "Hugging Face cache (HF_HOME / HF_HUB_CACHE; HF_ENDPOINT and HF_TOKEN are honoured) "
+                                   "and check each file's SHA-256 against the hub; cached files are re-checked.")
+    p.add_argument("names", nargs="+", metavar="NAME", help="released names (arch.tag), or 'all'")
+    p.add_argument("--force", action="store_true", help="download again even when cached")
+    p.set_defaults(func=_cmd_download)
 
     p = sub.add_parser("export", help="write a training checkpoint as shipped weights (.safetensors + .json)")
     p.add_argument("checkpoint", help="run directory, checkpoint directory or .safetensors file")

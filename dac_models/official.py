@@ -25,8 +25,8 @@ from __future__ import annotations
 import json
 import os
 import pathlib
+import warnings
 import zipfile
-from dataclasses import dataclass
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 
 import torch
@@ -34,20 +34,14 @@ import torch
 from .backbones.timm_backbone import WeightsNotFoundError
 from .checkpoint import state_dict_diff
 from .config import DACConfig
+from .hub import HOME_ENV, search_dirs  # noqa: F401 - re-exported (their old home)
 from .model import DACModel, official_to_ours_key
+from .pretrained import HF_REPO, OFFICIAL_LICENCE, PretrainedCfg  # noqa: F401 - HF_REPO re-exported
+from .pretrained import list_pretrained as _list_pretrained
 
 PathLike = Union[str, os.PathLike]
 
-HF_REPO = "yuliangguo/depth-any-camera"
-HOME_ENV = "DAC_MODELS_HOME"
-DEFAULT_HOME = os.path.join("~", ".cache", "dac_models")
-LICENCE = (
-    "Official code (github.com/yuliangguo/depth_any_camera): MIT License (LICENSE, 'Copyright (c) 2025 Sparsh "
-    "Garg', a co-author); its iDisc-derived model files carry a CC BY-NC 4.0 header (L. Piccinelli) and the "
-    "MSDeformAttn op Apache-2.0. The checkpoints on huggingface.co/yuliangguo/depth-any-camera come with no "
-    "licence text of their own that we could find: check the model card, and note the training data "
-    "(HM3D, Taskonomy, Hypersim, DDAD, LYFT) have their own, mostly non-commercial, terms."
-)
+LICENCE = OFFICIAL_LICENCE
 SCALE_RULE = "metric range = prediction x forward size / canonical crop size (official pred_scale_factor)"
 SUPPORTED_MODELS = ("IDiscERP", "IDisc")
 
@@ -57,59 +51,34 @@ class OfficialCheckpointError(ValueError):
 
 
 # -- the released networks -------------------------------------------------------------------
-@dataclass(frozen=True)
-class PretrainedInfo:
-    """One released DAC checkpoint.
-
-    Attributes:
-        name: timm-style ``arch.tag`` name (``"dac_resnet101.indoor"``).
-        filename: the ``.pt`` file on Hugging Face.
-        config_filename: the ``.json`` beside it.
-        official_model: ``"IDiscERP"`` or ``"IDisc"`` (the official class).
-        encoder: official ``pixel_encoder.name``.
-        attn_dec: deformable-attention pixel decoder.
-        crop_size: training ERP patch ``(H, W)``.
-        depth_range: metres of the training data (caps of the loaders).
-        training_data: datasets it was trained on.
-        description: one line.
-    """
-
-    name: str
-    filename: str
-    config_filename: str
-    official_model: str
-    encoder: str
-    attn_dec: bool
-    crop_size: Tuple[int, int]
-    depth_range: Tuple[float, float]
-    training_data: Tuple[str, ...]
-    description: str
-
-    @property
-    def hf_url(self) -> str:
-        """Where to download the weights."""
-        return f"https://huggingface.co/{HF_REPO}/blob/main/{self.filename}"
+#: One released DAC checkpoint: the registry's pretrained info (kept under its old name).
+PretrainedInfo = PretrainedCfg
 
 
-_INDOOR = ("pinhole:hm3d", "pinhole:taskonomy", "pinhole:hypersim")
-_OUTDOOR = ("pinhole:ddad", "pinhole:lyft")
-PRETRAINED: Dict[str, PretrainedInfo] = {
-    p.name: p
-    for p in (
-        PretrainedInfo("dac_resnet101.indoor", "dac_resnet101_indoor.pt", "dac_resnet101_indoor.json", "IDiscERP",
-                       "resnet101", False, (500, 700), (0.01, 80.0), _INDOOR,
-                       "DAC indoor, ResNet-101 + FPN + IDiscERP head (spherical PE, masked AFP)"),
-        PretrainedInfo("dac_swinl.indoor", "dac_swinl_indoor.pt", "dac_swinl_indoor.json", "IDiscERP",
-                       "swin_large_22k", False, (500, 700), (0.01, 80.0), _INDOOR,
-                       "DAC indoor, Swin-L (official layout) + FPN + IDiscERP head"),
-        PretrainedInfo("dac_resnet101.outdoor", "dac_resnet101_outdoor.pt", "dac_resnet101_outdoor.json", "IDisc",
-                       "resnet101", False, (450, 600), (0.01, 200.0), _OUTDOOR,
-                       "DAC outdoor, ResNet-101 + FPN + planar iDisc head"),
-        PretrainedInfo("dac_swinl.outdoor", "dac_swinl_outdoor.pt", "dac_swinl_outdoor.json", "IDisc",
-                       "swin_large_22k", True, (450, 600), (0.01, 200.0), _OUTDOOR,
-                       "DAC outdoor, Swin-L + multi-scale deformable-attention decoder + planar iDisc head"),
-    )
-}
+class _ReleasedView(Mapping):
+    """``name -> PretrainedCfg`` of the registered official-format releases (read from the registry)."""
+
+    def _table(self) -> Dict[str, PretrainedCfg]:
+        from .registry import get_registry
+
+        return {e.name: e.pretrained for e in get_registry().entries("model")
+                if e.pretrained is not None and e.pretrained.format == "official"}
+
+    def __getitem__(self, name: str) -> PretrainedCfg:
+        return self._table()[name]
+
+    def __iter__(self):
+        return iter(self._table())
+
+    def __len__(self) -> int:
+        return len(self._table())
+
+    def __repr__(self) -> str:
+        return f"PRETRAINED({sorted(self._table())})"
+
+
+#: The released networks in the authors' format, ``arch.tag -> PretrainedCfg`` (a view of the registry).
+PRETRAINED: Mapping[str, PretrainedCfg] = _ReleasedView()
 
 # official encoder name -> (our backbone, backbone kwargs, channels)
 _SWIN = {
@@ -124,8 +93,8 @@ _UNUSED = {"pixel_encoder.fc.weight": (1000, 2048), "pixel_encoder.fc.bias": (10
 
 
 def list_pretrained() -> List[str]:
-    """Names of the released DAC checkpoints (``arch.tag``)."""
-    return sorted(PRETRAINED)
+    """Names of the released checkpoints in the authors' format (``arch.tag``)."""
+    return _list_pretrained("official")
 
 
 def official_config_dict(name: str) -> Dict[str, Any]:
@@ -176,37 +145,22 @@ def _by_filename(path: PathLike) -> Optional[PretrainedInfo]:
 
 
 # -- finding files -----------------------------------------------------------------------------
-def search_dirs() -> List[str]:
-    """Local directories searched for released files: ``$DAC_MODELS_HOME`` or ``~/.cache/dac_models``."""
-    home = os.environ.get(HOME_ENV)
-    return [os.path.expanduser(home if home else DEFAULT_HOME)]
+def resolve_file(name_or_path: PathLike, *, kind: str = "weights", download: Optional[bool] = None) -> str:
+    """Local path of a released file, downloaded on first use (:mod:`dac_models.hub`).
 
-
-def _hf_cached(filename: str) -> Optional[str]:
-    try:
-        from huggingface_hub import try_to_load_from_cache
-    except ImportError:  # pragma: no cover - huggingface_hub comes with timm
-        return None
-    try:
-        found = try_to_load_from_cache(HF_REPO, filename)
-    except Exception:  # noqa: BLE001 - a broken cache must not break the search
-        return None
-    return found if isinstance(found, str) and os.path.isfile(found) else None
-
-
-def resolve_file(name_or_path: PathLike, *, kind: str = "weights") -> str:
-    """Local path of a released file (never downloads).
-
-    Search order: ``name_or_path`` itself when it is an existing file; then, for a released
-    file name (``dac_resnet101_indoor.pt``) or a pretrained name (``dac_resnet101.indoor``,
-    ``kind="weights"`` -> the ``.pt``, ``kind="config"`` -> the ``.json``):
-    ``$DAC_MODELS_HOME`` (or ``~/.cache/dac_models``), then the Hugging Face cache
-    (offline lookup of ``yuliangguo/depth-any-camera``).
+    ``name_or_path`` itself when it is an existing file; else a released file name
+    (``dac_resnet101_indoor.pt``) or a pretrained name (``dac_resnet101.indoor``; ``kind="weights"``
+    -> the ``.pt``, ``kind="config"`` -> the ``.json``), looked for in ``$DAC_MODELS_HOME`` (or
+    ``~/.cache/dac_models``), then in the Hugging Face cache, then downloaded unless
+    ``download=False`` or ``HF_HUB_OFFLINE`` is set.
 
     Raises:
-        WeightsNotFoundError: nothing found; the message lists every place tried and how
-            to download the file.
+        WeightsNotFoundError: not a file and not a released name.
+        dac_models.hub.WeightsNotCachedError: offline and not cached (names the command that fetches it).
+        dac_models.hub.HubError: the download failed.
     """
+    from . import hub
+
     if kind not in ("weights", "config"):
         raise ValueError(f"kind must be 'weights' or 'config', got {kind!r}")
     s = os.fspath(name_or_path)
@@ -214,32 +168,18 @@ def resolve_file(name_or_path: PathLike, *, kind: str = "weights") -> str:
         return s
     info = PRETRAINED.get(s) or _by_filename(s)
     if info is None:
-        known = ", ".join(list_pretrained())
         raise WeightsNotFoundError(
-            f"{kind} file not found: {s!r}. Pass an existing file, or a released name ({known}) / file name "
-            f"that is in {search_dirs()[0]} or the Hugging Face cache."
-        )
-    base = os.path.basename(s)
-    if base in (info.filename, info.config_filename):
-        filename = base
-    else:
-        filename = info.filename if kind == "weights" else info.config_filename
-    tried = [s] if s not in PRETRAINED else []
-    for d in search_dirs():
-        p = os.path.join(d, filename)
-        if os.path.isfile(p):
-            return p
-        tried.append(p)
-    hf = _hf_cached(filename)
-    if hf:
-        return hf
-    tried.append(f"Hugging Face cache ({HF_REPO}/{filename})")
-    raise WeightsNotFoundError(
-        f"{info.name}: {filename} is not present locally (dac_models never downloads). Looked in: "
-        f"{'; '.join(tried)}. Get it from {info.hf_url} (and {info.config_filename} beside it), e.g. "
-        f"`huggingface-cli download {HF_REPO} {info.filename} {info.config_filename} --local-dir "
-        f"{search_dirs()[0]}`, or set ${HOME_ENV}. Licence: {LICENCE}"
-    )
+            f"{kind} file not found: {s!r}. Pass an existing file, or a released name "
+            f"({', '.join(list_pretrained())}) or file name.")
+    want = os.path.basename(s) if os.path.basename(s) in info.files else \
+        (info.filename if kind == "weights" else info.config_filename)
+    got = hub.fetch_pretrained(info, download=download)
+    path = got.weights if want == info.filename else got.config
+    if path is None:
+        raise hub.WeightsNotCachedError(
+            f"{info.name}: {want} is not in the Hugging Face cache ({hub.cache_dir()}) and downloading is off; "
+            f"fetch it with `dac download {info.name}` (online)")
+    return path
 
 
 # -- the config JSON -------------------------------------------------------------------------------
@@ -269,8 +209,46 @@ def read_official_config(config: Union[PathLike, Mapping[str, Any]]) -> Tuple[Di
     return data, path
 
 
+class ModelNameInferredWarning(UserWarning):
+    """An official config had no ``model_name``; the message says which class was chosen and why."""
+
+
+def infer_model_name(state_dict: Mapping[str, Any]) -> Optional[str]:
+    """``"IDiscERP"`` or ``"IDisc"`` from an official state dict's keys, ``None`` when it shows neither.
+
+    The ERP head's learned queries (``afp.mu_1``) carry a positional part after their features
+    (wider than ``afp.cross_attn_1_d1.to_q``'s output); the planar head's do not.
+    """
+    mu = state_dict.get("afp.mu_1")
+    q = state_dict.get("afp.cross_attn_1_d1.to_q.weight")
+    if mu is None or q is None or len(tuple(mu.shape)) < 1 or len(tuple(q.shape)) < 1:
+        return None
+    return "IDiscERP" if tuple(mu.shape)[-1] > tuple(q.shape)[0] else "IDisc"
+
+
+def _choose_model_name(data: Mapping[str, Any], where: str, model_name: Optional[str],
+                       state_dict: Optional[Mapping[str, Any]]) -> Tuple[str, str]:
+    """The official class and where it came from (argument, config, checkpoint keys)."""
+    if model_name is not None:
+        return str(model_name), "model_name argument"
+    if data.get("model_name") is not None:
+        return str(data["model_name"]), "config"
+    guess = infer_model_name(state_dict) if state_dict is not None else None
+    if guess is None:
+        hint = " and the checkpoint's keys show no iDisc head" if state_dict is not None else ""
+        raise OfficialCheckpointError(
+            f"{where}: no top-level 'model_name' (the authors' test configs have none){hint}; pass "
+            f"model_name='IDiscERP' (indoor DAC) or 'IDisc' (outdoor DAC), one of {SUPPORTED_MODELS}")
+    why = ("afp.mu_1 has a positional part: spherical-PE head" if guess == "IDiscERP" else
+           "afp.mu_1 has no positional part: planar head")
+    warnings.warn(f"{where}: no 'model_name' in the config; chose {guess} from the checkpoint's keys ({why}); "
+                  "pass model_name= to choose yourself", ModelNameInferredWarning, stacklevel=4)
+    return guess, "checkpoint keys"
+
+
 def config_from_official(
-    config: Union[PathLike, Mapping[str, Any]], *, name: Optional[str] = None
+    config: Union[PathLike, Mapping[str, Any]], *, name: Optional[str] = None, model_name: Optional[str] = None,
+    state_dict: Optional[Mapping[str, Any]] = None,
 ) -> Tuple[DACConfig, Dict[str, Any]]:
     """Read an official DAC config (the ``.json`` beside a checkpoint) into our model config.
 
@@ -283,22 +261,27 @@ def config_from_official(
     ``isd.{num_resolutions,depths}``, ``num_heads``, ``expansion``, ``activation``,
     ``output_dim``).
 
+    The authors' test configs (``configs/test/*.json``) have no ``model_name``: then
+    ``model_name=`` decides, else the class is read from ``state_dict``'s keys
+    (:func:`infer_model_name`) with a :class:`ModelNameInferredWarning` saying which.
+
     Args:
         config: path of the JSON file, or its parsed dict.
         name: config name to give (default: the released name when the settings match
             one, else ``"official"``).
+        model_name: ``"IDiscERP"`` or ``"IDisc"``; overrides the config's.
+        state_dict: the official state dict (official keys), to infer a missing ``model_name``.
 
     Returns:
-        ``(DACConfig, meta)``; ``meta`` holds ``official_model``, ``cano_sz``,
+        ``(DACConfig, meta)``; ``meta`` holds ``official_model``, ``model_name_source``
+        (``"config"``, ``"model_name argument"`` or ``"checkpoint keys"``), ``cano_sz``,
         ``erp_height``, ``crop_size``, ``encoder``, ``attn_dec``, ``config_source``.
 
     Raises:
         OfficialCheckpointError: missing keys, an unsupported model or setting.
     """
     data, where = read_official_config(config)
-    model_name = data.get("model_name")
-    if model_name is None:
-        raise OfficialCheckpointError(f"{where}: no top-level 'model_name' (expected one of {SUPPORTED_MODELS})")
+    model_name, name_source = _choose_model_name(data, where, model_name, state_dict)
     if model_name not in SUPPORTED_MODELS:
         raise OfficialCheckpointError(
             f"{where}: model_name {model_name!r} is not supported (supported: {SUPPORTED_MODELS}; the CNNDepth and "
@@ -376,9 +359,9 @@ def config_from_official(
         depth_semantics="range",
         training_cameras=match.training_data if match else (),
         description=(match.description if match else f"official {model_name} ({encoder})")
-        + " -- weights: dac_models.official.load_official",
+        + (f" -- weights: dac_models.load({match.name!r})" if match else ""),
     )
-    meta = dict(official_model=model_name, cano_sz=cano, erp_height=cano[0], crop_size=list(cfg.patch_size),
+    meta = dict(official_model=model_name, model_name_source=name_source, cano_sz=cano, erp_height=cano[0], crop_size=list(cfg.patch_size),
                 encoder=encoder, attn_dec=attn_dec, config_source=where,
                 pretrained_name=match.name if match else None)
     return cfg, meta
@@ -468,13 +451,8 @@ def describe_official_layout(sd: Mapping[str, Any]) -> str:
         parts.append("unknown backbone")
     parts.append("deformable-attention decoder" if "pixel_decoder.transformer.level_embed" in keys else
                  ("FPN decoder" if "pixel_decoder.layer_1.weight" in keys else "unknown decoder"))
-    mu = sd.get("afp.mu_1")
-    q = sd.get("afp.cross_attn_1_d1.to_q.weight")
-    if mu is not None and q is not None:
-        extra = tuple(mu.shape)[-1] - tuple(q.shape)[0]
-        parts.append("IDiscERP head (IDRs with a positional part)" if extra > 0 else "IDisc head (planar)")
-    else:
-        parts.append("no iDisc head")
+    parts.append({"IDiscERP": "IDiscERP head (IDRs with a positional part)", "IDisc": "IDisc head (planar)",
+                  None: "no iDisc head"}[infer_model_name(sd)])
     return " + ".join(parts)
 
 
@@ -564,6 +542,8 @@ def load_official(
     path_pt: PathLike,
     config_json: Optional[Union[PathLike, Mapping[str, Any]]] = None,
     device: Union[str, torch.device] = "cpu",
+    *,
+    model_name: Optional[str] = None,
 ) -> Tuple[OfficialDACModel, DACConfig, Dict[str, Any]]:
     """Load a released DAC checkpoint into our network.
 
@@ -575,6 +555,8 @@ def load_official(
             same stem beside the ``.pt`` (or in the search directories), else -- for a
             released file -- the built-in copy of its config (:func:`official_config_dict`).
         device: where the model goes.
+        model_name: ``"IDiscERP"`` or ``"IDisc"`` for a config without ``model_name`` (the
+            authors' test configs); default: the config's, else read from the checkpoint's keys.
 
     Returns:
         ``(model, config, meta)``: an :class:`OfficialDACModel` in eval mode (call it like
@@ -599,15 +581,15 @@ def load_official(
         elif info is not None:
             try:
                 config_json = resolve_file(info.config_filename, kind="config")
-            except WeightsNotFoundError:
+            except FileNotFoundError:  # not cached and offline: the built-in copy
                 config_json, builtin = official_config_dict(info.name), True
         else:
             raise OfficialCheckpointError(
                 f"no config for {pt}: expected {sibling} (the .json released beside the .pt); pass config_json=")
-    cfg, meta = config_from_official(config_json)
+    sd = read_checkpoint(pt)
+    cfg, meta = config_from_official(config_json, model_name=model_name, state_dict=sd)
     if builtin and info is not None:
         meta["config_source"] = f"built-in copy of {info.config_filename}"
-    sd = read_checkpoint(pt)
     model = build_official_model(cfg, "meta")
     mapped = map_official_state_dict(sd, model, where=pt)
     ours = model.state_dict()

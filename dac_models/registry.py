@@ -58,6 +58,8 @@ class Entry:
         description: one line for listings.
         tiny_kwargs: keyword overrides that build a tiny member of the same family
             (used by the test-suite to exercise every registered name on a CPU).
+        pretrained: for a model, its released weights
+            (:class:`dac_models.pretrained.PretrainedCfg`, timm's ``pretrained_cfg``), or ``None``.
     """
 
     kind: str
@@ -66,6 +68,7 @@ class Entry:
     plugin: str
     description: str = ""
     tiny_kwargs: Dict[str, Any] = field(default_factory=dict)
+    pretrained: Any = None
 
 
 def _check_name(name: Any) -> str:
@@ -83,15 +86,17 @@ class Registry:
 
     def __init__(self) -> None:
         self._entries: Dict[str, Dict[str, Entry]] = {k: {} for k in KINDS}
+        self._aliases: Dict[str, Tuple[str, str]] = {}  # deprecated model name -> (new name, plugin)
         self._current_plugin = "<direct>"
         self.plugins: Dict[str, Dict[str, Any]] = {}
         self.failed_plugins: Dict[str, str] = {}
 
     # -- registration (called from plugins) ---------------------------------------------
-    def _add(self, kind: str, name: str, obj: Any, description: str, tiny_kwargs: Optional[dict]) -> None:
+    def _add(self, kind: str, name: str, obj: Any, description: str, tiny_kwargs: Optional[dict],
+             pretrained: Any = None) -> None:
         name = _check_name(name)
         table = self._entries[kind]
-        if name in table:
+        if name in table or (kind == "model" and name in self._aliases):
             other = table[name].plugin
             raise RegistryError(
                 f"{kind} {name!r} is registered twice: by plugin {other!r} and by plugin "
@@ -99,7 +104,8 @@ class Registry:
             )
         if tiny_kwargs is not None and not isinstance(tiny_kwargs, dict):
             raise RegistryError(f"tiny_kwargs for {kind} {name!r} must be a dict")
-        table[name] = Entry(kind, name, obj, self._current_plugin, description or "", dict(tiny_kwargs or {}))
+        table[name] = Entry(kind, name, obj, self._current_plugin, description or "", dict(tiny_kwargs or {}),
+                            pretrained)
 
     def register_backbone(
         self, name: str, factory: Callable[..., Any], *, description: str = "", tiny_kwargs: Optional[dict] = None
@@ -134,18 +140,50 @@ class Registry:
             raise RegistryError(f"head factory for {name!r} is not callable: {factory!r}")
         self._add("head", name, factory, description, tiny_kwargs)
 
-    def register_model(self, name: str, config: Any, *, description: str = "") -> None:
-        """Register a named model config.
+    def register_model(self, name: str, config: Any, *, description: str = "", pretrained: Any = None) -> None:
+        """Register a named model config, optionally with released weights.
 
         Args:
-            name: unique model name (for example ``"dac_resnet101"``).
+            name: unique model name: an architecture (``"dac_resnet101"``) or, with
+                ``pretrained``, ``arch.tag`` (``"dac_resnet101.indoor"``).
             config: a :class:`dac_models.config.DACConfig`, a dict of its fields, or a
                 zero-argument callable returning either.
             description: one line for listings.
+            pretrained: a :class:`dac_models.pretrained.PretrainedCfg` naming the weights'
+                files (``dac_models.load(name)`` downloads them on first use).
         """
         if not (callable(config) or isinstance(config, dict) or hasattr(config, "to_dict")):
             raise RegistryError(f"model config for {name!r} must be a DACConfig, a dict or a callable")
-        self._add("model", name, config, description, None)
+        if pretrained is not None:
+            from .pretrained import PretrainedCfg
+
+            if not isinstance(pretrained, PretrainedCfg):
+                raise RegistryError(f"pretrained for {name!r} must be a dac_models.pretrained.PretrainedCfg, "
+                                    f"got {type(pretrained).__name__}")
+            if pretrained.name != name:
+                raise RegistryError(f"pretrained cfg named {pretrained.name!r} registered as {name!r}")
+        self._add("model", name, config, description, None, pretrained)
+
+    def register_model_alias(self, alias: str, name: str) -> None:
+        """Register ``alias`` as a deprecated name of model ``name``.
+
+        Looking the alias up warns (``FutureWarning``) and gives ``name``'s entry; aliases
+        are not listed by :meth:`names`.
+        """
+        alias = _check_name(alias)
+        if alias in self._entries["model"] or alias in self._aliases:
+            raise RegistryError(f"model alias {alias!r} clashes with a registered name (plugin "
+                                f"{self._current_plugin!r})")
+        self._aliases[alias] = (_check_name(name), self._current_plugin)
+
+    def resolve_alias(self, name: str) -> str:
+        """``name`` itself, or -- for a deprecated alias -- the name it stands for (with a ``FutureWarning``)."""
+        hit = self._aliases.get(name) if isinstance(name, str) else None
+        if hit is None or name in self._entries["model"]:
+            return name
+        warnings.warn(f"dac_models: model name {name!r} is deprecated; use {hit[0]!r} (one name per model: "
+                      "'arch.tag' for released weights)", FutureWarning, stacklevel=3)
+        return hit[0]
 
     # -- queries ------------------------------------------------------------------------
     def names(self, kind: str) -> List[str]:
@@ -157,6 +195,10 @@ class Registry:
         table = self._entries[kind]
         if name in table:
             return table[name]
+        if kind == "model" and isinstance(name, str) and name in self._aliases:
+            target = self.resolve_alias(name)
+            if target in table:
+                return table[target]
         if not isinstance(name, str):
             raise UnknownNameError(f"{kind} name must be a string, got {name!r}")
         known = sorted(table)
@@ -168,6 +210,10 @@ class Registry:
         raise UnknownNameError(
             f"unknown {kind} {name!r}.{hint} Registered {kind}s: {', '.join(known) or '(none)'}.{extra}"
         )
+
+    def aliases(self) -> Dict[str, str]:
+        """Deprecated model names -> the names they stand for."""
+        return {a: t for a, (t, _) in self._aliases.items()}
 
     def entries(self, kind: str) -> List[Entry]:
         """All entries of ``kind``, sorted by name."""
@@ -264,12 +310,17 @@ def build_registry(
             continue
         for kind in KINDS:
             for entry in staged._entries[kind].values():
-                if entry.name in reg._entries[kind]:
-                    other = reg._entries[kind][entry.name].plugin
+                if entry.name in reg._entries[kind] or (kind == "model" and entry.name in reg._aliases):
+                    other = reg._entries[kind][entry.name].plugin if entry.name in reg._entries[kind] else \
+                        reg._aliases[entry.name][1]
                     raise RegistryError(
                         f"{kind} {entry.name!r} is registered twice: by plugin {other!r} and by plugin {name!r}"
                     )
                 reg._entries[kind][entry.name] = entry
+        for alias, target in staged._aliases.items():
+            if alias in reg._entries["model"] or alias in reg._aliases:
+                raise RegistryError(f"model alias {alias!r} of plugin {name!r} clashes with a registered name")
+            reg._aliases[alias] = target
         reg.plugins.setdefault(name, {})
     return reg, pm
 

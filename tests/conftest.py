@@ -24,9 +24,14 @@ import importlib.util
 import os
 from typing import Any, Iterator
 
-import numpy as np
-import pytest
-from hypothesis import HealthCheck, settings
+# No test may reach a real host: the Hugging Face client starts offline (read at its import, and by
+# dac_models.hub on every call) and without telemetry; tests/test_hub.py serves a loopback hub instead.
+os.environ.setdefault("HF_HUB_OFFLINE", "1")
+os.environ.setdefault("HF_HUB_DISABLE_TELEMETRY", "1")
+
+import numpy as np  # noqa: E402
+import pytest  # noqa: E402
+from hypothesis import HealthCheck, settings  # noqa: E402
 
 # ---------------------------------------------------------------- hypothesis
 settings.register_profile(

@@ -394,9 +394,10 @@ def test_default_weights_load(monkeypatch, tmp_path, net):
 def test_official_names_and_pt_files_go_to_dac_models_official(monkeypatch, tmp_path):
     official = pytest.importorskip("dac_models.official")
     monkeypatch.setenv(official.HOME_ENV, str(tmp_path / "home"))
-    monkeypatch.setattr(official, "_hf_cached", lambda filename: None)
+    monkeypatch.setenv("HF_HUB_CACHE", str(tmp_path / "hf"))
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")
     name = official.list_pretrained()[0]
-    with pytest.raises(FileNotFoundError, match="never downloads"):
+    with pytest.raises(FileNotFoundError, match=f"dac download {name}"):
         DepthAnyCamera(name, device="cpu")
     junk = tmp_path / "dac_mine.pt"
     junk.write_bytes(b"not a torch file")

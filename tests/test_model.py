@@ -229,7 +229,7 @@ def test_config_json_round_trip(tmp_path):
 
 def test_full_size_configs_build_on_meta():
     with torch.device("meta"):
-        for name in ("dac_resnet101", "dac_swinl", "idisc_resnet101", "dac_resnet101_outdoor"):
+        for name in ("dac_resnet101", "dac_swinl", "idisc_resnet101", "dac_resnet101.outdoor"):
             m = dac_models.create_model(name)
             assert m.config.name == name
             assert len(m.feature_info) == 4

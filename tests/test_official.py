@@ -567,27 +567,64 @@ class _Opaque:
     pass
 
 
+def _hub_cache_entry(cache, filename, target, commit="a" * 40):
+    """Put ``target`` into a standard hub cache layout as ``yuliangguo/depth-any-camera/<filename>``."""
+    repo = cache / "models--yuliangguo--depth-any-camera"
+    (repo / "refs").mkdir(parents=True, exist_ok=True)
+    (repo / "refs" / "main").write_text(commit)
+    snap = repo / "snapshots" / commit
+    snap.mkdir(parents=True, exist_ok=True)
+    os.symlink(target, snap / filename)
+    return snap / filename
+
+
 def test_search_order_and_not_found_message(r101_checkpoint, tmp_path, monkeypatch):
     pt, _ = r101_checkpoint
     home = tmp_path / "home"
     home.mkdir()
     monkeypatch.setenv("DAC_MODELS_HOME", str(home))
     monkeypatch.setenv("HF_HUB_CACHE", str(tmp_path / "hf"))
-    monkeypatch.setattr(official, "_hf_cached", lambda filename: None)
-    with pytest.raises(WeightsNotFoundError) as ei:
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")
+    from dac_models.hub import WeightsNotCachedError
+
+    with pytest.raises(WeightsNotCachedError) as ei:
         official.load_official("dac_swinl.outdoor")
     msg = str(ei.value)
-    assert "dac_swinl_outdoor.pt" in msg and str(home) in msg and "huggingface.co/yuliangguo/depth-any-camera" in msg
-    assert "DAC_MODELS_HOME" in msg and "Licence" in msg
+    assert "dac_swinl_outdoor.pt" in msg and str(tmp_path / "hf") in msg and "HF_HUB_OFFLINE" in msg
+    assert "`dac download dac_swinl.outdoor`" in msg and "\n" not in msg
     os.symlink(pt, home / "dac_resnet101_indoor.pt")  # no .json beside it -> the built-in copy of the config
     assert official.resolve_file("dac_resnet101.indoor") == str(home / "dac_resnet101_indoor.pt")
     assert official.resolve_file("dac_resnet101_indoor.pt") == str(home / "dac_resnet101_indoor.pt")
     model, cfg, meta = official.load_official("dac_resnet101.indoor")
     assert cfg.name == "dac_resnet101.indoor" and meta["config_source"].startswith("built-in")
-    # the HF cache is the last resort
-    monkeypatch.setattr(official, "_hf_cached", lambda filename: str(pt) if filename.endswith(".pt") else None)
+    # the hub cache comes after the hand-placed files
     (home / "dac_resnet101_indoor.pt").unlink()
-    assert official.resolve_file("dac_resnet101.indoor") == str(pt)
+    cached = _hub_cache_entry(tmp_path / "hf", "dac_resnet101_indoor.pt", pt)
+    assert official.resolve_file("dac_resnet101.indoor") == str(cached)
+    with pytest.raises(WeightsNotCachedError, match="dac_resnet101_indoor.json"):
+        official.resolve_file("dac_resnet101.indoor", kind="config")
+
+
+def test_model_name_missing_from_the_authors_test_config(r101_checkpoint, tmp_path):
+    """configs/test/*.json carry no model_name: read it from the keys, or take model_name=."""
+    pt, _ = r101_checkpoint
+    raw = official.official_config_dict("dac_resnet101.indoor")
+    del raw["model_name"]
+    raw.pop("cano_sz")
+    raw["data"] = {"cano_sz": [1400, 1400], "train_crop": [500, 700], "fwd_sz": [500, 750]}  # as configs/test has
+    with pytest.warns(official.ModelNameInferredWarning, match="chose IDiscERP from the checkpoint's keys"):
+        model, cfg, meta = official.load_official(pt, raw)
+    assert cfg.head == "idisc_erp" and meta["official_model"] == "IDiscERP"
+    assert meta["model_name_source"] == "checkpoint keys" and cfg.erp_height == 1400 and cfg.patch_size == (500, 700)
+    with pytest.raises(OfficialCheckpointError, match="IDisc head"):  # the wrong class, chosen by hand
+        official.load_official(pt, raw, model_name="IDisc")
+    with pytest.raises(OfficialCheckpointError, match="model_name='IDiscERP'"):  # config alone cannot say
+        official.config_from_official(raw)
+    cfg2, meta2 = official.config_from_official(raw, model_name="IDisc")
+    assert cfg2.head == "idisc" and meta2["model_name_source"] == "model_name argument"
+    sd_planar = {"afp.mu_1": torch.zeros(1, 32, 128), "afp.cross_attn_1_d1.to_q.weight": torch.zeros(128, 128)}
+    assert official.infer_model_name(sd_planar) == "IDisc"
+    assert official.infer_model_name({"pixel_encoder.conv1.weight": torch.zeros(1)}) is None
 
 
 # -- config reader -------------------------------------------------------------------------------------
@@ -612,7 +649,7 @@ def test_config_reader_maps_every_setting_and_rejects_bad_ones(tmp_path):
             official.config_from_official(d)
 
     bad(lambda d: d.update(model_name="CNNDepth"), "CNNDepth")
-    bad(lambda d: d.pop("model_name"), "model_name")
+    bad(lambda d: d.pop("model_name"), "no top-level 'model_name'")
     bad(lambda d: d["model"]["pixel_encoder"].update(name="dinov2_vitl14"), "dinov2_vitl14")
     bad(lambda d: d["model"]["afp"].pop("num_latents"), "afp.num_latents|num_latents")
     bad(lambda d: d["model"]["isd"].update(num_resolutions=2), "num_resolutions")

@@ -7,12 +7,11 @@ import math
 import os
 import warnings
 from collections import OrderedDict
-from pathlib import Path
 from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from ..checkpoint import CheckpointError, PathLike, load_model
+from ..checkpoint import PathLike
 from .images import as_camera, image_tensor
 from .plan import InferencePlan, forward_ratio
 
@@ -110,8 +109,9 @@ class DepthAnyCamera:
 
     Args:
         model_or_checkpoint: a model (``nn.Module`` with a :class:`~dac_models.DACConfig` as
-            ``.config``, e.g. ``create_model("dac_tiny")``), a checkpoint path (see
-            :func:`load_model`), or ``"default"`` (the shipped model).
+            ``.config``, e.g. ``create_model("dac_tiny")``), or anything :func:`dac_models.load`
+            takes: ``"default"`` (the shipped model), a released name (``"dac_resnet101.indoor"``,
+            downloaded on first use), a checkpoint directory or file, an official ``.pt``.
         config: the :class:`~dac_models.DACConfig` of a model that has none.
         device: Torch device (default: CUDA when available, else CPU).
         precision: ``"fp32"``, ``"bf16"`` or ``"fp16"`` (autocast around the network only).
@@ -158,19 +158,15 @@ class DepthAnyCamera:
             model = model_or_checkpoint
             self.source = f"<{type(model).__name__}>"
         elif isinstance(model_or_checkpoint, (str, os.PathLike)):
-            spec = os.fspath(model_or_checkpoint)
-            if spec == "default":
-                model = load_model(spec, ema=ema)
-            elif Path(spec).is_file() and Path(spec).suffix in (".pt", ".pth"):
-                model = self._official(spec)
-            elif Path(spec).exists():
-                model = load_model(spec, ema=ema)
-            else:
-                model = self._named(spec)
-            self.source = spec
+            from ..loading import load
+
+            self.source = os.fspath(model_or_checkpoint)
+            model = load(self.source, ema=ema, device=self.device)
         else:
-            raise TypeError("model_or_checkpoint must be an nn.Module, a checkpoint path or 'default', got "
-                            f"{type(model_or_checkpoint).__name__}")
+            raise TypeError("model_or_checkpoint must be an nn.Module, a checkpoint path, a released name or "
+                            f"'default', got {type(model_or_checkpoint).__name__}")
+        #: what was loaded (files, hub revision, checksums): a :class:`dac_models.loading.LoadInfo` or ``None``
+        self.load_info = getattr(model, "load_info", None)
         cfg = config if config is not None else getattr(model, "config", None)
         if not isinstance(cfg, DACConfig):
             raise TypeError("the model has no DACConfig: pass config=DACConfig(...) (erp_height, patch_size, "
@@ -194,31 +190,6 @@ class DepthAnyCamera:
         self._plans: OrderedDict[Any, InferencePlan] = OrderedDict()
         self._rays: OrderedDict[Any, Tuple[np.ndarray, np.ndarray]] = OrderedDict()
 
-    @staticmethod
-    def _official(spec: str) -> Any:
-        """A released DAC checkpoint (``.pt`` or pretrained name) through :mod:`dac_models.official`."""
-        from .. import official
-
-        model, _, _ = official.load_official(spec)
-        return model
-
-    @classmethod
-    def _named(cls, spec: str) -> Any:
-        """A released pretrained name (``dac_resnet101.indoor``), else a clear error."""
-        try:
-            from .. import official
-        except ImportError:  # pragma: no cover - official.py ships with the package
-            official = None  # type: ignore[assignment]
-        if official is not None and spec in official.list_pretrained():
-            return cls._official(spec)
-        from .. import list_models
-
-        hint = ""
-        if spec in list_models():
-            hint = (f" ({spec!r} is a model config name: for an untrained model pass "
-                    f"dac_models.create_model({spec!r}); for trained weights pass a checkpoint)")
-        raise CheckpointError(f"checkpoint {spec!r} does not exist{hint}")
-
     @classmethod
     def default(cls, **kwargs: Any) -> DepthAnyCamera:
         """The shipped default model (``dac_models/weights/dac_small_synthetic.safetensors``).
@@ -231,7 +202,7 @@ class DepthAnyCamera:
 
     @classmethod
     def from_checkpoint(cls, path: PathLike, **kwargs: Any) -> DepthAnyCamera:
-        """A predictor for a checkpoint (see :func:`load_model`)."""
+        """A predictor for a checkpoint (see :func:`dac_models.load`)."""
         return cls(os.fspath(path), **kwargs)
 
     # -------------------------------------------------------------- planning
