@@ -155,9 +155,8 @@ class Registry:
         if not (callable(config) or isinstance(config, dict) or hasattr(config, "to_dict")):
             raise RegistryError(f"model config for {name!r} must be a DACConfig, a dict or a callable")
         if pretrained is not None:
-            from .pretrained import PretrainedCfg
-
-            if not isinstance(pretrained, PretrainedCfg):
+            # duck-typed (a PretrainedCfg): the registry imports nothing of the packages it serves
+            if not all(hasattr(pretrained, a) for a in ("name", "files", "hf_hub_id", "revision", "format")):
                 raise RegistryError(f"pretrained for {name!r} must be a dac_models.pretrained.PretrainedCfg, "
                                     f"got {type(pretrained).__name__}")
             if pretrained.name != name:
