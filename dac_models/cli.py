@@ -57,6 +57,8 @@ def _predictor(args: argparse.Namespace) -> Any:
     from .infer import DepthAnyCamera
 
     kw = dict(device=args.device, precision=args.precision)
+    if getattr(args, "resolution", None) is not None:
+        kw["resolution"] = args.resolution
     if getattr(args, "random_init", None):
         import torch
 
@@ -363,6 +365,15 @@ def _passthrough(name: str, argv: Sequence[str]) -> int:
 
 
 # ------------------------------------------------------------------- parser
+def _resolution_arg(text: str) -> Any:
+    from .resolution import parse_resolution
+
+    try:
+        return parse_resolution(text)
+    except ValueError as exc:
+        raise argparse.ArgumentTypeError(str(exc)) from None
+
+
 def _add_model_args(p: argparse.ArgumentParser, random_help: str) -> None:
     p.add_argument("--weights", default="default",
                    help="'default' (shipped model), a released name (dac models --pretrained; downloaded on first "
@@ -387,6 +398,9 @@ def build_parser() -> argparse.ArgumentParser:
     _add_model_args(p, "use an untrained randomly initialised model (default dac_tiny) -- for testing only")
     p.add_argument("--pitch-deg", type=float, default=0.0, help="camera pitch up, degrees")
     p.add_argument("--roll-deg", type=float, default=0.0, help="camera roll, degrees")
+    p.add_argument("--resolution", type=_resolution_arg, default="train", metavar="RULE",
+                   help="test resolution: train (default), paper (the paper's rule), area, canonical, or a "
+                        "ratio in (0, 1] (see dac_models.infer.forward_ratio)")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="output directory")
     p.add_argument("--png-scale", type=float, default=1000.0, help="PNG units per metre (1000: millimetres)")
     p.add_argument("--png-kind", choices=("range", "z"), default="range", help="depth stored in the PNG")

@@ -4,12 +4,13 @@ from __future__ import annotations
 
 import dataclasses
 import math
-from typing import Any, Tuple
+from typing import Any, Optional, Tuple
 
 __all__ = ["forward_ratio", "InferencePlan"]
 
 
-def forward_ratio(canonical_hw: Tuple[int, int], train_hw: Tuple[int, int], rule: Any = "train") -> float:
+def forward_ratio(canonical_hw: Tuple[int, int], train_hw: Tuple[int, int], rule: Any = "train",
+                  image_hw: Optional[Tuple[int, int]] = None) -> float:
     """The test-resolution factor ``r``: forward ERP height / canonical ERP height.
 
     Args:
@@ -18,7 +19,10 @@ def forward_ratio(canonical_hw: Tuple[int, int], train_hw: Tuple[int, int], rule
         rule: ``"train"`` (default) -- ``r = min(1, min(train_hw) / min(canonical_hw))``: the
             patch's shorter side becomes the training patch's shorter side, never upsampled;
             ``"area"`` -- ``r = min(1, sqrt(area_train / area_patch))``; ``"canonical"`` -- ``r = 1``;
+            ``"paper"`` -- the paper's test-resolution rule on the input image
+            (:func:`dac_models.resolution.paper_forward_ratio`; needs ``image_hw``);
             a number in ``(0, 1]`` -- that ratio.
+        image_hw: ``(H, W)`` of the input image (the ``"paper"`` rule only).
 
     Returns:
         ``r`` in ``(0, 1]``.
@@ -40,7 +44,12 @@ def forward_ratio(canonical_hw: Tuple[int, int], train_hw: Tuple[int, int], rule
             return min(1.0, math.sqrt((ht * wt) / (hc * wc)))
         if rule == "canonical":
             return 1.0
-        raise ValueError(f"resolution must be 'train', 'area', 'canonical' or a ratio in (0, 1], got {rule!r}")
+        if rule == "paper":
+            from ..resolution import paper_forward_ratio
+
+            return paper_forward_ratio((hc, wc), image_hw if image_hw is not None else (hc, wc), (ht, wt))
+        raise ValueError(f"resolution must be 'train', 'area', 'canonical', 'paper' or a ratio in (0, 1], "
+                         f"got {rule!r}")
     if isinstance(rule, bool) or not isinstance(rule, (int, float)):
         raise TypeError(f"resolution must be a rule name or a number, got {rule!r}")
     r = float(rule)

@@ -227,7 +227,8 @@ class DepthAnyCamera:
             canon = patch_for_camera(camera, erp_height=hc_erp, pitch=pitch, roll=roll)
         except ValueError as exc:
             raise ValueError(f"cannot build an ERP patch for {camera!r}: {exc}") from exc
-        r = forward_ratio((canon.height, canon.width), self.config.patch_size, self.resolution)
+        r = forward_ratio((canon.height, canon.width), self.config.patch_size, self.resolution,
+                          image_hw=(camera.height, camera.width))
         hf_erp = max(1, int(round(r * hc_erp)))
         patch = patch_for_camera(camera, erp_height=hf_erp, pitch=pitch, roll=roll)
         if min(patch.height, patch.width) < self.min_patch:
