@@ -29,7 +29,7 @@ from dac_models.data.datasets import (
     LyftDataset,
     TaskonomyDataset,
 )
-from dac_models.data.datasets.base import DatasetAdapter
+from dac_models.data.datasets.base import DatasetAdapter, MissingFilesWarning
 from dac_models.data.render import render_view
 
 
@@ -129,6 +129,81 @@ def test_hypersim_rectangular_fov_and_split_file(tmp_path):
         assert s.pitch == pytest.approx(-0.1, abs=1e-12)
 
 
+def _floor_view(root: Path, pitch_down: float, height: float, n: int = 33, fov: float = 1.2, heading: float = 0.7):
+    """An Omnidata view of an infinite floor, rendered from explicit camera axes (not our rotation code).
+
+    A Blender camera at identity looks straight down (-z); ``ex = pi/2`` makes it level and
+    ``ex = pi/2 - p`` tilts its view down by ``p``; ``ez`` turns the heading about the world z
+    axis.  Here the camera's axes are written down directly in the z-up world: forward is the
+    heading ``(-sin ez, cos ez)`` tilted down by ``p``, right is horizontal, image-down is
+    ``forward x right``.  Each pixel's depth is the range to the floor ``z = 0`` from
+    ``height`` metres, 0 where the ray misses it (above the horizon).
+    """
+    f = (n / 2) / math.tan(fov / 2)
+    c = (n - 1) / 2
+    fwd = np.array([-math.sin(heading) * math.cos(pitch_down), math.cos(heading) * math.cos(pitch_down),
+                    -math.sin(pitch_down)])
+    right = np.array([math.cos(heading), math.sin(heading), 0.0])
+    down = np.cross(fwd, right)
+    v, u = np.mgrid[0:n, 0:n].astype(np.float64)
+    rays = ((u - c) / f)[..., None] * right + ((v - c) / f)[..., None] * down + fwd
+    rays /= np.linalg.norm(rays, axis=-1, keepdims=True)
+    with np.errstate(divide="ignore"):
+        rng = np.where(rays[..., 2] < -1e-9, height / -rays[..., 2], 0.0)
+    raw = np.where((rng > 0) & (rng < 120), np.rint(rng * 512), 0).astype(np.uint16)
+    info = {"camera_rotation_final": [math.pi / 2 - pitch_down, 0.0, heading], "field_of_view_rads": fov,
+            "resolution": n, "camera_location": [0.0, 0.0, height]}
+    stem = "point_0_view_0_domain_"
+    _write_rgb(root / "rgb" / "taskonomy" / "b" / f"{stem}rgb.png", np.zeros((n, n, 3), np.uint8))
+    _write_u16(root / "depth_euclidean" / "taskonomy" / "b" / f"{stem}depth_euclidean.png", raw)
+    _write_json(root / "point_info" / "taskonomy" / "b" / f"{stem}point_info.json", info)
+    return raw, v
+
+
+def test_omnidata_pitch_sign_on_a_camera_looking_down(tmp_path):
+    p, h = 0.3, 1.5
+    raw, v = _floor_view(tmp_path, p, h)
+    s = TaskonomyDataset(tmp_path)[0]
+    # looking down: pitch (upward) is negative; the patch centre sits at latitude -pitch = +p, below
+    # the horizon (latitude positive downward) -- exactly DAC's patch latitude -(ex - pi/2)
+    ex = math.pi / 2 - p
+    assert s.pitch == pytest.approx(-p, abs=1e-12) and s.roll == pytest.approx(0.0, abs=1e-12)
+    assert -s.pitch == pytest.approx(-(ex - math.pi / 2), abs=1e-12)
+    patch = camgeo.patch_for_camera(s.camera, erp_height=140, pitch=s.pitch)
+    _, lat = patch.lonlat_grid()
+    assert float(np.asarray(lat)[patch.height // 2, patch.width // 2]) == pytest.approx(p, abs=math.pi / 140)
+    # the floor seen through our rotation is level at y = +h (gravity frame, y down) everywhere
+    rays, ok = s.camera.rays()
+    pts = np.asarray(rays)[s.valid] * s.depth[s.valid][:, None]
+    y = pts @ np.asarray(s.R_gravity_from_cam)[1]
+    assert s.valid.sum() > 0.5 * s.valid.size
+    np.testing.assert_allclose(y, h, atol=3e-3)
+    # the optical axis meets the floor at h / sin(p); rows above the horizon see no floor
+    assert s.depth[16, 16] == pytest.approx(h / math.sin(p), abs=1 / 512)
+    f = 16.5 / math.tan(0.6)
+    horizon = 16 - f * math.tan(p)
+    assert not s.valid[v < horizon - 1].any() and s.valid[v > horizon + 1].all()
+    # the opposite sign would tilt that floor by 2p: the points then are not level
+    R_flip = np.asarray(s.R_gravity_from_cam).copy()
+    Rx = camgeo.rotation_from_pitch_roll(2 * p, 0.0)
+    y_flip = pts @ (np.asarray(R_flip) @ np.asarray(Rx).T)[1]
+    assert np.ptp(y_flip) > 0.5
+
+
+def test_omnidata_missing_files_are_counted(tmp_path):
+    info = {"camera_rotation_final": [1.5, 0.0, 0.0], "field_of_view_rads": 1.0, "resolution": 4}
+    _omnidata_fixture(tmp_path, "taskonomy", "a", 4, 4, info, "point_info")
+    _omnidata_fixture(tmp_path, "taskonomy", "b", 4, 4, info, "point_info")
+    _omnidata_fixture(tmp_path, "taskonomy", "c", 4, 4, info, "point_info")
+    next((tmp_path / "point_info" / "taskonomy" / "b").glob("*.json")).unlink()
+    next((tmp_path / "depth_euclidean" / "taskonomy" / "c").glob("*.png")).unlink()
+    with pytest.warns(MissingFilesWarning, match=r"2 of 3 views.*point_info.*and 1 more"):
+        ds = TaskonomyDataset(tmp_path)
+    assert len(ds) == 1 and "/a/" in ds[0].meta["image_path"]
+    with pytest.raises(DatasetNotFoundError, match=r"2 of 3 views.*strict"):
+        TaskonomyDataset(tmp_path, strict=True)
+
+
 def test_omnidata_errors_name_the_path(tmp_path):
     missing = tmp_path / "nope"
     with pytest.raises(DatasetNotFoundError, match="nope") as ei:
@@ -216,6 +291,59 @@ def test_lyft_layout_prefixed_keys_and_npz(tmp_path):
     assert s1.camera.cx == 2.5 and s0.depth_kind == "z"
 
 
+def _driving_view(root: Path, rel_rgb: str, rel_depth: str, rng, h=4, w=6):
+    _write_rgb(root / rel_rgb, _rgb(rng, h, w))
+    _write_u16(root / rel_depth, rng.integers(1, 5000, size=(h, w)).astype(np.uint16))
+
+
+def test_ddad_intrinsics_where_dac_ships_them(tmp_path):
+    # DAC keeps ddad_intrinsics.json and the split files in its repository's splits/ddad/,
+    # next to datasets/ddad/: depth_any_camera/{datasets/ddad, splits/ddad}
+    rng = np.random.default_rng(3)
+    root = tmp_path / "depth_any_camera" / "datasets" / "ddad"
+    splits = tmp_path / "depth_any_camera" / "splits" / "ddad"
+    K = [[6.0, 0.0, 3.0], [0.0, 6.0, 2.0], [0.0, 0.0, 1.0]]
+    rels = [f"000150/rgb/CAMERA_0{c}/15616458249936530.png" for c in (1, 5, 6)]
+    for r in rels[:2]:
+        _driving_view(root, r, r.replace("/rgb/", "/depth/"), rng)
+    _write_json(splits / "ddad_intrinsics.json", {r: K for r in rels})
+    splits.mkdir(parents=True, exist_ok=True)
+    (splits / "ddad_val.txt").write_text("".join(f"{r} {r.replace('/rgb/', '/depth/')}\n" for r in rels))
+    with pytest.warns(MissingFilesWarning, match=r"1 of 3 views.*CAMERA_06"):
+        ds = DDADDataset(root, split=splits / "ddad_val.txt")
+    assert len(ds) == 2 and ds.intrinsics_path == splits / "ddad_intrinsics.json"
+    assert ds[1].camera.cx == 3.0
+    with pytest.raises(DatasetNotFoundError, match="CAMERA_06"):
+        DDADDataset(root, split=splits / "ddad_val.txt", strict=True)
+    # also found under <root>/splits/ddad/
+    (root / "splits" / "ddad").mkdir(parents=True)
+    (splits / "ddad_intrinsics.json").rename(root / "splits" / "ddad" / "ddad_intrinsics.json")
+    assert len(DDADDataset(root)) == 2
+
+
+def test_lyft_released_train_and_val_layouts(tmp_path):
+    # generate_json_train.py writes rgb/ + depth/, generate_json_val.py rgb_val/ + depth_val/;
+    # lyft_val.txt lines are "rgb_val/rgb_0_0.png depth_val/depth_0_0.png"
+    rng = np.random.default_rng(4)
+    root = tmp_path / "datasets" / "lyft"
+    K = [[5.0, 0.0, 2.5], [0.0, 5.0, 1.5], [0.0, 0.0, 1.0]]
+    _driving_view(root, "rgb/rgb_0_0.png", "depth/depth_0_0.png", rng)
+    _driving_view(root, "rgb_val/rgb_0_0.png", "depth_val/depth_0_0.png", rng)
+    _driving_view(root, "rgb_val/rgb_1_3.png", "depth_val/depth_1_3.png", rng)
+    K_val = [[4.0, 0.0, 2.0], [0.0, 4.0, 1.0], [0.0, 0.0, 1.0]]
+    _write_json(tmp_path / "splits" / "lyft" / "lyft_intrinsics.json",
+                {"rgb/rgb_0_0.png": K, "rgb_val/rgb_0_0.png": K_val, "rgb_val/rgb_1_3.png": K_val})
+    ds = LyftDataset(root)
+    assert [r[1].as_posix() for r in ds.records] == ["depth/depth_0_0.png", "depth_val/depth_0_0.png",
+                                                     "depth_val/depth_1_3.png"]
+    assert ds[0].camera.fx == 5.0 and ds[1].camera.fx == 4.0  # rgb/ and rgb_val/ keys never mix
+    split = tmp_path / "splits" / "lyft" / "lyft_val.txt"
+    split.write_text("rgb_val/rgb_0_0.png depth_val/depth_0_0.png\nrgb_val/rgb_9_9.png depth_val/depth_9_9.png\n")
+    with pytest.warns(MissingFilesWarning, match="1 of 2 views"):
+        val = LyftDataset(root, split=split)
+    assert len(val) == 1 and val[0].meta["depth_path"].endswith("depth_val/depth_0_0.png")
+
+
 def test_driving_errors(tmp_path):
     with pytest.raises(DatasetNotFoundError, match="ddad_intrinsics.json"):
         DDADDataset(tmp_path)
@@ -291,19 +419,26 @@ def test_camgeo_folder_errors(tmp_path):
         CamgeoFolderDataset(tmp_path)
     _write_json(tmp_path / "dataset.json", {"format": "camgeo-folder", "depth_kind": "range"})
     _write_rgb(tmp_path / "images" / "a.png", np.zeros((2, 3, 3), np.uint8))
-    ds = CamgeoFolderDataset(tmp_path)
-    with pytest.raises(DatasetNotFoundError, match="no depth"):
-        ds[0]
+    # a view without depth is skipped (counted in a warning); none left is an error
+    with pytest.warns(MissingFilesWarning, match=r"1 of 1 views.*depth"), \
+            pytest.raises(DatasetNotFoundError, match="no view"):
+        CamgeoFolderDataset(tmp_path)
+    with pytest.raises(DatasetNotFoundError, match=r"depth.*strict=True"):
+        CamgeoFolderDataset(tmp_path, strict=True)
     (tmp_path / "depth").mkdir()
     np.save(tmp_path / "depth" / "a.npy", np.ones((2, 3), np.float32))
     with pytest.raises(DatasetNotFoundError, match="cameras"):
-        ds[0]
+        CamgeoFolderDataset(tmp_path, strict=True)
     _write_json(tmp_path / "cameras" / "a.json", {"model": "pinhole", "width": 3})
+    ds = CamgeoFolderDataset(tmp_path, strict=True)
     with pytest.raises(DatasetFormatError, match="a.json"):
         ds[0]
     cam = camgeo.Pinhole(width=4, height=2, fx=2, fy=2, cx=1, cy=0.5)
     _write_json(tmp_path / "cameras" / "a.json", cam.to_dict())
     with pytest.raises(DatasetFormatError, match="4x2"):
+        ds[0]
+    (tmp_path / "depth" / "a.npy").unlink()  # removed after indexing: a clear error when read
+    with pytest.raises(DatasetNotFoundError, match="no depth"):
         ds[0]
 
 

@@ -11,6 +11,7 @@ import pytest
 
 import camgeo
 from dac_models.data import DatasetNotFoundError, create_dataset, list_datasets
+from dac_models.data.datasets.base import MissingFilesWarning
 from dac_models.data.io import write_png16, write_rgb
 from dac_models.data.testsets import (
     KITTI360_CAMERAS,
@@ -194,7 +195,8 @@ def _write_kitti360(root: Path, h, w):
 
 def test_kitti360_layout_builtin_mei(tmp_path):
     _write_kitti360(tmp_path, 1400, 1400)
-    ds = create_dataset("kitti360", tmp_path)
+    with pytest.warns(MissingFilesWarning, match=r"1 of 3 views.*0000000020"):  # the frame without lidar
+        ds = create_dataset("kitti360", tmp_path)
     assert isinstance(ds, KITTI360Dataset) and len(ds) == 2
     s02, s03 = ds[0], ds[1]
     assert s02.camera.model == "mei" and s02.depth_kind == "range" and s02.depth_cap == 80.0
@@ -261,7 +263,8 @@ def _write_kitti(root: Path, h=60, w=200):
 
 def test_kitti_layout_intrinsics_and_crop(tmp_path):
     _write_kitti(tmp_path)
-    ds = create_dataset("kitti", tmp_path)
+    with pytest.warns(MissingFilesWarning, match=r"1 of 3 views.*groundtruth/image_02/0000000070"):
+        ds = create_dataset("kitti", tmp_path)
     assert isinstance(ds, KITTIDataset) and len(ds) == 2
     a, b = ds[0], ds[1]
     assert a.depth_kind == "z" and a.depth_cap == 80.0
@@ -276,9 +279,10 @@ def test_kitti_layout_intrinsics_and_crop(tmp_path):
     cols = np.flatnonzero(em.any(0))
     assert (rows[0], rows[-1] + 1) == (int(0.40810811 * 60), int(0.99189189 * 60))
     assert (cols[0], cols[-1] + 1) == (int(0.03594771 * 200), int(0.96405229 * 200))
-    eig = KITTIDataset(tmp_path, crop="eigen")[0].meta["eval_mask"]
-    assert np.flatnonzero(eig.any(1))[0] == int(0.3324324 * 60)
-    assert "eval_mask" not in KITTIDataset(tmp_path, crop=None)[0].meta
+    with pytest.warns(MissingFilesWarning):
+        eig = KITTIDataset(tmp_path, crop="eigen")[0].meta["eval_mask"]
+        assert np.flatnonzero(eig.any(1))[0] == int(0.3324324 * 60)
+        assert "eval_mask" not in KITTIDataset(tmp_path, crop=None)[0].meta
 
 
 def test_crop_mask_validation():
@@ -296,3 +300,49 @@ def test_depth_npy_sibling_is_accepted(tmp_path):
     np.save(tmp_path / "bathroom/sync_depth_00001.npy", np.full((480, 640), 3.0, np.float32))
     s = NYUv2Dataset(tmp_path)[0]
     np.testing.assert_allclose(s.depth, 3.0)
+
+
+# ------------------------------------------------------------ missing files
+def _one_view_each(root: Path, name: str):
+    """A view of ``name`` in its layout, its split line, and a split line whose depth file is absent."""
+    if name in ("matterport3d", "gv2"):
+        _write_pano3d(root, scenes=("s",))
+        good = "s/0_spherical_1_emission_center_0.png s/0_spherical_1_depth_center_0.exr"
+        bad = "s/1_spherical_1_emission_center_0.png s/7_spherical_1_depth_center_0.exr"
+    elif name == "scannetpp":
+        _write_scannetpp(root)
+        d = "data/1f7cbbdde1/dslr"
+        good = f"{d}/resized_images/DSC00001.JPG {d}/render_depth/DSC00001.png"
+        bad = f"{d}/resized_images/DSC00002.JPG {d}/render_depth/DSC00009.png"
+    elif name == "kitti360":
+        _write_kitti360(root, 24, 24)
+        good = ("data_2d_raw_subset/2013_05_28_drive_0000_sync/image_02/data_rgb/0000000010.png "
+                "proj_depth/2013_05_28_drive_0000_sync/image_02/0000000010.png")
+        bad = good.replace("0000000010", "0000000020")
+    elif name == "nyu":
+        write_rgb(root / "bathroom/rgb_00045.jpg", _rgb(480, 640))
+        write_png16(root / "bathroom/sync_depth_00045.png", np.full((480, 640), 2500, np.uint16))
+        good = "bathroom/rgb_00045.jpg bathroom/sync_depth_00045.png 518.8579"
+        bad = "bathroom/rgb_00046.jpg bathroom/sync_depth_00046.png 518.8579"
+    else:
+        _write_kitti(root)
+        good = ("2011_09_26/2011_09_26_drive_0002_sync/image_02/data/0000000069.png "
+                "2011_09_26_drive_0002_sync/proj_depth/groundtruth/image_02/0000000069.png 721.5377")
+        bad = good.replace("0000000069", "0000000070")
+    return good, bad
+
+
+@pytest.mark.parametrize("name", TEST_SETS)
+def test_missing_files_are_skipped_counted_or_strict(tmp_path, name):
+    good, bad = _one_view_each(tmp_path, name)
+    split = tmp_path / "split.txt"
+    split.write_text(f"{bad}\n{good}\n{bad}\n", encoding="utf-8")
+    with pytest.warns(MissingFilesWarning, match=r"2 of 3 views have missing files .*and 1 more"):
+        ds = create_dataset(name, tmp_path, split=split)
+    assert len(ds) == 1
+    assert ds[0].meta["depth_path"].endswith(good.split()[1])
+    with pytest.raises(DatasetNotFoundError, match=r"2 of 3 views.*strict=True"):
+        create_dataset(name, tmp_path, split=split, strict=True)
+    split.write_text(f"{bad}\n", encoding="utf-8")
+    with pytest.warns(MissingFilesWarning), pytest.raises(DatasetNotFoundError, match="no views"):
+        create_dataset(name, tmp_path, split=split)

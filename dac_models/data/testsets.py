@@ -79,7 +79,13 @@ import numpy as np
 
 import camgeo
 
-from .datasets.base import DatasetAdapter, read_split_file, register_dataset
+from .datasets.base import (
+    DatasetAdapter,
+    drop_missing,
+    existing_depth_file,
+    read_split_file,
+    register_dataset,
+)
 from .exr import read_exr, write_exr
 from .io import (
     DatasetFormatError,
@@ -114,14 +120,10 @@ TEST_SETS = ("matterport3d", "gv2", "scannetpp", "kitti360", "nyu", "kitti")
 def _read_depth(path: Path, scale: Optional[float]) -> np.ndarray:
     """Depth in metres from EXR / PNG (divided by ``scale``) / NPY / NPZ; a missing file
     may be replaced by a ``.npy`` / ``.npz`` of the same stem."""
-    if not path.is_file():
-        for ext in (".npy", ".npz"):
-            alt = path.with_suffix(ext)
-            if alt.is_file():
-                path = alt
-                break
-        else:
-            raise DatasetNotFoundError(f"depth file {str(path)!r} does not exist")
+    found = existing_depth_file(path)
+    if found is None:
+        raise DatasetNotFoundError(f"depth file {str(path)!r} does not exist")
+    path = found
     if path.suffix.lower() == ".exr":
         return read_exr(path)
     return read_depth_array(path, scale=scale)
@@ -162,8 +164,9 @@ def crop_mask(height: int, width: int, crop: Optional[str]) -> Optional[np.ndarr
 class _TestSet(DatasetAdapter):
     """Shared constructor: root, optional split file, cap override."""
 
-    def _init_common(self, root: Any, depth_cap: Optional[float]) -> None:
+    def _init_common(self, root: Any, depth_cap: Optional[float], strict: bool = False) -> None:
         self.root = require_dir(root, f"{type(self).__name__} root")
+        self.strict = bool(strict)
         self.cap = float(depth_cap) if depth_cap is not None else float(self.depth_cap)
         if not (math.isfinite(self.cap) and self.cap > 0):
             raise ValueError(f"depth_cap must be finite and > 0, got {depth_cap}")
@@ -177,9 +180,19 @@ class _TestSet(DatasetAdapter):
             recs = [(Path(r[0].lstrip("/")), Path(r[1].lstrip("/"))) for r in rows]
         else:
             recs = discover()
+        recs = drop_missing(type(self).__name__, recs, self._missing, self.strict)
         if not recs:
             raise DatasetNotFoundError(f"{type(self).__name__}: no views found under {str(self.root)!r}")
         return recs
+
+    def _missing(self, record: Tuple[Path, Path]) -> Optional[str]:
+        """The first missing file of a view (RGB, then depth or its ``.npy`` / ``.npz`` sibling)."""
+        rgb, dep = self.root / record[0], self.root / record[1]
+        if not rgb.is_file():
+            return str(rgb)
+        if existing_depth_file(dep) is None:
+            return str(dep)
+        return None
 
     def _finish(self, image: np.ndarray, depth: np.ndarray, kind: str, camera: Any, rgb: Path, dpath: Path,
                 R: Optional[np.ndarray] = None, crop: Optional[np.ndarray] = None,
@@ -209,12 +222,14 @@ class Pano3DDataset(_TestSet):
         root: dataset root (``<scene>/<n>_..._emission_...png`` below it).
         split: optional DAC split file (``m3d_test.txt`` / ``gv2_test.txt``).
         depth_cap: cap override (DAC: 80 m).
+        strict: raise when a view has a missing file (default: skip it; a warning counts them).
     """
 
     depth_cap: ClassVar[float] = 80.0
 
-    def __init__(self, root: Any, split: Optional[Any] = None, depth_cap: Optional[float] = None) -> None:
-        self._init_common(root, depth_cap)
+    def __init__(self, root: Any, split: Optional[Any] = None, depth_cap: Optional[float] = None,
+                 strict: bool = False) -> None:
+        self._init_common(root, depth_cap, strict)
         self.records = self._records(split, self._discover)
 
     @staticmethod
@@ -281,14 +296,15 @@ class ScanNetPPDataset(_TestSet):
         split: optional DAC split file (``scannetpp_tiny_test_easy.txt``).
         depth_scale: PNG units per metre (1000).
         depth_cap: cap override (DAC: 40 m).
+        strict: raise when a view has a missing file (default: skip it; a warning counts them).
     """
 
     name = "scannetpp"
     depth_cap: ClassVar[float] = 40.0
 
     def __init__(self, root: Any, split: Optional[Any] = None, depth_scale: float = 1000.0,
-                 depth_cap: Optional[float] = None) -> None:
-        self._init_common(root, depth_cap)
+                 depth_cap: Optional[float] = None, strict: bool = False) -> None:
+        self._init_common(root, depth_cap, strict)
         if not depth_scale > 0:
             raise ValueError(f"depth_scale must be > 0, got {depth_scale}")
         self.depth_scale = float(depth_scale)
@@ -372,14 +388,16 @@ class KITTI360Dataset(_TestSet):
         depth_scale: PNG units per metre (256).
         depth_kind: what the depth PNGs hold; DAC's are lidar *range* (``"range"``).
         depth_cap: cap override (DAC: 80 m).
+        strict: raise when a view has a missing file (default: skip it; a warning counts them).
     """
 
     name = "kitti360"
     depth_cap: ClassVar[float] = 80.0
 
     def __init__(self, root: Any, split: Optional[Any] = None, cameras: Optional[Mapping[str, Any]] = None,
-                 depth_scale: float = 256.0, depth_kind: str = "range", depth_cap: Optional[float] = None) -> None:
-        self._init_common(root, depth_cap)
+                 depth_scale: float = 256.0, depth_kind: str = "range", depth_cap: Optional[float] = None,
+                 strict: bool = False) -> None:
+        self._init_common(root, depth_cap, strict)
         if depth_kind not in ("range", "z"):
             raise ValueError(f"depth_kind must be 'range' or 'z', got {depth_kind!r}")
         if not depth_scale > 0:
@@ -394,9 +412,7 @@ class KITTI360Dataset(_TestSet):
         for p in sorted(self.root.glob("data_2d_raw*/*/image_0[23]/data_rgb/*.png")):
             rel = p.relative_to(self.root)
             drive, cam = rel.parts[1], rel.parts[2]
-            dep = Path("proj_depth", drive, cam, p.name)
-            if (self.root / dep).is_file() or (self.root / dep).with_suffix(".npy").is_file():
-                out.append((rel, dep))
+            out.append((rel, Path("proj_depth", drive, cam, p.name)))
         return out
 
     def load(self, record: Tuple[Path, Path]) -> Sample:
@@ -429,14 +445,15 @@ class NYUv2Dataset(_TestSet):
         crop: ``"eigen"`` (default) or ``None``.
         depth_scale: PNG units per metre (1000).
         depth_cap: cap override (DAC: 10 m).
+        strict: raise when a view has a missing file (default: skip it; a warning counts them).
     """
 
     name = "nyu"
     depth_cap: ClassVar[float] = 10.0
 
     def __init__(self, root: Any, split: Optional[Any] = None, crop: Optional[str] = "eigen",
-                 depth_scale: float = 1000.0, depth_cap: Optional[float] = None) -> None:
-        self._init_common(root, depth_cap)
+                 depth_scale: float = 1000.0, depth_cap: Optional[float] = None, strict: bool = False) -> None:
+        self._init_common(root, depth_cap, strict)
         if crop not in ("eigen", None):
             raise ValueError(f"crop must be 'eigen' or None, got {crop!r}")
         self.crop = crop
@@ -500,14 +517,15 @@ class KITTIDataset(_TestSet):
         crop: ``"garg"`` (default, DAC's R101 config), ``"eigen"`` or ``None``.
         depth_scale: PNG units per metre (256).
         depth_cap: cap override (DAC: 80 m).
+        strict: raise when a view has a missing file (default: skip it; a warning counts them).
     """
 
     name = "kitti"
     depth_cap: ClassVar[float] = 80.0
 
     def __init__(self, root: Any, split: Optional[Any] = None, crop: Optional[str] = "garg",
-                 depth_scale: float = 256.0, depth_cap: Optional[float] = None) -> None:
-        self._init_common(root, depth_cap)
+                 depth_scale: float = 256.0, depth_cap: Optional[float] = None, strict: bool = False) -> None:
+        self._init_common(root, depth_cap, strict)
         if crop not in ("garg", "eigen", None):
             raise ValueError(f"crop must be 'garg', 'eigen' or None, got {crop!r}")
         self.crop = crop
@@ -519,9 +537,7 @@ class KITTIDataset(_TestSet):
         for p in sorted(self.root.glob("*/*/image_0[23]/data/*.png")):
             rel = p.relative_to(self.root)
             drive, cam = rel.parts[1], rel.parts[2]
-            dep = Path(drive, "proj_depth", "groundtruth", cam, p.name)
-            if (self.root / dep).is_file():
-                out.append((rel, dep))
+            out.append((rel, Path(drive, "proj_depth", "groundtruth", cam, p.name)))
         return out
 
     def load(self, record: Tuple[Path, Path]) -> Sample:

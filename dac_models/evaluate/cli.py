@@ -36,6 +36,8 @@ def _build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--erp-height", type=int, default=1400)
     ap.add_argument("--output-kind", choices=("range", "z"), default="range")
     ap.add_argument("--invalid-pred", choices=("raise", "drop", "clip"), default="raise")
+    ap.add_argument("--strict", action="store_true",
+                    help="fail when a view's files are missing (default: skip them; a warning counts them)")
     ap.add_argument("--max-samples", type=int, default=None)
     ap.add_argument("--per-image", action="store_true", help="keep per-image metrics in the JSON")
     ap.add_argument("--reports", nargs="*", default=[], metavar="JSON",
@@ -92,6 +94,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
             predictor = resolve_predictor(args.predictor)
             for name, root in datasets:
                 kw = {"split": splits[name]} if name in splits else {}
+                if args.strict:
+                    kw["strict"] = True
                 ds = create_dataset(name, root, **kw)
                 rep = evaluate(
                     predictor, ds, method=args.method, dataset_name=name, space=args.space,

@@ -9,8 +9,9 @@ name with :func:`register_dataset`; :func:`create_dataset` builds one by name.
 from __future__ import annotations
 
 import difflib
+import warnings
 from pathlib import Path
-from typing import Any, Callable, ClassVar, Dict, Iterator, List, Sequence, Type, TypeVar
+from typing import Any, Callable, ClassVar, Dict, Iterable, Iterator, List, Optional, Sequence, Type, TypeVar
 
 from ..sample import Sample
 
@@ -20,6 +21,10 @@ __all__ = [
     "create_dataset",
     "dataset_class",
     "list_datasets",
+    "MissingFilesWarning",
+    "drop_missing",
+    "existing_depth_file",
+    "find_side_file",
 ]
 
 _DATASETS: Dict[str, Type[DatasetAdapter]] = {}
@@ -147,3 +152,86 @@ def read_split_file(path: Path, root: Path) -> List[List[str]]:
                 continue
             rows.append(parts)
     return rows
+
+
+# ------------------------------------------------------------------ missing files
+class MissingFilesWarning(UserWarning):
+    """Views of a dataset were skipped because a file they need is missing."""
+
+
+def existing_depth_file(path: Path) -> Optional[Path]:
+    """``path`` if it is a file, else a ``.npy`` / ``.npz`` of the same stem, else ``None``."""
+    if path.is_file():
+        return path
+    for ext in (".npy", ".npz"):
+        alt = path.with_suffix(ext)
+        if alt.is_file():
+            return alt
+    return None
+
+
+def drop_missing(where: str, records: Sequence[Any], missing_of: Callable[[Any], Optional[str]],
+                 strict: bool = False) -> List[Any]:
+    """The records whose files are all present; the others are skipped and counted.
+
+    Like the DAC test loaders (which drop a split line whose depth file is absent), a view
+    with a missing file is left out; unlike them, the number left out is reported: one
+    :class:`MissingFilesWarning` naming the count and the first missing file, or with
+    ``strict=True`` a :class:`~dac_models.data.DatasetNotFoundError`.
+
+    Args:
+        where: the dataset's name in the message.
+        records: the candidate views.
+        missing_of: returns the first missing file of a record (``None``: all present).
+        strict: raise instead of skipping.
+    """
+    from ..io import DatasetNotFoundError
+
+    kept: List[Any] = []
+    missing: List[str] = []
+    for r in records:
+        m = missing_of(r)
+        if m is None:
+            kept.append(r)
+        else:
+            missing.append(m)
+    if missing:
+        more = f" and {len(missing) - 1} more" if len(missing) > 1 else ""
+        msg = f"{where}: {len(missing)} of {len(records)} views have missing files (first: {missing[0]!r}{more})"
+        if strict:
+            raise DatasetNotFoundError(msg + " (strict=True)")
+        warnings.warn(msg + "; they are skipped (strict=True, dac eval --strict, makes this an error)",
+                      MissingFilesWarning, stacklevel=3)
+    return kept
+
+
+def find_side_file(name: str, roots: Iterable[Path], subdir: str, explicit: Optional[Any] = None,
+                   what: str = "file") -> Path:
+    """A file shipped beside a dataset: ``explicit``, else ``<d>/name`` or ``<d>/splits/<subdir>/name``.
+
+    ``d`` runs over ``roots`` and their parents up to two levels (the DAC repository keeps
+    ``splits/<dataset>/`` next to ``datasets/<dataset>/``).
+
+    Raises:
+        DatasetNotFoundError: nothing found; the message lists every place tried.
+    """
+    from ..io import DatasetNotFoundError
+
+    if explicit is not None:
+        p = Path(explicit)
+        if not p.is_file():
+            raise DatasetNotFoundError(f"{what} {str(p)!r} does not exist")
+        return p
+    tried: List[str] = []
+    seen = set()
+    for root in roots:
+        for d in (root, *list(root.resolve().parents)[:2]):
+            for cand in (d / name, d / "splits" / subdir / name):
+                key = str(cand)
+                if key in seen:
+                    continue
+                seen.add(key)
+                tried.append(key)
+                if cand.is_file():
+                    return cand
+    raise DatasetNotFoundError(f"{what} {name!r} not found; tried {tried}")

@@ -12,11 +12,18 @@ DDAD (``splits/ddad/get_ddad.py``; 1936x1216, ring cameras 01/05/06/09)::
     <scene>/depth/CAMERA_XX/<timestamp>.png      uint16, metres * 256
     ddad_intrinsics.json                         {"<scene>/rgb/CAMERA_XX/<t>.png": K}
 
-LYFT (``splits/lyft/generate_json_*.py``; 1224x1024 and others)::
+LYFT (``splits/lyft/generate_json_{train,val}.py``; 1224x1024 and others)::
 
-    rgb/rgb_<n>_<l>.png
-    depth/depth_<n>_<l>.png                      uint16, metres * 200
-    lyft_intrinsics.json                         {"<prefix>/rgb/rgb_<n>_<l>.png": K}
+    rgb/rgb_<n>_<l>.png          rgb_val/rgb_<n>_<l>.png        (training / validation part)
+    depth/depth_<n>_<l>.png      depth_val/depth_<n>_<l>.png    uint16, metres * 200
+    lyft_intrinsics.json                         {"lyft_data/rgb_val/rgb_<n>_<l>.png": K}
+
+The DAC repository ships the intrinsics JSON (and the split files) in its own
+``splits/ddad/`` and ``splits/lyft/`` folders, not in the dataset: the JSON is looked up
+at the root, at ``<root>/splits/<name>/``, and at ``splits/<name>/`` beside the root's
+parent folders (``depth_any_camera/datasets/ddad`` finds ``depth_any_camera/splits/ddad``);
+``intrinsics=`` names it directly.  A view whose RGB or depth file is missing is skipped and
+counted in one warning (``strict=True`` raises instead).
 
 Depth files may also be ``.npy`` / ``.npz`` in metres (same name, other
 extension).  DAC's cap is 200 m for both.  Camera orientation is unknown
@@ -34,7 +41,14 @@ import camgeo
 
 from ..io import DatasetFormatError, DatasetNotFoundError, read_depth_array, read_json, read_rgb, require_dir
 from ..sample import Sample
-from .base import DatasetAdapter, read_split_file, register_dataset
+from .base import (
+    DatasetAdapter,
+    drop_missing,
+    existing_depth_file,
+    find_side_file,
+    read_split_file,
+    register_dataset,
+)
 
 __all__ = ["IntrinsicsJsonDataset", "DDADDataset", "LyftDataset", "camera_from_K"]
 
@@ -79,16 +93,18 @@ class IntrinsicsJsonDataset(DatasetAdapter):
         root: dataset root.
         split: optional split file (``rgb_path depth_path`` per line, relative to ``root``);
             default: discover files with the class's layout.
-        intrinsics: the intrinsics JSON; default ``root / <class default name>``.
+        intrinsics: the intrinsics JSON; default: the class's file name looked up as the
+            module notes say.
         depth_scale: PNG units per metre (DDAD 256, LYFT 200).
         depth_cap: depth cap (DAC: 200 m).
+        strict: raise when a view has a missing file (default: skip it; a warning counts them).
     """
 
     name: ClassVar[str] = ""
     depth_cap: ClassVar[float] = 200.0
     default_scale: ClassVar[float] = 256.0
     intrinsics_name: ClassVar[str] = ""
-    rgb_glob: ClassVar[str] = ""
+    rgb_globs: ClassVar[Tuple[str, ...]] = ()
 
     def __init__(
         self,
@@ -97,13 +113,15 @@ class IntrinsicsJsonDataset(DatasetAdapter):
         intrinsics: Optional[Any] = None,
         depth_scale: Optional[float] = None,
         depth_cap: Optional[float] = None,
+        strict: bool = False,
     ) -> None:
         self.root = require_dir(root, f"{type(self).__name__} root")
         self.depth_scale = float(depth_scale) if depth_scale is not None else float(self.default_scale)
         if not self.depth_scale > 0:
             raise ValueError(f"depth_scale must be > 0, got {depth_scale}")
         self.cap = float(depth_cap) if depth_cap is not None else float(self.depth_cap)
-        ipath = Path(intrinsics) if intrinsics is not None else self.root / self.intrinsics_name
+        ipath = find_side_file(self.intrinsics_name, [self.root], self.name, intrinsics,
+                               f"{type(self).__name__} intrinsics JSON")
         data = read_json(ipath, f"{type(self).__name__} intrinsics JSON")
         if not isinstance(data, dict):
             raise DatasetFormatError(f"intrinsics JSON {str(ipath)!r} must map RGB paths to 3x3 matrices")
@@ -114,14 +132,23 @@ class IntrinsicsJsonDataset(DatasetAdapter):
             for parts in read_split_file(Path(split), self.root):
                 records.append((Path(parts[0]), Path(parts[1])))
         else:
-            for p in sorted(self.root.glob(self.rgb_glob)):
-                rel = p.relative_to(self.root)
-                records.append((rel, self.depth_for(rel)))
+            for pattern in self.rgb_globs:
+                for p in sorted(self.root.glob(pattern)):
+                    rel = p.relative_to(self.root)
+                    records.append((rel, self.depth_for(rel)))
+        records = drop_missing(type(self).__name__, records, self._missing, strict)
         if not records:
             raise DatasetNotFoundError(
-                f"{type(self).__name__}: no views found under {str(self.root)!r} (expected {self.rgb_glob!r})"
+                f"{type(self).__name__}: no views found under {str(self.root)!r} (expected "
+                f"{' or '.join(repr(g) for g in self.rgb_globs)})"
             )
         self.records = records
+
+    def _missing(self, record: Tuple[Path, Path]) -> Optional[str]:
+        rgb, dep = self.root / record[0], self.root / record[1]
+        if not rgb.is_file():
+            return str(rgb)
+        return None if existing_depth_file(dep) is not None else str(dep)
 
     def depth_for(self, rel_rgb: Path) -> Path:
         """Relative depth path of a relative RGB path (layout hook)."""
@@ -131,13 +158,7 @@ class IntrinsicsJsonDataset(DatasetAdapter):
         """Read one view: RGB, z-depth (raw / scale, 0 invalid), pinhole camera from the JSON."""
         rel_rgb, rel_depth = record
         rgb_path = self.root / rel_rgb
-        depth_path = self.root / rel_depth
-        if not depth_path.is_file():  # same name, metres as .npy / .npz
-            for ext in (".npz", ".npy"):
-                alt = depth_path.with_suffix(ext)
-                if alt.is_file():
-                    depth_path = alt
-                    break
+        depth_path = existing_depth_file(self.root / rel_depth) or self.root / rel_depth
         image = read_rgb(rgb_path)
         h, w = image.shape[:2]
         depth = read_depth_array(depth_path, scale=self.depth_scale)
@@ -170,7 +191,7 @@ class DDADDataset(IntrinsicsJsonDataset):
     name = "ddad"
     default_scale = 256.0
     intrinsics_name = "ddad_intrinsics.json"
-    rgb_glob = "*/rgb/*/*.png"
+    rgb_globs = ("*/rgb/*/*.png",)
 
     def depth_for(self, rel_rgb: Path) -> Path:
         parts = list(rel_rgb.parts)
@@ -182,15 +203,19 @@ class DDADDataset(IntrinsicsJsonDataset):
 
 @register_dataset("lyft")
 class LyftDataset(IntrinsicsJsonDataset):
-    """LYFT as written by DAC's ``generate_json_*.py`` (depth = metres * 200)."""
+    """LYFT as written by DAC's ``generate_json_{train,val}.py`` (depth = metres * 200).
+
+    Discovery reads both released parts, ``rgb/`` + ``depth/`` and ``rgb_val/`` + ``depth_val/``.
+    """
 
     name = "lyft"
     default_scale = 200.0
     intrinsics_name = "lyft_intrinsics.json"
-    rgb_glob = "rgb/rgb_*.png"
+    rgb_globs = ("rgb/rgb_*.png", "rgb_val/rgb_*.png")
 
     def depth_for(self, rel_rgb: Path) -> Path:
         name = rel_rgb.name
-        if not name.startswith("rgb_"):
-            raise DatasetFormatError(f"LYFT RGB file {str(rel_rgb)!r} is not named rgb_<n>_<l>.png")
-        return Path(*rel_rgb.parts[:-2], "depth", "depth_" + name[len("rgb_") :])
+        folder = rel_rgb.parent.name
+        if not name.startswith("rgb_") or not folder.startswith("rgb"):
+            raise DatasetFormatError(f"LYFT RGB file {str(rel_rgb)!r} is not rgb[_val]/rgb_<n>_<l>.png")
+        return Path(*rel_rgb.parts[:-2], "depth" + folder[len("rgb"):], "depth_" + name[len("rgb_") :])

@@ -46,7 +46,7 @@ from ..io import (
     write_rgb,
 )
 from ..sample import DEPTH_KINDS, Sample, rotation_from_yaw_pitch_roll
-from .base import DatasetAdapter, register_dataset
+from .base import DatasetAdapter, drop_missing, register_dataset
 
 __all__ = ["CamgeoFolderDataset", "write_camgeo_folder", "FORMAT_NAME"]
 
@@ -99,11 +99,13 @@ class CamgeoFolderDataset(DatasetAdapter):
 
     Args:
         root: folder holding ``dataset.json``, ``images/``, ``depth/`` ...
+        strict: raise when a view's depth (or, without a shared camera, camera) file is
+            missing (default: skip the view; one warning counts them).
     """
 
     name: ClassVar[str] = FORMAT_NAME
 
-    def __init__(self, root: Any) -> None:
+    def __init__(self, root: Any, strict: bool = False) -> None:
         self.root = require_dir(root, "camgeo-folder root")
         meta_path = self.root / "dataset.json"
         meta = read_json(meta_path, "camgeo-folder dataset.json")
@@ -121,7 +123,16 @@ class CamgeoFolderDataset(DatasetAdapter):
         stems = sorted(p.stem for p in images.iterdir() if p.suffix.lower() in _IMAGE_EXT)
         if not stems:
             raise DatasetNotFoundError(f"camgeo-folder: no images in {str(images)!r}")
-        self.records = stems
+        self.records = drop_missing("camgeo-folder", stems, self._missing, strict)
+        if not self.records:
+            raise DatasetNotFoundError(f"camgeo-folder: no view of {str(self.root)!r} has all its files")
+
+    def _missing(self, stem: str) -> Optional[str]:
+        if _find(self.root / "depth", stem, _DEPTH_EXT) is None:
+            return str(self.root / "depth" / (stem + _DEPTH_EXT[0]))
+        if self.shared_camera is None and not (self.root / "cameras" / (stem + ".json")).is_file():
+            return str(self.root / "cameras" / (stem + ".json"))
+        return None
 
     def load(self, stem: str) -> Sample:
         """Read view ``stem``: image, depth, camera, optional pose and mask."""

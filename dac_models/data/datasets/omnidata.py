@@ -46,7 +46,7 @@ from ..io import (
     require_dir,
 )
 from ..sample import Sample
-from .base import DatasetAdapter, read_split_file, register_dataset
+from .base import DatasetAdapter, drop_missing, read_split_file, register_dataset
 
 __all__ = [
     "OmnidataDataset",
@@ -161,6 +161,8 @@ class OmnidataDataset(DatasetAdapter):
         use_mask_valid: also drop pixels where ``mask_valid`` is 0 (when the file exists).
         depth_scale: PNG units per metre (512).
         depth_cap: depth cap of the samples (DAC: 80 m).
+        strict: raise when a view's RGB, depth or point_info file is missing (default: skip
+            the view; one warning counts them).
     """
 
     name: ClassVar[str] = "omnidata"
@@ -175,6 +177,7 @@ class OmnidataDataset(DatasetAdapter):
         use_mask_valid: bool = True,
         depth_scale: float = OMNIDATA_DEPTH_SCALE,
         depth_cap: Optional[float] = None,
+        strict: bool = False,
     ) -> None:
         self.root = require_dir(root, f"{type(self).__name__} root")
         self.component_name = component or self.component
@@ -198,17 +201,27 @@ class OmnidataDataset(DatasetAdapter):
             for p in sorted(base.rglob("*.png")):
                 rel = p.relative_to(self.root)
                 records.append((rel, _sibling(rel, "depth_euclidean", "depth_euclidean", ".png")))
+        records = drop_missing(type(self).__name__, records, self._missing, strict)
         if not records:
             raise DatasetNotFoundError(f"{type(self).__name__}: no views found under {str(self.root)!r}")
         self.records = records
 
+    def _point_info_candidates(self, rel: Path) -> List[Path]:
+        return [self.root / _sibling(rel, "point_info", dom, ".json") for dom in ("point_info", "fixatedpose")]
+
     def _point_info_path(self, rel: Path) -> Path:
-        names = ("point_info", "fixatedpose")
-        cands = [self.root / _sibling(rel, "point_info", dom, ".json") for dom in names]
+        cands = self._point_info_candidates(rel)
         for c in cands:
             if c.is_file():
                 return c
         raise DatasetNotFoundError(f"point_info for {str(self.root / rel)!r} not found (tried {[str(c) for c in cands]})")
+
+    def _missing(self, record: Tuple[Path, Path]) -> Optional[str]:
+        for p in (self.root / record[0], self.root / record[1]):
+            if not p.is_file():
+                return str(p)
+        cands = self._point_info_candidates(record[0])
+        return None if any(c.is_file() for c in cands) else str(cands[0])
 
     def load(self, record: Tuple[Path, Path]) -> Sample:
         """Read one view: RGB, depth (range, /512, 65535 and mask_valid == 0 invalid), camera, rotation."""
