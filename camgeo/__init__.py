@@ -74,6 +74,9 @@ _LAZY = {
     "fit": "fitting",
     "FitResult": "fitting",
     "save_cameras": "io",
+    "Rig": "rig",
+    "load_rig": "rig",
+    "save_rig": "rig",
 }
 
 __all__ = [
@@ -89,7 +92,7 @@ __all__ = [
 
 
 #: Subpackages reachable as attributes without an explicit import (``camgeo.io.CameraFileError``).
-_SUBMODULES = ("io", "cameras", "erp", "warping", "depth", "rotation", "colmap", "fitting", "pointcloud")
+_SUBMODULES = ("io", "rig", "cameras", "erp", "warping", "depth", "rotation", "colmap", "fitting", "pointcloud")
 
 
 def __getattr__(name: str) -> Any:

@@ -32,6 +32,8 @@ __all__ = [
     "rotation_z",
     "rotation_from_pitch_roll",
     "pitch_roll_from_rotation",
+    "matrix_from_quaternion",
+    "quaternion_from_matrix",
 ]
 
 
@@ -154,3 +156,42 @@ def pitch_roll_from_rotation(R: Any, atol: float = 1e-6) -> Tuple[float, float]:
     pitch = math.atan2(-M[1, 2], M[2, 2])
     roll = math.atan2(-M[0, 1], M[0, 0])
     return pitch, roll
+
+
+def matrix_from_quaternion(q: Any) -> np.ndarray:
+    """The rotation matrix of a unit quaternion ``(w, x, y, z)`` (Hamilton convention,
+    as Eigen, Basalt and COLMAP use it); the quaternion is normalised first.
+
+    >>> matrix_from_quaternion([np.cos(0.25), 0, 0, np.sin(0.25)]).round(6).tolist() == rotation_z(0.5).round(6).tolist()
+    True
+    """
+    w, x, y, z = np.asarray(q, dtype=np.float64) / np.linalg.norm(q)
+    return np.array([
+        [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
+        [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],
+        [2 * (x * z - w * y), 2 * (y * z + w * x), 1 - 2 * (x * x + y * y)],
+    ])
+
+
+def quaternion_from_matrix(R: Any) -> np.ndarray:
+    """The unit quaternion ``(w, x, y, z)`` with ``w >= 0`` of a rotation matrix
+    (inverse of :func:`matrix_from_quaternion`; Shepperd's method, stable for every angle)."""
+    m = np.asarray(R, dtype=np.float64)
+    t = np.trace(m)
+    cands = [t, m[0, 0], m[1, 1], m[2, 2]]
+    i = int(np.argmax(cands))
+    if i == 0:
+        s = 2.0 * np.sqrt(1.0 + t)
+        q = [0.25 * s, (m[2, 1] - m[1, 2]) / s, (m[0, 2] - m[2, 0]) / s, (m[1, 0] - m[0, 1]) / s]
+    elif i == 1:
+        s = 2.0 * np.sqrt(1.0 + m[0, 0] - m[1, 1] - m[2, 2])
+        q = [(m[2, 1] - m[1, 2]) / s, 0.25 * s, (m[0, 1] + m[1, 0]) / s, (m[0, 2] + m[2, 0]) / s]
+    elif i == 2:
+        s = 2.0 * np.sqrt(1.0 + m[1, 1] - m[0, 0] - m[2, 2])
+        q = [(m[0, 2] - m[2, 0]) / s, (m[0, 1] + m[1, 0]) / s, 0.25 * s, (m[1, 2] + m[2, 1]) / s]
+    else:
+        s = 2.0 * np.sqrt(1.0 + m[2, 2] - m[0, 0] - m[1, 1])
+        q = [(m[1, 0] - m[0, 1]) / s, (m[0, 2] + m[2, 0]) / s, (m[1, 2] + m[2, 1]) / s, 0.25 * s]
+    out = np.array(q)
+    out /= np.linalg.norm(out)
+    return -out if out[0] < 0 else out

@@ -1,5 +1,7 @@
 """Camera files: read and write cameras in camgeo's own JSON/YAML and the formats
-of COLMAP, OpenCV, Kalibr, Basalt, nerfstudio and Depth Any Camera.
+of COLMAP, OpenCV (FileStorage, parsed without OpenCV), Kalibr / OpenVINS, ROS
+camera_info, ORB-SLAM3, camodocal / VINS-Fusion, Basalt, nerfstudio and Depth Any
+Camera; rig extrinsics through :func:`camgeo.load_rig` (``camgeo.rig``).
 
 * :func:`load_camera` / :func:`load_cameras` -- the format comes from ``format=``
   or, when not given, from the file's content (only where that is unambiguous;
@@ -187,8 +189,9 @@ def save_camera(camera: CameraModel, path: PathLike, format: Optional[str] = Non
         path: output file.
         format: a name from :func:`list_formats` (``"camgeo-json"``, ``"camgeo-yaml"``,
             ``"colmap-text"``, ``"colmap-bin"``, ``"opencv-file"``, ``"kalibr"``,
-            ``"basalt"``, ``"nerfstudio"``, ``"dac"``); from the extension if omitted.
-        **options: format options (``dataset=`` for DAC samples).
+            ``"ros"``, ``"orbslam3"``, ``"basalt"``, ``"nerfstudio"``, ``"dac"``);
+            from the extension if omitted.
+        **options: format options (``dataset=`` for DAC samples, ``camera_name=`` for ROS).
     """
     if not isinstance(camera, CameraModel):
         raise TypeError(f"camera must be a camgeo camera, got {camera!r}")

@@ -10,7 +10,13 @@ point) is not a camera of an image and is refused.  OpenCV pixel centres: no
 shift.  ``rpmax`` (radtan8's validity radius) is read but not kept: camgeo's
 OpenCV model derives its own valid region from the coefficients.
 
-Writing produces the camera part (``T_imu_cam`` identity, ``intrinsics``,
+``T_imu_cam[i]`` (camera i -> IMU) is ``{px, py, pz, qx, qy, qz, qw}``: translation
+and a unit quaternion in that order (cereal's serialisation of Sophus SE3, Hamilton
+convention, ``qw`` last); :func:`camgeo.load_rig` names the cameras ``cam0``,
+``cam1``, ... and the IMU frame ``imu``.
+
+Writing produces the camera part (``T_imu_cam`` -- identity for
+:func:`save_cameras`, the rig's for :func:`camgeo.save_rig` --, ``intrinsics``,
 ``resolution``, ``vignette`` empty, ``cam_time_offset_ns`` 0); Basalt's VIO also
 needs the IMU block, which a camera file does not know.
 """
@@ -21,13 +27,16 @@ import json
 from pathlib import Path
 from typing import Any, Dict
 
+import numpy as np
+
 from ._base import (
     CameraFileError,
     Cameras,
     FileFormat,
+    RigData,
     build,
     get,
-    integer,
+    image_side,
     load_json,
     number,
     register_format,
@@ -70,10 +79,55 @@ def read(path: Path, options: Dict[str, Any]) -> Cameras:
                   for k in ("fx", "fy", "cx", "cy", *extra)}
         if not isinstance(r, list) or len(r) != 2:
             raise CameraFileError(path, f"expected [width, height], got {r!r}", f"value0/resolution[{i}]")
-        w = integer(path, r[0], f"value0/resolution[{i}][0]")
-        h = integer(path, r[1], f"value0/resolution[{i}][1]")
+        w = image_side(path, r[0], f"value0/resolution[{i}][0]")
+        h = image_side(path, r[1], f"value0/resolution[{i}][1]")
         cams[i] = build(path, model, w, h, params, where)
     return cams
+
+
+def _pose(path: Path, d: Any, where: str) -> Any:
+    from ..rotation import matrix_from_quaternion
+    from ._base import rigid
+
+    names = ("px", "py", "pz", "qx", "qy", "qz", "qw")
+    v = [number(path, get(path, d, k, where), f"{where}/{k}") for k in names]
+    q = np.array(v[3:])
+    n = float(np.linalg.norm(q))
+    if abs(n - 1.0) > 1e-5:
+        raise CameraFileError(path, f"quaternion (qx, qy, qz, qw) has norm {n:.6g}, expected 1", where)
+    T = np.eye(4)
+    T[:3, :3] = matrix_from_quaternion(q[[3, 0, 1, 2]] / n)
+    T[:3, 3] = v[:3]
+    return rigid(path, T, where)
+
+
+def read_rig(path: Path, options: Dict[str, Any]) -> RigData:
+    cams = read(path, options)
+    root = load_json(path)["value0"]
+    poses = root.get("T_imu_cam", [])
+    if not isinstance(poses, list) or len(poses) not in (0, len(cams)):
+        raise CameraFileError(path, f"expected {len(cams)} T_imu_cam entries (one per camera)", "value0/T_imu_cam")
+    tf = [("imu", f"cam{i}", _pose(path, d, f"value0/T_imu_cam[{i}]")) for i, d in enumerate(poses)]
+    return RigData({f"cam{i}": c for i, c in cams.items()}, tf)
+
+
+def _pose_dict(T: Any) -> Dict[str, float]:
+    from ..rotation import quaternion_from_matrix
+
+    q = quaternion_from_matrix(np.asarray(T)[:3, :3])  # (w, x, y, z)
+    t = np.asarray(T)[:3, 3]
+    return {"px": float(t[0]), "py": float(t[1]), "pz": float(t[2]), "qx": float(q[1]), "qy": float(q[2]),
+            "qz": float(q[3]), "qw": float(q[0])}
+
+
+def write_rig(rig: Any, path: Path, options: Dict[str, Any]) -> None:
+    imu = options.get("imu", "imu")
+    names = list(rig.cameras)
+    write({i: rig.cameras[n] for i, n in enumerate(names)}, path, options)
+    if imu in rig.frames:
+        doc = json.loads(path.read_text(encoding="utf-8"))
+        doc["value0"]["T_imu_cam"] = [_pose_dict(rig.transform(imu, n)) for n in names]
+        path.write_text(json.dumps(doc, indent=4) + "\n", encoding="utf-8")
 
 
 def write(cameras: Cameras, path: Path, options: Dict[str, Any]) -> None:
@@ -111,5 +165,6 @@ def _sniff(path: Path, head: bytes) -> bool:
 
 
 register_format(
-    FileFormat("basalt", "Basalt calibration.json", (), read, write, _sniff, multi=True, models=tuple(_BY_MODEL))
+    FileFormat("basalt", "Basalt calibration.json", (), read, write, _sniff, multi=True, models=tuple(_BY_MODEL),
+               read_rig=read_rig, write_rig=write_rig)
 )

@@ -6,11 +6,11 @@ from __future__ import annotations
 import math
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable, Dict, Mapping, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 from ..cameras import CameraModel
 
-__all__ = ["CameraFileError", "FileFormat", "register_format", "formats", "Cameras", "MAX_FILE_BYTES",
+__all__ = ["CameraFileError", "FileFormat", "RigData", "register_format", "formats", "Cameras", "MAX_FILE_BYTES",
            "MAX_DEPTH", "MAX_IMAGE_SIDE", "MAX_MATRIX_ELEMENTS"]
 
 Cameras = Dict[Any, CameraModel]
@@ -34,6 +34,9 @@ class CameraFileError(ValueError):
     """
 
     def __init__(self, path: Any, message: str, where: Optional[str] = None) -> None:
+        import re
+
+        message = re.sub(r"\s*\n\s*", "; ", str(message).strip())  # user-facing errors are one line
         self.path = str(path)
         self.where = where
         self.detail = message
@@ -58,6 +61,43 @@ class FileFormat:
     sniff: Callable[[Path, bytes], bool]
     multi: bool = False
     models: Tuple[str, ...] = field(default_factory=tuple)
+    #: ``read_rig(path, options) -> RigData`` for formats that carry extrinsics.
+    read_rig: Optional[Callable[[Path, Dict[str, Any]], RigData]] = None
+    #: ``write_rig(rig, path, options)``.
+    write_rig: Optional[Callable[[Any, Path, Dict[str, Any]], None]] = None
+
+
+@dataclass
+class RigData:
+    """What a file says about a rig: named cameras and rigid transforms
+    ``(dst, src, T_dst_src)`` (4x4, maps points in frame ``src`` to frame ``dst``)."""
+
+    cameras: Dict[str, CameraModel]
+    transforms: List[Tuple[str, str, Any]] = field(default_factory=list)
+
+
+#: Largest deviation of ``R^T R`` from identity accepted in a rigid transform read from a file.
+RIGID_TOL = 1e-5
+
+
+def rigid(path: Path, value: Any, where: str) -> Any:
+    """A 4x4 rigid transform from a 4x4 or 3x4 matrix (any layout :func:`matrix` reads)."""
+    import numpy as np
+
+    T = matrix(path, value, where, [(4, 4), (3, 4)])
+    if T.shape == (3, 4):
+        T = np.vstack([T, [0.0, 0.0, 0.0, 1.0]])
+    if not np.isfinite(T).all():
+        raise CameraFileError(path, "transform has non-finite entries", where)
+    if np.abs(T[3] - [0.0, 0.0, 0.0, 1.0]).max() > 0:
+        raise CameraFileError(path, f"the last row of a rigid transform must be [0, 0, 0, 1], got {T[3].tolist()}",
+                              where)
+    R = T[:3, :3]
+    err = float(np.abs(R.T @ R - np.eye(3)).max())
+    if err > RIGID_TOL or np.linalg.det(R) <= 0:
+        raise CameraFileError(path, f"not a rigid transform: the rotation part is not orthonormal with det +1 "
+                                    f"(|R^T R - I| = {err:.2g})", where)
+    return T
 
 
 _FORMATS: Dict[str, FileFormat] = {}

@@ -11,6 +11,7 @@ the model's ``float64`` parameters.
 
 from __future__ import annotations
 
+import math
 import struct
 from pathlib import Path
 from typing import Any, Dict, List, Tuple
@@ -51,6 +52,13 @@ def _colmap():
 
 
 def _to_camera(path: Path, model: str, params: List[float], width: int, height: int, where: str):
+    from ._base import MAX_IMAGE_SIDE
+
+    for name, v in (("width", width), ("height", height)):
+        if not 0 < v <= MAX_IMAGE_SIDE:
+            raise CameraFileError(path, f"{name} {v} is not a positive integer of at most {MAX_IMAGE_SIDE}", where)
+    if not all(math.isfinite(p) for p in params):
+        raise CameraFileError(path, f"{model} parameters must be finite, got {params}", where)
     try:
         return _colmap().from_colmap(model, params, width, height)
     except CameraFileError:
@@ -206,4 +214,80 @@ register_format(
 )
 register_format(
     FileFormat("colmap-bin", "COLMAP cameras.bin", (".bin",), read_bin, write_bin, _sniff_bin, multi=True)
+)
+
+
+# --------------------------------------------------------------------- rigs
+def read_rigs_text(path: Path, options: Dict[str, Any]):
+    """COLMAP 3.12+/4.x ``rigs.txt``: ``RIG_ID NUM_SENSORS REF_SENSOR_TYPE REF_SENSOR_ID``
+    then, per other sensor, ``SENSOR_TYPE SENSOR_ID HAS_POSE [QW QX QY QZ TX TY TZ]``
+    (``sensor_from_rig``; the rig frame is the reference sensor's).  Cameras come from
+    ``cameras.txt`` / ``cameras.bin`` in the same folder; frames are ``cam<ID>`` (other
+    sensors ``<type><ID>``, e.g. ``imu3``)."""
+    import numpy as np
+
+    from ..rotation import matrix_from_quaternion
+    from ._base import RigData, rigid
+    from ._base import read_text as _rt
+
+    def frame(kind: str, sid: str) -> str:
+        return f"cam{sid}" if kind == "CAMERA" else f"{kind.lower()}{sid}"
+
+    tf = []
+    used = set()
+    for lineno, line in enumerate(_rt(path).splitlines(), start=1):
+        tok = line.split()
+        if not tok or tok[0].startswith("#"):
+            continue
+        where = f"line {lineno}"
+        try:
+            n = int(tok[1])
+            ref = frame(tok[2], str(int(tok[3])))
+            used.add(ref)
+            i = 4
+            for _ in range(n - 1):
+                f = frame(tok[i], str(int(tok[i + 1])))
+                used.add(f)
+                has_pose = int(tok[i + 2])
+                i += 3
+                if has_pose:
+                    v = [float(t) for t in tok[i:i + 7]]
+                    if len(v) != 7 or not all(math.isfinite(x) for x in v) or abs(np.linalg.norm(v[:4]) - 1) > 1e-5:
+                        raise CameraFileError(path, "expected a unit quaternion QW QX QY QZ and TX TY TZ", where)
+                    T = np.eye(4)
+                    T[:3, :3] = matrix_from_quaternion(v[:4])
+                    T[:3, 3] = v[4:]
+                    tf.append((f, ref, rigid(path, T, where)))
+                    i += 7
+            if i != len(tok):
+                raise CameraFileError(path, f"{len(tok) - i} unexpected values at the end of the line", where)
+        except (IndexError, ValueError):
+            raise CameraFileError(path, "expected 'RIG_ID NUM_SENSORS REF_SENSOR_TYPE REF_SENSOR_ID SENSORS...'",
+                                  where) from None
+    for name, reader in (("cameras.txt", read_text), ("cameras.bin", read_bin)):
+        if (path.parent / name).is_file():
+            all_cams = reader(path.parent / name, options)
+            break
+    else:
+        raise CameraFileError(path, "no cameras.txt or cameras.bin beside it (a rig's cameras live there)")
+    cams = {f"cam{cid}": c for cid, c in all_cams.items() if f"cam{cid}" in used}
+    missing = sorted(f for f in used if f.startswith("cam") and f not in cams)
+    if missing:
+        raise CameraFileError(path, f"rig sensors {missing} are not in the cameras file")
+    if not cams:
+        raise CameraFileError(path, "no camera sensors in any rig")
+    return RigData(cams, tf)
+
+
+def _read_rig_cameras(path: Path, options: Dict[str, Any]) -> Cameras:
+    return dict(read_rigs_text(path, options).cameras)
+
+
+def _sniff_rigs(path: Path, head: bytes) -> bool:
+    return head.lstrip().startswith(b"# Rig calib list")
+
+
+register_format(
+    FileFormat("colmap-rigs", "COLMAP rigs.txt (with cameras.txt/.bin beside it)", (), _read_rig_cameras, None,
+               _sniff_rigs, multi=True, read_rig=read_rigs_text)
 )

@@ -35,7 +35,7 @@ from ._base import (
     FileFormat,
     build,
     get,
-    integer,
+    image_side,
     load_json,
     number,
     register_format,
@@ -79,8 +79,8 @@ def read(path: Path, options: Dict[str, Any]) -> Cameras:
     if size is not None:
         w, h = int(size[0]), int(size[1])
     elif "image_width" in doc or "image_height" in doc:
-        w = integer(path, get(path, doc, "image_width", "<top level>", "integer"), "image_width")
-        h = integer(path, get(path, doc, "image_height", "<top level>", "integer"), "image_height")
+        w = image_side(path, get(path, doc, "image_width", "<top level>", "integer"), "image_width")
+        h = image_side(path, get(path, doc, "image_height", "<top level>", "integer"), "image_height")
     else:
         name = doc.get("image_filename")
         found = _image_size_from_file(path, name) if isinstance(name, str) else None

@@ -16,16 +16,20 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Dict, List, Tuple
 
+import numpy as np
+
 from ._base import (
     CameraFileError,
     Cameras,
     FileFormat,
+    RigData,
     build,
     get,
-    integer,
+    image_side,
     load_yaml,
     numbers,
     register_format,
+    rigid,
     sniff_yaml,
 )
 
@@ -55,39 +59,60 @@ _MODELS: Dict[Tuple[str, str], str] = {
 SUPPORTED = ("pinhole", "opencv", "kannala_brandt", "field_of_view", "mei", "extended_unified", "double_sphere")
 
 
-def read(path: Path, options: Dict[str, Any]) -> Cameras:
-    doc = load_yaml(path)
+def _entries(path: Path, doc: Any) -> List[str]:
     if not isinstance(doc, dict):
         raise CameraFileError(path, f"expected a mapping cam0, cam1, ... at the top level, got {type(doc).__name__}")
     names = [k for k in doc if isinstance(k, str) and k.startswith("cam") and isinstance(doc[k], dict)]
     if not names:
-        raise CameraFileError(path, f"no camera entries (expected keys cam0, cam1, ...); keys present: {list(doc)}")
-    cams: Cameras = {}
-    for name in names:
+        raise CameraFileError(path, f"no camera entries (expected keys cam0, cam1, ...); keys present: {list(doc)[:8]}")
+    return names
+
+
+def _camera(path: Path, name: str, e: Dict[str, Any]) -> Any:
+    cm = get(path, e, "camera_model", name, "pinhole | omni | eucm | ds")
+    dm = get(path, e, "distortion_model", name, "radtan | equidistant | fov | none")
+    if not isinstance(cm, str) or cm not in _INTR:
+        raise CameraFileError(path, f"unknown camera_model {cm!r:.40}; expected one of {list(_INTR)}",
+                              f"{name}/camera_model")
+    if not isinstance(dm, str) or dm not in _DIST:
+        raise CameraFileError(
+            path, f"unknown distortion_model {dm!r:.40}; expected one of {list(_DIST)}", f"{name}/distortion_model"
+        )
+    if (cm, dm) not in _MODELS:
+        raise CameraFileError(
+            path, f"the combination {cm}-{dm} is not supported (Kalibr itself does not implement it)", name
+        )
+    intr = numbers(path, get(path, e, "intrinsics", name, "list"), f"{name}/intrinsics", len(_INTR[cm]))
+    dist = numbers(path, e.get("distortion_coeffs", []) or [], f"{name}/distortion_coeffs", len(_DIST[dm]))
+    res = get(path, e, "resolution", name, "[width, height]")
+    if not isinstance(res, list) or len(res) != 2:
+        raise CameraFileError(path, f"expected [width, height], got {res!r:.60}", f"{name}/resolution")
+    w = image_side(path, res[0], f"{name}/resolution[0]")
+    h = image_side(path, res[1], f"{name}/resolution[1]")
+    params = dict(zip(_INTR[cm], intr))
+    params.update(zip(_DIST[dm], dist))
+    return build(path, _MODELS[(cm, dm)], w, h, params, name)
+
+
+def read(path: Path, options: Dict[str, Any]) -> Cameras:
+    doc = load_yaml(path)
+    return {name: _camera(path, name, doc[name]) for name in _entries(path, doc)}
+
+
+def read_rig(path: Path, options: Dict[str, Any]) -> RigData:
+    doc = load_yaml(path)
+    names = _entries(path, doc)
+    cams = {name: _camera(path, name, doc[name]) for name in names}
+    tf = []
+    for i, name in enumerate(names):
         e = doc[name]
-        cm = get(path, e, "camera_model", name, "pinhole | omni | eucm | ds")
-        dm = get(path, e, "distortion_model", name, "radtan | equidistant | fov | none")
-        if cm not in _INTR:
-            raise CameraFileError(path, f"unknown camera_model {cm!r}; expected one of {list(_INTR)}", f"{name}/camera_model")
-        if dm not in _DIST:
-            raise CameraFileError(
-                path, f"unknown distortion_model {dm!r}; expected one of {list(_DIST)}", f"{name}/distortion_model"
-            )
-        if (cm, dm) not in _MODELS:
-            raise CameraFileError(
-                path, f"the combination {cm}-{dm} is not supported (Kalibr itself does not implement it)", name
-            )
-        intr = numbers(path, get(path, e, "intrinsics", name, "list"), f"{name}/intrinsics", len(_INTR[cm]))
-        dist = numbers(path, e.get("distortion_coeffs", []) or [], f"{name}/distortion_coeffs", len(_DIST[dm]))
-        res = get(path, e, "resolution", name, "[width, height]")
-        if not isinstance(res, list) or len(res) != 2:
-            raise CameraFileError(path, f"expected [width, height], got {res!r}", f"{name}/resolution")
-        w = integer(path, res[0], f"{name}/resolution[0]")
-        h = integer(path, res[1], f"{name}/resolution[1]")
-        params = dict(zip(_INTR[cm], intr))
-        params.update(zip(_DIST[dm], dist))
-        cams[name] = build(path, _MODELS[(cm, dm)], w, h, params, name)
-    return cams
+        if e.get("T_cn_cnm1") is not None and i > 0:
+            tf.append((name, names[i - 1], rigid(path, e["T_cn_cnm1"], f"{name}/T_cn_cnm1")))
+        if e.get("T_cam_imu") is not None:
+            tf.append((name, "imu", rigid(path, e["T_cam_imu"], f"{name}/T_cam_imu")))
+        elif e.get("T_imu_cam") is not None:
+            tf.append(("imu", name, rigid(path, e["T_imu_cam"], f"{name}/T_imu_cam")))
+    return RigData(cams, tf)
 
 
 def entry(path: Path, cam: Any, where: str) -> Dict[str, Any]:
@@ -116,14 +141,33 @@ def entry(path: Path, cam: Any, where: str) -> Dict[str, Any]:
     }
 
 
-def write(cameras: Cameras, path: Path, options: Dict[str, Any]) -> None:
+def _dump(path: Path, doc: Dict[str, Any]) -> None:
     import yaml
 
+    path.write_text(yaml.safe_dump(doc, sort_keys=False, default_flow_style=None), encoding="utf-8")
+
+
+def write(cameras: Cameras, path: Path, options: Dict[str, Any]) -> None:
     doc: Dict[str, Any] = {}
     for i, (key, cam) in enumerate(cameras.items()):
         name = key if isinstance(key, str) and key.startswith("cam") else f"cam{i}"
         doc[name] = entry(path, cam, name)
-    path.write_text(yaml.safe_dump(doc, sort_keys=False, default_flow_style=None), encoding="utf-8")
+    _dump(path, doc)
+
+
+def write_rig(rig: Any, path: Path, options: Dict[str, Any]) -> None:
+    imu = options.get("imu", "imu")
+    names = list(rig.cameras)
+    doc: Dict[str, Any] = {}
+    for i, key in enumerate(names):
+        e: Dict[str, Any] = {}
+        if imu in rig.frames:
+            e["T_cam_imu"] = np.asarray(rig.transform(key, imu)).tolist()
+        if i > 0:
+            e["T_cn_cnm1"] = np.asarray(rig.transform(key, names[i - 1])).tolist()
+        e.update(entry(path, rig.cameras[key], key))
+        doc[f"cam{i}"] = e
+    _dump(path, doc)
 
 
 def _sniff(path: Path, head: bytes) -> bool:
@@ -135,5 +179,6 @@ def _sniff(path: Path, head: bytes) -> bool:
 
 
 register_format(
-    FileFormat("kalibr", "Kalibr camchain.yaml", (), read, write, _sniff, multi=True, models=SUPPORTED)
+    FileFormat("kalibr", "Kalibr camchain.yaml / camchain-imucam.yaml", (), read, write, _sniff, multi=True,
+               models=SUPPORTED, read_rig=read_rig, write_rig=write_rig)
 )

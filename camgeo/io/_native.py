@@ -14,7 +14,7 @@ from ._base import (
     FileFormat,
     build,
     get,
-    integer,
+    image_side,
     load_json,
     load_yaml,
     number,
@@ -62,8 +62,8 @@ def _camera(path: Path, d: Any, where: str):
     model = get(path, d, "model", where, "string")
     if not isinstance(model, str):
         raise CameraFileError(path, f"expected a model name string, got {model!r}", f"{where}/model")
-    w = integer(path, get(path, d, "width", where, "integer"), f"{where}/width")
-    h = integer(path, get(path, d, "height", where, "integer"), f"{where}/height")
+    w = image_side(path, get(path, d, "width", where, "integer"), f"{where}/width")
+    h = image_side(path, get(path, d, "height", where, "integer"), f"{where}/height")
     params = get(path, d, "params", where, "mapping")
     if not isinstance(params, dict):
         raise CameraFileError(path, f"expected a mapping of parameters, got {params!r}", f"{where}/params")

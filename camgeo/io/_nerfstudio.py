@@ -27,7 +27,7 @@ from ._base import (
     Cameras,
     FileFormat,
     build,
-    integer,
+    image_side,
     load_json,
     number,
     register_format,
@@ -43,8 +43,8 @@ def _camera(path: Path, d: Dict[str, Any], where: str):
         if k not in d:
             raise CameraFileError(path, f"missing intrinsic {k!r} (neither at the top level nor in the frame)", where)
     v = {k: number(path, d[k], f"{where}/{k}") for k in ("fl_x", "fl_y", "cx", "cy")}
-    w = integer(path, d["w"], f"{where}/w")
-    h = integer(path, d["h"], f"{where}/h")
+    w = image_side(path, d["w"], f"{where}/w")
+    h = image_side(path, d["h"], f"{where}/h")
     dist = {k: number(path, d.get(k, 0.0), f"{where}/{k}") for k in ("k1", "k2", "k3", "k4", "p1", "p2")}
     p = {"fx": v["fl_x"], "fy": v["fl_y"], "cx": v["cx"] - 0.5, "cy": v["cy"] - 0.5}
     if model in ("OPENCV", "PINHOLE", "SIMPLE_PINHOLE"):

@@ -1,0 +1,112 @@
+"""ROS ``sensor_msgs/CameraInfo`` YAML (``camera_calibration``'s ``ost.yaml``, the files
+``camera_info_manager`` loads).
+
+Keys (``camera_calibration_parsers``): ``image_width``, ``image_height``,
+``camera_name``, ``camera_matrix``, ``distortion_model``,
+``distortion_coefficients``, ``rectification_matrix``, ``projection_matrix``;
+matrices are ``{rows, cols, data}`` with ``data`` row-major.  ``distortion_model``
+(``sensor_msgs/distortion_models.h``): ``plumb_bob`` (``k1, k2, p1, p2, k3``),
+``rational_polynomial`` (``k1, k2, p1, p2, k3, k4, k5, k6``), ``equidistant``
+(``cv2.fisheye`` ``k1..k4``); a file without the key is ``plumb_bob``, as the
+parser treats old files.  ROS uses OpenCV's pixel convention (no shift).  The
+camera read is the raw (distorted) one, ``camera_matrix`` + ``distortion``;
+``rectification_matrix`` / ``projection_matrix`` describe the rectified image and
+are not read (the writer emits identity and ``P = [K | 0]``).
+"""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import Any, Dict, List
+
+from ._base import (
+    CameraFileError,
+    Cameras,
+    FileFormat,
+    build,
+    get,
+    has_header,
+    image_side,
+    load_yaml,
+    matrix,
+    register_format,
+    sniff_yaml,
+    vector,
+)
+
+_OPENCV = ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4", "tau_x", "tau_y")
+_MODELS = {"plumb_bob": (0, 4, 5), "rational_polynomial": (5, 8, 12, 14), "equidistant": (4,)}
+
+
+def read(path: Path, options: Dict[str, Any]) -> Cameras:
+    from ._opencv import camera_matrix
+
+    doc = load_yaml(path)
+    if not isinstance(doc, dict):
+        raise CameraFileError(path, f"expected a mapping at the top level, got {type(doc).__name__}")
+    K = matrix(path, get(path, doc, "camera_matrix", "<top level>", "{rows: 3, cols: 3, data}"), "camera_matrix",
+               [(3, 3)])
+    p: Dict[str, float] = camera_matrix(path, K, "camera_matrix")
+    dm = doc.get("distortion_model", "plumb_bob")
+    if not isinstance(dm, str) or dm not in _MODELS:
+        raise CameraFileError(path, f"unknown distortion_model {dm!r:.40}; ROS defines {', '.join(_MODELS)}",
+                              "distortion_model")
+    d = vector(path, doc.get("distortion_coefficients"), "distortion_coefficients", _MODELS[dm])
+    w = image_side(path, get(path, doc, "image_width", "<top level>", "integer"), "image_width")
+    h = image_side(path, get(path, doc, "image_height", "<top level>", "integer"), "image_height")
+    if dm == "equidistant":
+        model = "kannala_brandt"
+        p.update(zip(("k1", "k2", "k3", "k4"), d))
+    elif any(d):
+        model = "opencv"
+        p.update(zip(_OPENCV, d))
+    else:
+        model = "pinhole"
+    return {"camera": build(path, model, w, h, p, "camera_matrix")}
+
+
+def _mat(name: str, rows: int, cols: int, data: List[float]) -> List[str]:
+    return [f"{name}:", f"  rows: {rows}", f"  cols: {cols}", "  data: [" + ", ".join(repr(float(v)) for v in data) + "]"]
+
+
+def write(cameras: Cameras, path: Path, options: Dict[str, Any]) -> None:
+    if len(cameras) != 1:
+        raise CameraFileError(path, f"a ROS camera_info file holds one camera, got {len(cameras)}")
+    cam = next(iter(cameras.values()))
+    p = cam.params
+    if cam.model == "kannala_brandt":
+        dm, d = "equidistant", [p["k1"], p["k2"], p["k3"], p["k4"]]
+    elif cam.model in ("pinhole", "opencv"):
+        vals = [p.get(k, 0.0) for k in _OPENCV]
+        if any(vals[8:]):
+            raise CameraFileError(path, "ROS distortion models have no thin-prism or tilt terms (s1..s4, tau_x, "
+                                        f"tau_y); got {dict(zip(_OPENCV[8:], vals[8:]))}")
+        dm, d = ("rational_polynomial", vals[:8]) if any(vals[5:8]) else ("plumb_bob", vals[:5])
+    else:
+        raise CameraFileError(path, f"ROS camera_info stores pinhole, opencv and kannala_brandt (equidistant) "
+                                    f"cameras, not {cam.model!r}; fit one first (camgeo.fit(camera, 'kannala_brandt'))")
+    fx, fy, cx, cy = p["fx"], p["fy"], p["cx"], p["cy"]
+    name = str(options.get("camera_name", "camera"))
+    lines = [f"image_width: {int(cam.width)}", f"image_height: {int(cam.height)}", f"camera_name: {name}"]
+    lines += _mat("camera_matrix", 3, 3, [fx, 0, cx, 0, fy, cy, 0, 0, 1])
+    lines.append(f"distortion_model: {dm}")
+    lines += _mat("distortion_coefficients", 1, len(d), d)
+    lines += _mat("rectification_matrix", 3, 3, [1, 0, 0, 0, 1, 0, 0, 0, 1])
+    lines += _mat("projection_matrix", 3, 4, [fx, 0, cx, 0, 0, fy, cy, 0, 0, 0, 1, 0])
+    path.write_text("\n".join(lines) + "\n", encoding="utf-8")
+
+
+def _sniff(path: Path, head: bytes) -> bool:
+    if has_header(head):
+        return False
+    doc = sniff_yaml(head)
+    if not isinstance(doc, dict):
+        return False
+    K = doc.get("camera_matrix")
+    return isinstance(K, dict) and "data" in K and "rows" in K and "dt" not in K and "image_width" in doc
+
+
+register_format(
+    FileFormat("ros", "ROS camera_info YAML (camera_calibration ost.yaml)", (), read, write, _sniff,
+               models=("pinhole", "opencv", "kannala_brandt"))
+)
