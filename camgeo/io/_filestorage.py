@@ -40,7 +40,7 @@ from typing import Any, Dict, Iterable, List, Optional, Tuple
 
 import numpy as np
 
-from ._base import MAX_DEPTH, MAX_MATRIX_ELEMENTS, CameraFileError
+from ._limits import MAX_DEPTH, MAX_MATRIX_ELEMENTS, CameraFileError, decode, is_filestorage, load_json_text
 
 __all__ = ["parse", "parse_yaml", "parse_xml", "parse_json", "dump_yaml", "dump_xml", "dump_json",
            "is_filestorage"]
@@ -71,16 +71,6 @@ def scalar(tok: str) -> Any:
     if _FLOAT.match(tok) and any(c in tok for c in ".eE"):
         return float(tok)
     return tok
-
-
-def is_filestorage(head: bytes) -> Optional[str]:
-    """``"yaml"``, ``"xml"`` or None, from the first bytes of a file."""
-    s = head.lstrip(b"\xef\xbb\xbf \t\r\n")
-    if s.startswith(b"%YAML:1.") or s.startswith(b"%YAML 1."):
-        return "yaml"
-    if s.startswith(b"<?xml") or s.startswith(b"<opencv_storage"):
-        return "xml" if b"<opencv_storage" in head[:4096] else None
-    return None
 
 
 # ------------------------------------------------------------------ matrices
@@ -485,8 +475,6 @@ def parse_json(path: Any, doc: Any) -> Dict[str, Any]:
 
 def parse(path: Any, data: bytes) -> Dict[str, Any]:
     """Any FileStorage file (YAML, XML or JSON) by its content."""
-    from ._base import decode, load_json_text
-
     kind = is_filestorage(data[:4096])
     if kind == "xml":
         return parse_xml(path, data)
