@@ -9,6 +9,9 @@ shipped default model (or ``--weights``/``--random-init``), and the demo writes
   in the input image, ground truth below the scene's depth cap), camera, patch, scale factor;
 
 and prints the metrics table.  Python use: :func:`demo_cameras`, :func:`run_demo_views`.
+
+``dac demo --image IMG --camera CAM [--depth GT]`` runs the same on the user's own image
+instead (:func:`run_on_image`): the prediction, and -- with ground truth -- the metrics.
 """
 
 from __future__ import annotations
@@ -21,7 +24,7 @@ from typing import Any, Dict, List, Tuple
 
 import numpy as np
 
-__all__ = ["SIZES", "demo_cameras", "run_demo_views", "write_figure", "run_demo"]
+__all__ = ["SIZES", "demo_cameras", "run_demo_views", "write_figure", "run_demo", "run_on_image"]
 
 #: image height of the perspective (4:3) and fisheye (square) cameras and of the 360 ERP (2:1) per ``--size``.
 SIZES: Dict[str, Tuple[int, int]] = {"small": (48, 48), "medium": (96, 96), "large": (192, 192)}
@@ -65,7 +68,6 @@ def run_demo_views(predictor: Any, size: str = "medium", kind: str = "indoor", s
         ``metrics``, ``abs_rel_map`` and ``eval_mask``.
     """
     from .data.render import render_view
-    from .metrics import compute_metrics
 
     out = []
     for i, (label, cam) in enumerate(demo_cameras(size)):
@@ -73,42 +75,27 @@ def run_demo_views(predictor: Any, size: str = "medium", kind: str = "indoor", s
                            max_roll=math.radians(max_roll_deg))
         s = view.sample
         pred = predictor.predict(view.image, cam, pitch=s.pitch, roll=s.roll)
-        cap = float(s.depth_cap)
-        mask = view.valid & pred.valid & (view.depth > 0.01) & (view.depth < cap)
-        if not mask.any():
+        m, mask, rel = _score(pred, view.depth, view.valid, float(s.depth_cap))
+        if not m:
             raise ValueError(f"demo camera {label!r}: no pixel has both ground truth and a prediction")
-        m = compute_metrics(pred.range, view.depth, mask, max_depth=cap)
-        rel = np.full(view.depth.shape, np.nan, dtype=np.float32)
-        rel[mask] = np.abs(pred.range[mask] - view.depth[mask]) / view.depth[mask]
         out.append({"label": label, "camera": cam, "view": view, "pred": pred, "metrics": m,
                     "abs_rel_map": rel, "eval_mask": mask, "pitch": s.pitch, "roll": s.roll})
     return out
 
 
-def write_figure(results: List[Dict[str, Any]], path: Path, title: str) -> None:
-    """The demo figure: one row per camera (input, ground truth, prediction, AbsRel map)."""
+def _draw(rows: List[List[Tuple[Any, str, Any]]], path: Path, title: str) -> None:
+    """A figure of rows of ``(image, title, imshow kwargs or None)`` panels."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    n = len(results)
-    fig = Figure(figsize=(13, 2.9 * n + 0.6))
+    n, m = len(rows), max(len(r) for r in rows)
+    fig = Figure(figsize=(3.25 * m, 2.9 * n + 0.6))
     FigureCanvasAgg(fig)
-    axes = fig.subplots(n, 4, squeeze=False)
-    for row, r in zip(axes, results):
-        gt, gv = r["view"].depth, r["view"].valid
-        pr, pv = r["pred"].range, r["pred"].valid
-        vals = gt[gv & (gt > 0)]
-        lo, hi = (float(np.percentile(vals, 2)), float(np.percentile(vals, 98))) if vals.size else (0.0, 1.0)
-        m = r["metrics"]
-        panels = [
-            (r["view"].image, f"{r['label']}  (pitch {math.degrees(r['pitch']):.0f} deg)", None),
-            (np.ma.masked_where(~gv, gt), "ground truth range [m]", dict(cmap="turbo_r", vmin=lo, vmax=hi)),
-            (np.ma.masked_where(~pv, pr), f"prediction  (scale x{r['pred'].scale_factor:.3g})",
-             dict(cmap="turbo_r", vmin=lo, vmax=hi)),
-            (np.ma.masked_invalid(r["abs_rel_map"]), f"AbsRel {m['abs_rel']:.3f}   d1 {m['d1']:.3f}",
-             dict(cmap="magma", vmin=0.0, vmax=0.5)),
-        ]
-        for ax, (img, name, kw) in zip(row, panels):
+    axes = fig.subplots(n, m, squeeze=False)
+    for row_axes, panels in zip(axes, rows):
+        for ax in row_axes[len(panels):]:
+            ax.set_axis_off()
+        for ax, (img, name, kw) in zip(row_axes, panels):
             im = ax.imshow(img, **(kw or {}))
             ax.set_title(name, fontsize=9)
             ax.set_xticks([])
@@ -119,6 +106,113 @@ def write_figure(results: List[Dict[str, Any]], path: Path, title: str) -> None:
     fig.tight_layout()
     path.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(str(path), dpi=90)
+
+
+def _depth_panels(gt: Any, gv: Any, pred: Any, metrics: Any, abs_rel: Any) -> List[Tuple[Any, str, Any]]:
+    """Ground truth, prediction and AbsRel panels (ground truth ``None``: the prediction alone)."""
+    pr, pv = pred.range, pred.valid
+    vals = gt[gv & (gt > 0)] if gt is not None else pr[pv]
+    lo, hi = (float(np.percentile(vals, 2)), float(np.percentile(vals, 98))) if vals.size else (0.0, 1.0)
+    scale = dict(cmap="turbo_r", vmin=lo, vmax=hi)
+    out = [(np.ma.masked_where(~pv, pr), f"prediction [m]  (scale x{pred.scale_factor:.3g})", scale)]
+    if gt is not None:
+        out.insert(0, (np.ma.masked_where(~gv, gt), "ground truth range [m]", scale))
+        out.append((np.ma.masked_invalid(abs_rel), f"AbsRel {metrics['abs_rel']:.3f}   d1 {metrics['d1']:.3f}",
+                    dict(cmap="magma", vmin=0.0, vmax=0.5)))
+    return out
+
+
+def write_figure(results: List[Dict[str, Any]], path: Path, title: str) -> None:
+    """The demo figure: one row per camera (input, ground truth, prediction, AbsRel map)."""
+    rows = []
+    for r in results:
+        head = (r["view"].image, f"{r['label']}  (pitch {math.degrees(r['pitch']):.0f} deg)", None)
+        rows.append([head, *_depth_panels(r["view"].depth, r["view"].valid, r["pred"], r["metrics"],
+                                          r["abs_rel_map"])])
+    _draw(rows, path, title)
+
+
+def _score(pred: Any, gt: np.ndarray, gt_valid: np.ndarray, cap: float) -> Tuple[Dict[str, float], Any, Any]:
+    """Metrics of a prediction against range ground truth (``gt > 0.01`` and ``< cap``), and the AbsRel map."""
+    from .metrics import compute_metrics
+
+    mask = gt_valid & pred.valid & (gt > 0.01) & (gt < cap)
+    if not mask.any():
+        return {}, mask, None
+    rel = np.full(gt.shape, np.nan, dtype=np.float32)
+    rel[mask] = np.abs(pred.range[mask] - gt[mask]) / gt[mask]
+    return compute_metrics(pred.range, gt, mask, max_depth=cap), mask, rel
+
+
+def run_on_image(predictor: Any, image: Any, camera: Any, *, depth: Any = None, depth_scale: float = 1000.0,
+                 depth_kind: str = "z", pitch: float = 0.0, roll: float = 0.0, max_depth: Any = None,
+                 output: Any = "dac_demo", label: str = "") -> Dict[str, Any]:
+    """``dac demo --image``: predict the user's own image; score it when ground truth is given.
+
+    Args:
+        predictor: a :class:`~dac_models.infer.DepthAnyCamera`.
+        image: image file (or ``(H, W, 3)`` array) of ``camera``.
+        camera: its ``camgeo`` camera.
+        depth: optional ground-truth depth file (16-bit ``.png`` in ``1/depth_scale`` m, or
+            ``.npy``/``.npz`` in metres; 0 = no depth) or array of the image's size.
+        depth_scale: PNG units per metre (1000: millimetres; KITTI: 256).
+        depth_kind: ``"z"`` (z-buffer, what most sensors store; converted to range with the
+            camera's rays) or ``"range"``.
+        pitch: camera pitch up, radians.
+        roll: camera roll, radians.
+        max_depth: metres above which ground truth is ignored (default: the model's
+            ``depth_range`` maximum).
+        output: output directory (``demo.png``, ``metrics.json``, ``<stem>_range.npy``).
+        label: the model's label in the figure title.
+
+    Returns:
+        The document written to ``metrics.json`` (``metrics`` is ``None`` without ground truth).
+    """
+    import camgeo
+
+    from .data.io import read_depth_array
+    from .infer import load_image
+
+    if depth_kind not in ("z", "range"):
+        raise ValueError(f"depth_kind must be 'z' or 'range', got {depth_kind!r}")
+    stem = Path(image).stem if isinstance(image, (str, Path)) else "image"
+    rgb = load_image(image) if isinstance(image, (str, Path)) else np.asarray(image)
+    pred = predictor.predict(rgb, camera, pitch=pitch, roll=roll)
+    metrics = mask = rel = gt = gv = None
+    if depth is not None:
+        raw = read_depth_array(depth, scale=depth_scale) if isinstance(depth, (str, Path)) else \
+            np.asarray(depth, dtype=np.float32)
+        if raw.shape != (camera.height, camera.width):
+            raise ValueError(f"ground truth {depth!s:.80} is {raw.shape[1]}x{raw.shape[0]} but the camera is "
+                             f"{camera.width}x{camera.height} (WxH)")
+        if depth_kind == "z":
+            gt, gv = camgeo.z_to_range(raw, camera)
+        else:
+            gt, gv = raw, np.isfinite(raw) & (raw > 0)
+        gt, gv = np.asarray(gt, np.float32), np.asarray(gv, bool)
+        cap = float(max_depth) if max_depth is not None else float(predictor.config.depth_range[1])
+        metrics, mask, rel = _score(pred, gt, gv, cap)
+        if not metrics:
+            raise ValueError(f"ground truth {depth!s:.80}: no pixel has both a valid depth in (0.01, {cap:g}) m "
+                             "and a prediction (wrong --depth-scale or --depth-kind?)")
+    out = Path(output)
+    title = f"Depth Any Camera -- {label or predictor.name} -- {stem} ({camera.model}, zero-shot)"
+    _draw([[(rgb, f"{stem}  (pitch {math.degrees(pred.pitch):.0f} deg)", None),
+            *_depth_panels(gt, gv, pred, metrics, rel)]], out / "demo.png", title)
+    np.save(out / f"{stem}_range.npy", np.where(pred.valid, pred.range, np.nan).astype(np.float32))
+    doc = {"model": predictor.name, "weights": predictor.source, "image": str(image) if stem != "image" else None,
+           "camera": camera.to_dict(), "pitch_deg": math.degrees(pred.pitch), "roll_deg": math.degrees(pred.roll),
+           "patch_hw": [pred.patch.height, pred.patch.width], "scale_factor": pred.scale_factor, "depth": "range (m)",
+           "ground_truth": None if depth is None else {"file": str(depth) if isinstance(depth, (str, Path)) else None,
+                                                       "kind": depth_kind, "scale": depth_scale},
+           "metrics": metrics, "evaluated_pixels": None if mask is None else int(mask.sum()),
+           "weights_info": predictor.load_info.to_dict() if getattr(predictor, "load_info", None) else None}
+    (out / "metrics.json").write_text(json.dumps(doc, indent=2) + "\n", encoding="utf-8")
+    print(f"Depth Any Camera: {title}")
+    if metrics:
+        print("  ".join(f"{k} {metrics[k]:.4f}" for k in TABLE) + f"  ({doc['evaluated_pixels']} pixels)")
+    print(f"wrote {out / 'demo.png'}, {out / 'metrics.json'} and {out / (stem + '_range.npy')}")
+    return doc
 
 
 def _table(results: List[Dict[str, Any]]) -> str:

@@ -271,8 +271,8 @@ def fetch_pretrained(cfg: PretrainedCfg, *, download: Optional[bool] = None, ver
                 fetched.append(filename)
         paths[filename] = path
     weights, config = paths[cfg.filename], paths[cfg.config_filename]
-    missing = [f for f in cfg.files if paths[f] is None and (f == cfg.filename or cfg.format != "official")]
-    if missing:
+    missing = [f for f in cfg.files if paths[f] is None]
+    if weights is None or (config is None and cfg.format != "official"):  # (the authors' configs have a copy)
         why = "HF_HUB_OFFLINE is set" if offline() else "downloading is off"
         raise WeightsNotCachedError(
             f"{cfg.name}: {' and '.join(missing)} not in the Hugging Face cache ({cache_dir()}) and {why}; fetch "
