@@ -83,6 +83,7 @@ nav:
       - Demo: dac/demo.md
       - "Experiment: DAC vs baseline": dac/experiment.md
   - Benchmarks: benchmarks.md
+  - Contributing: contributing.md
   - API reference:
       - camgeo: api/camgeo.md
       - dac_models: api/dac_models.md

@@ -158,3 +158,42 @@ def test_every_module_imports(mod):
     if mod.startswith("dac_models"):
         pytest.importorskip("torch")
     importlib.import_module(mod)
+
+
+#: dac_models modules that may import torch at module top level: the network itself.
+_TORCH_TOP_LEVEL = ("dac_models.backbones", "dac_models.heads", "dac_models.ops", "dac_models.model",
+                    "dac_models.losses", "dac_models.official")
+
+
+def _top_level_torch_imports(path: Path) -> List[int]:
+    """Line numbers of module-level ``import torch`` / ``from torch ...`` (TYPE_CHECKING blocks left out)."""
+    tree = ast.parse(path.read_text(encoding="utf-8"), str(path))
+    lines: List[int] = []
+
+    def visit(body: List[ast.stmt]) -> None:
+        for node in body:
+            if isinstance(node, ast.Import) and any(a.name.split(".")[0] == "torch" for a in node.names):
+                lines.append(node.lineno)
+            elif isinstance(node, ast.ImportFrom) and node.level == 0 and (node.module or "").split(".")[0] == "torch":
+                lines.append(node.lineno)
+            elif isinstance(node, ast.If) and "TYPE_CHECKING" not in ast.unparse(node.test):
+                visit(node.body)
+                visit(node.orelse)
+            elif isinstance(node, ast.Try):
+                visit(node.body)
+                for h in node.handlers:
+                    visit(h.body)
+                visit(node.orelse)
+                visit(node.finalbody)
+
+    visit(tree.body)
+    return lines
+
+
+def test_torch_only_at_top_level_of_network_modules():
+    # docs/contributing.md, "The torch-import rule"
+    allowed = [m for m in MODULES if any(m == a or m.startswith(a + ".") for a in _TORCH_TOP_LEVEL)]
+    assert "dac_models.model" in allowed and _top_level_torch_imports(MODULES["dac_models.model"])
+    bad = [f"{mod}:{line}" for mod, path in MODULES.items() if mod not in allowed
+           for line in _top_level_torch_imports(path)]
+    assert bad == []

@@ -11,6 +11,25 @@ Conventions (the same in every model, see ``docs/conventions.md``):
 * Invalid entries are filled with finite sentinels that never look like real
   results: pixels ``(-1, -1)`` (outside every image) and rays ``(0, 0, 0)``
   (not a unit vector).
+
+Adding a camera model (the checklist of ``docs/contributing.md``):
+
+1. A ``CameraModel`` subclass in ``camgeo/cameras/<family>.py`` with ``model``
+   (registry name), ``param_names`` (fx, fy, cx, cy, then the distortion terms
+   in the reference's order) and ``defaults`` (terms that may be omitted).
+2. ``_project_normalized`` / ``_unproject_normalized`` written with ``xp``
+   functions only (NumPy and Torch alike); ``valid`` is the mathematical domain,
+   stated with the formulas in the class docstring; a closed-form inverse where
+   one exists, else ``camgeo._solvers``.
+3. Ranges in ``_validate_params`` (ValueError naming the parameter), derived
+   constants in ``_setup``; shared math from ``cameras/_common.py``, never a
+   private helper of another camera module.
+4. ``@register_model`` and an import in ``cameras/_builtin.py``.
+5. A case in ``tests/test_camera_battery.py::CASES`` plus an oracle test
+   (OpenCV / pycolmap where they are right, closed forms or round trips beyond).
+6. COLMAP name and id in ``camgeo/colmap.py``; the ``models`` of each file
+   format in ``camgeo/io`` that can express it.
+7. A page or section in ``docs/models/`` and the class in ``docs/api/camgeo.md``.
 """
 
 from __future__ import annotations
