@@ -117,6 +117,9 @@ class TimmBackbone(Backbone):
         pad_multiple: pad the input bottom/right with zeros to a multiple of this before
             the network and crop the maps back (default: 1 for CNN families that handle
             any size, the patch size for ViTs, the largest stride otherwise).
+        channels_last: keep the network's weights and inputs in channels-last (NHWC) memory
+            format, which CPU (oneDNN, bf16/AMX) and CUDA convolutions run fastest in; the
+            feature maps handed on are NCHW-contiguous either way.
         **timm_kwargs: passed to ``timm.create_model`` (for example tiny widths
             ``embed_dim=16, depths=(1, 1, 1, 1)``).
     """
@@ -128,6 +131,7 @@ class TimmBackbone(Backbone):
         out_indices: Optional[Sequence[int]] = None,
         img_size: Optional[Tuple[int, int]] = None,
         pad_multiple: Optional[int] = None,
+        channels_last: bool = False,
         **timm_kwargs: Any,
     ):
         super().__init__()
@@ -183,6 +187,9 @@ class TimmBackbone(Backbone):
             info = self.model.feature_info
             chans, strides = list(info.channels()), list(info.reduction())
         self.model_name = model_name
+        self.channels_last = bool(channels_last)
+        if self.channels_last:  # NHWC weights and inputs: oneDNN's fast path for CPU convolutions
+            self.model.to(memory_format=torch.channels_last)
         self.output_fmt = str(getattr(self.model, "output_fmt", "NCHW")).split(".")[-1]
         patch = getattr(getattr(self.model, "patch_embed", None), "patch_size", None) or (
             getattr(getattr(getattr(self.model, "model", None), "patch_embed", None), "patch_size", None)
@@ -199,6 +206,8 @@ class TimmBackbone(Backbone):
         ph, pw = (-h) % m, (-w) % m
         if ph or pw:
             x = F.pad(x, (0, pw, 0, ph))
+        if self.channels_last:
+            x = x.contiguous(memory_format=torch.channels_last)
         feats = self.model(x)
         if self.output_fmt == "NHWC":
             feats = [f.permute(0, 3, 1, 2) for f in feats]
