@@ -58,7 +58,9 @@ def view_camera(seed: int, i: int, size: Sequence[int], vfov_deg: Sequence[float
 
 def _recipe(views: int, size: Sequence[int], vfov_deg: Sequence[float], seed: int, kind: str,
             max_pitch_deg: float, max_roll_deg: float, world: Dict[str, Any]) -> Dict[str, Any]:
-    return {"version": CACHE_VERSION, "views": int(views), "size": [int(v) for v in size],
+    from .world import WORLD_VERSION
+
+    return {"version": CACHE_VERSION, "world_version": WORLD_VERSION, "views": int(views), "size": [int(v) for v in size],
             "vfov_deg": [float(v) for v in vfov_deg], "seed": int(seed), "kind": kind,
             "max_pitch_deg": float(max_pitch_deg), "max_roll_deg": float(max_roll_deg),
             "world": {k: (list(v) if isinstance(v, (list, tuple)) else v) for k, v in sorted(world.items())}}

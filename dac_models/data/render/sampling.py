@@ -131,6 +131,7 @@ def sample_pose(
     height: Optional[Tuple[float, float]] = None,
     clearance: Optional[float] = None,
     max_tries: int = 1000,
+    min_view_range: Optional[float] = None,
 ) -> Pose:
     """A random camera pose in free space, at least ``clearance`` metres from every surface.
 
@@ -145,6 +146,9 @@ def sample_pose(
             (0.3, 1.8) indoor (robot to person height), (1.2, 2.0) outdoor.
         clearance: smallest distance to any surface (metres); default 0.25 indoor, 0.4 outdoor.
         max_tries: rejection-sampling budget before ``ValueError``.
+        min_view_range: the optical axis must travel at least this far (metres) before it
+            hits a surface, as a photographer frames a view instead of a wall at arm's
+            length; default 1.0 indoor, none outdoor (0 turns it off).
 
     Returns:
         A :class:`Pose`.
@@ -154,6 +158,8 @@ def sample_pose(
         height = (0.3, 1.8) if scene.kind == "indoor" else (1.2, 2.0)
     if clearance is None:
         clearance = 0.25 if scene.kind == "indoor" else 0.4
+    if min_view_range is None:
+        min_view_range = 1.0 if scene.kind == "indoor" else 0.0
     if scene.room is not None and np.any(scene.room[1][[0, 2]] - scene.room[0][[0, 2]] <= 2 * clearance):
         raise ValueError(f"the room is too small for a camera with clearance {clearance} m from the walls")
     for _ in range(max_tries):
@@ -171,7 +177,12 @@ def sample_pose(
             yaw = g.uniform(*yaw_range)
             pitch = g.uniform(-max_pitch, max_pitch)
             roll = g.uniform(-max_roll, max_roll)
-            return Pose.from_angles(pos, yaw, pitch, roll)
+            pose = Pose.from_angles(pos, yaw, pitch, roll)
+            if min_view_range > 0:
+                axis = pose.R_world_from_cam[:, 2]
+                if float(scene.intersect(pos, axis[None])[0][0]) < min_view_range:
+                    continue
+            return pose
     raise ValueError(f"no free camera position with clearance {clearance} m found in {max_tries} tries")
 
 

@@ -5,9 +5,9 @@ fills one corner) or split into two rooms by a partition wall with a door openin
 carry doors and windows; furniture of real sizes stands on the floor (tables ~0.75 m,
 chairs with 0.45 m seats, shelves, beds, sofas, cabinets, stairs with ~0.18 m risers).
 Every surface draws its texture from a named family (:data:`~.scene.PATTERNS`) with a
-metric scale drawn over a wide range, so the size of texture cells alone does not give
-away the distance: object and room sizes, camera height and the perspective of the
-floor do.
+metric scale drawn from the range of the real material (about 3x wide), so texture size is
+a cue but does not settle the distance alone: object and room sizes, camera height and the
+perspective of the floor do the rest.
 
 Texture and furniture families are named so that one of each can be held out of
 training: ``sample_indoor_scene(rng, textures=..., furniture=...)`` draws only from the
@@ -23,14 +23,19 @@ import numpy as np
 
 from .scene import PATTERNS, Material, Scene
 
-__all__ = ["TEXTURE_FAMILIES", "FURNITURE_FAMILIES", "sample_indoor_scene"]
+__all__ = ["TEXTURE_FAMILIES", "FURNITURE_FAMILIES", "WORLD_VERSION", "sample_indoor_scene"]
+
+#: bumped whenever the same seed would draw another indoor scene or pose (view caches record it).
+#: 1: first version (commit 0d2819c); 2: texture scales of real materials, views frame >= 1 m.
+WORLD_VERSION = 2
 
 #: texture family names (:data:`~.scene.PATTERNS`).
 TEXTURE_FAMILIES: Tuple[str, ...] = tuple(PATTERNS)
 
 # metric scale range (metres) per texture family: brick length, tile side, plank width, ...
-_SCALE = {"plain": (0.5, 0.5), "checker": (0.08, 1.0), "stripes": (0.03, 0.6), "waves": (0.1, 2.0),
-          "bricks": (0.15, 0.5), "tiles": (0.1, 0.8), "planks": (0.08, 0.3)}
+# (the ranges of real materials, each about 3x wide: a cue, but not one that settles the distance alone)
+_SCALE = {"plain": (0.5, 0.5), "checker": (0.2, 0.6), "stripes": (0.05, 0.4), "waves": (0.3, 1.5),
+          "bricks": (0.2, 0.3), "tiles": (0.2, 0.6), "planks": (0.1, 0.2)}
 _WALL = ("plain", "stripes", "checker", "waves", "bricks", "tiles", "planks")
 _FLOOR = ("checker", "waves", "tiles", "planks", "bricks", "plain")
 _FURN = ("plain", "planks", "checker", "stripes", "waves", "tiles", "bricks")

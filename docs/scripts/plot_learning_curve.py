@@ -1,0 +1,76 @@
+"""Learning curve of a training run: train loss and validation delta1 / AbsRel against step.
+
+Usage:  python docs/scripts/plot_learning_curve.py RUN_DIR [-o docs/images/learning_curve_default.png]
+
+Reads ``RUN_DIR/train.csv`` and ``RUN_DIR/val.csv`` (written by ``dac train``).
+"""
+
+from __future__ import annotations
+
+import argparse
+import csv
+from pathlib import Path
+from typing import Dict, List
+
+
+def _read(path: Path) -> Dict[str, List[float]]:
+    cols: Dict[str, List[float]] = {}
+    if not path.is_file():
+        return cols
+    with open(path, encoding="utf-8", newline="") as fh:
+        for row in csv.DictReader(fh):
+            for k, v in row.items():
+                try:
+                    cols.setdefault(k, []).append(float(v))
+                except (TypeError, ValueError):
+                    pass
+    return cols
+
+
+def main(argv=None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("run", type=Path)
+    ap.add_argument("-o", "--output", type=Path, default=Path("docs/images/learning_curve_default.png"))
+    ap.add_argument("--title", default=None)
+    args = ap.parse_args(argv)
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    tr, va = _read(args.run / "train.csv"), _read(args.run / "val.csv")
+    if not tr.get("step"):
+        raise SystemExit(f"error: no training rows in {args.run / 'train.csv'}")
+    fig = Figure(figsize=(10, 3.6))
+    FigureCanvasAgg(fig)
+    ax1, ax2 = fig.subplots(1, 2)
+    step, loss = tr["step"], tr["loss"]
+    ax1.plot(step, loss, color="0.75", lw=0.8, label="train loss (per log step)")
+    k = 10
+    if len(loss) > k:
+        smooth = [sum(loss[max(0, i - k + 1):i + 1]) / len(loss[max(0, i - k + 1):i + 1]) for i in range(len(loss))]
+        ax1.plot(step, smooth, color="C0", lw=1.5, label=f"train loss ({k}-point mean)")
+    ax1.set_xlabel("step")
+    ax1.set_ylabel("SILog loss (x10)")
+    ax1.legend(fontsize=8)
+    ax1.grid(alpha=0.3)
+    if va.get("step"):
+        d1 = next((va[c] for c in ("d1", "delta1") if c in va), None)
+        ar = va.get("abs_rel")
+        if d1 is not None:
+            ax2.plot(va["step"], d1, "o-", color="C2", label="val δ1 ↑")
+        if ar is not None:
+            ax2.plot(va["step"], ar, "s-", color="C3", label="val AbsRel ↓")
+        ax2.set_ylim(0, 1)
+        ax2.legend(fontsize=8)
+    ax2.set_xlabel("step")
+    ax2.set_title("validation (synthetic pinholes, held-out seeds)", fontsize=9)
+    ax2.grid(alpha=0.3)
+    fig.suptitle(args.title or f"learning curve: {args.run.name}", fontsize=10)
+    fig.tight_layout()
+    args.output.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(str(args.output), dpi=90)
+    print(args.output)
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
