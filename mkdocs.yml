@@ -81,6 +81,7 @@ nav:
       - "Weights: names, download": dac/weights.md
       - Official weights: dac/official_weights.md
       - Demo: dac/demo.md
+      - Default model: dac/default_model.md
       - "Experiment: DAC vs baseline": dac/experiment.md
   - Benchmarks: benchmarks.md
   - Contributing: contributing.md

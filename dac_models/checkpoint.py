@@ -5,7 +5,7 @@ Two layouts, both safetensors + JSON (never a pickle):
 * **Shipped / exported model**: ``NAME.safetensors`` with a sibling ``NAME.json`` holding
   ``{"format": "dac-checkpoint/1", "model_config": {...}, "sha256": ..., ...}``
   (:func:`save_model`, :func:`export_checkpoint`; the shipped default is
-  ``dac_models/weights/dac_small_synthetic.*``).
+  ``dac_models/weights/dac_r18_synthetic.*``).
 * **Training checkpoint** (``<out_dir>/checkpoints/step-XXXXXXXX/``): ``model.safetensors``
   (weights and buffers), ``ema.safetensors`` (when EMA is on), ``config.json`` (training and
   model config, step) and ``train_state.pt`` (optimiser, scheduler, grad scaler, RNG; read with
@@ -55,7 +55,7 @@ __all__ = [
 PathLike = Union[str, "os.PathLike[str]"]
 
 #: Name of the shipped default model (``dac_models/weights/<name>.safetensors`` + ``.json``).
-DEFAULT_MODEL_NAME = "dac_small_synthetic"
+DEFAULT_MODEL_NAME = "dac_r18_synthetic"
 WEIGHTS_DIR = Path(__file__).resolve().parent / "weights"
 CHECKPOINT_FORMAT = "dac-checkpoint/1"
 
@@ -80,7 +80,7 @@ class StateDictDiff(NamedTuple):
 
 
 def default_weights_path() -> Path:
-    """Path of the shipped default weights (``dac_models/weights/dac_small_synthetic.safetensors``)."""
+    """Path of the shipped default weights (``dac_models/weights/<DEFAULT_MODEL_NAME>.safetensors``)."""
     return WEIGHTS_DIR / f"{DEFAULT_MODEL_NAME}.safetensors"
 
 
@@ -91,8 +91,11 @@ def default_config_path() -> Path:
 
 def training_command() -> str:
     """The commands that produce the shipped default weights."""
-    return ("dac train --config default_synthetic --out-dir runs/default_synthetic && "
-            f"dac export runs/default_synthetic -o {default_weights_path()}")
+    return ("python -m dac_models.data.render.cache --name indoor_v1 --views 10000 --size 240 320 --vfov 45 95 "
+            "--exclude-textures bricks --exclude-furniture sofa --workers 2 && "
+            "dac train --config default_indoor_r18 --out-dir runs/default_indoor_r18 && "
+            "dac train --config default_indoor_r18_stage2 --out-dir runs/default_indoor_r18_stage2 && "
+            f"dac export runs/default_indoor_r18_stage2 --ema -o {default_weights_path()}")
 
 
 def state_dict_tensors(model: Any) -> Dict[str, Any]:

@@ -27,7 +27,7 @@ import numpy as np
 __all__ = ["SIZES", "demo_cameras", "run_demo_views", "write_figure", "run_demo", "run_on_image"]
 
 #: image height of the perspective (4:3) and fisheye (square) cameras and of the 360 ERP (2:1) per ``--size``.
-SIZES: Dict[str, Tuple[int, int]] = {"small": (48, 48), "medium": (96, 96), "large": (192, 192)}
+SIZES: Dict[str, Tuple[int, int]] = {"small": (48, 48), "medium": (240, 256), "large": (480, 512)}
 TABLE = ("d1", "abs_rel", "rmse", "silog")
 
 

@@ -126,7 +126,7 @@ def test_demo_without_default_weights_says_how_to_train(monkeypatch, tmp_path, c
     monkeypatch.setattr(checkpoint, "WEIGHTS_DIR", tmp_path / "no_weights")
     assert cli.main(["demo", "--size", "small", "-o", str(tmp_path / "o")]) == 1
     err = capsys.readouterr().err
-    assert "dac train --config" in err and "dac_small_synthetic.safetensors" in err
+    assert "dac train --config" in err and f"{infer.DEFAULT_MODEL_NAME}.safetensors" in err
     assert not (tmp_path / "o" / "demo.png").exists()
 
 

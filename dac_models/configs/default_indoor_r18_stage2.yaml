@@ -1,7 +1,8 @@
 # Stage 2 of the shipped default model: continue default_indoor_r18 (1300 steps) from its
 # final weights with a second, lower one-cycle schedule, on a second view cache rendered after two
 # changes to the indoor world (realistic texture-scale ranges; the optical axis sees at least 1 m).
-# The two stages together saw 1300 x 8 + 1500 x 8 = 22 400 augmented views (5200 + 4000 distinct).
+# The two stages together saw 1300 x 8 + 1500 x 8 = 22 400 augmented views of 5200 scene seeds (the
+# first 4000 seeds again in stage 2, re-drawn by the changed world: other texture scales and poses).
 #   python -m dac_models.data.render.cache --name indoor_v2 --views 4000 --size 240 320 \
 #       --vfov 45 95 --exclude-textures bricks --exclude-furniture sofa --workers 2
 #   dac train --config default_indoor_r18_stage2 --out-dir runs/default_indoor_r18_stage2

@@ -1,4 +1,5 @@
-# The shipped default model (dac_models/weights/dac_small_synthetic.*): the DAC pipeline on
+# The previous default model (dac_small_synthetic, replaced by dac_r18_synthetic: see
+# default_indoor_r18.yaml and docs/dac/default_model.md): the DAC pipeline on
 # synthetic perspective views only, ERP height 280 (1/5 of the paper's 1400), patch 100x140
 # (paper 500x700), small CNN (0.9 M parameters) + DAC ERP head.
 #   dac train --config default_synthetic --out-dir runs/default_synthetic

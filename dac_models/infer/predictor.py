@@ -192,7 +192,7 @@ class DepthAnyCamera:
 
     @classmethod
     def default(cls, **kwargs: Any) -> DepthAnyCamera:
-        """The shipped default model (``dac_models/weights/dac_small_synthetic.safetensors``).
+        """The shipped default model (``dac_models/weights/dac_r18_synthetic.safetensors``).
 
         Raises:
             DefaultWeightsMissingError: the weights have not been produced yet; the message

@@ -1,8 +1,10 @@
 """Learning curve of a training run: train loss and validation delta1 / AbsRel against step.
 
-Usage:  python docs/scripts/plot_learning_curve.py RUN_DIR [-o docs/images/learning_curve_default.png]
+Usage:  python docs/scripts/plot_learning_curve.py RUN_DIR [RUN_DIR2 ...] [-o docs/images/learning_curve_default.png]
 
-Reads ``RUN_DIR/train.csv`` and ``RUN_DIR/val.csv`` (written by ``dac train``).
+Reads ``RUN_DIR/train.csv`` and ``RUN_DIR/val.csv`` (written by ``dac train``).  Several runs
+are stages of one training (each continues the previous one's weights): their steps are
+concatenated and a dashed line marks where each later stage starts.
 """
 
 from __future__ import annotations
@@ -29,20 +31,35 @@ def _read(path: Path) -> Dict[str, List[float]]:
 
 def main(argv=None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("run", type=Path)
+    ap.add_argument("runs", type=Path, nargs="+")
     ap.add_argument("-o", "--output", type=Path, default=Path("docs/images/learning_curve_default.png"))
     ap.add_argument("--title", default=None)
     args = ap.parse_args(argv)
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    tr, va = _read(args.run / "train.csv"), _read(args.run / "val.csv")
-    if not tr.get("step"):
-        raise SystemExit(f"error: no training rows in {args.run / 'train.csv'}")
+    tr: Dict[str, List[float]] = {}
+    va: Dict[str, List[float]] = {}
+    starts: List[float] = []
+    offset = 0.0
+    for run in args.runs:
+        t, v = _read(run / "train.csv"), _read(run / "val.csv")
+        if not t.get("step"):
+            raise SystemExit(f"error: no training rows in {run / 'train.csv'}")
+        for src, dst in ((t, tr), (v, va)):
+            for k, col in src.items():
+                dst.setdefault(k, []).extend([x + offset for x in col] if k == "step" else col)
+        if offset:
+            starts.append(offset)
+        offset += max(t["step"])
     fig = Figure(figsize=(10, 3.6))
     FigureCanvasAgg(fig)
     ax1, ax2 = fig.subplots(1, 2)
     step, loss = tr["step"], tr["loss"]
+    for x in starts:
+        for ax in (ax1, ax2):
+            ax.axvline(x, color="0.4", ls="--", lw=0.8)
+        ax1.text(x, min(loss), " stage 2", fontsize=8, va="bottom")
     ax1.plot(step, loss, color="0.75", lw=0.8, label="train loss (per log step)")
     k = 10
     if len(loss) > k:
@@ -64,7 +81,7 @@ def main(argv=None) -> int:
     ax2.set_xlabel("step")
     ax2.set_title("validation (synthetic pinholes, held-out seeds)", fontsize=9)
     ax2.grid(alpha=0.3)
-    fig.suptitle(args.title or f"learning curve: {args.run.name}", fontsize=10)
+    fig.suptitle(args.title or f"learning curve: {', '.join(r.name for r in args.runs)}", fontsize=10)
     fig.tight_layout()
     args.output.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(str(args.output), dpi=90)
