@@ -129,7 +129,7 @@ def _sofa(g: np.random.Generator) -> Tuple[List[Box], Tuple[float, float]]:
 
 def _cabinet(g: np.random.Generator) -> Tuple[List[Box], Tuple[float, float]]:
     W, D, H = g.uniform(0.5, 1.4), g.uniform(0.4, 0.6), g.uniform(0.75, 0.95)
-    boxes: List[Box] = [((0, -(H - 0.02) / 2 - 0.0, 0), (W / 2, (H - 0.02) / 2, D / 2)),
+    boxes: List[Box] = [((0, -(H - 0.02) / 2, 0), (W / 2, (H - 0.02) / 2, D / 2)),
                         ((0, -(H - 0.01), 0.01), (W / 2 + 0.01, 0.01, D / 2 + 0.01))]
     return boxes, (W / 2 + 0.01, D / 2 + 0.01)
 
