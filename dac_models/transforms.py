@@ -55,7 +55,6 @@ sample's augmentation is a pure function of the seed the trainer derives from
 
 from __future__ import annotations
 
-import dataclasses
 import json
 import math
 from dataclasses import dataclass, field
@@ -65,6 +64,8 @@ import numpy as np
 
 from camgeo.cameras.base import CameraModel
 from camgeo.cameras.equirectangular import Equirectangular
+
+from ._typed import from_mapping
 
 __all__ = [
     "DACTransform",
@@ -80,20 +81,6 @@ __all__ = [
 #: Official ``transform_train``: number of augmentation ops drawn per sample.
 NUM_OPS_PROBS = (0.3, 0.4, 0.2, 0.1)
 _OPS = ("identity", "brightness", "contrast", "saturation", "gamma", "hue", "scale")
-
-
-def _dataclass_from_dict(cls, data: Optional[Mapping[str, Any]], name: str):
-    if data is None:
-        return cls()
-    if isinstance(data, cls):
-        return data
-    if not isinstance(data, Mapping):
-        raise TypeError(f"{name} must be a mapping, got {type(data).__name__}")
-    names = {f.name for f in dataclasses.fields(cls)}
-    unknown = sorted(set(data) - names)
-    if unknown:
-        raise ValueError(f"{name}: unknown key(s) {unknown}; known: {sorted(names)}")
-    return cls(**dict(data))
 
 
 def _pair_int(value: Any, name: str) -> Tuple[int, int]:
@@ -329,7 +316,7 @@ class DACTransformConfig:
         if not 0 <= float(self.hflip) <= 1:
             raise ValueError(f"hflip must be a probability, got {self.hflip!r}")
         if isinstance(self.color, Mapping):
-            object.__setattr__(self, "color", _dataclass_from_dict(ColorJitterConfig, self.color, "color"))
+            object.__setattr__(self, "color", from_mapping(ColorJitterConfig, self.color, "color"))
         elif self.color is not None and not isinstance(self.color, ColorJitterConfig):
             raise TypeError(f"color must be a mapping, ColorJitterConfig or None, got {type(self.color).__name__}")
         if self.depth_mode not in ("nearest", "valid_bilinear"):
@@ -341,7 +328,7 @@ class DACTransformConfig:
     @classmethod
     def from_dict(cls, data: Optional[Mapping[str, Any]]) -> DACTransformConfig:
         """Build from a mapping; unknown keys raise ``ValueError``."""
-        return _dataclass_from_dict(cls, data, "transform")
+        return from_mapping(cls, data, "transform")
 
 
 class DACTransform:
@@ -506,14 +493,14 @@ class PerspectiveTransformConfig:
         if not 0 <= float(self.hflip) <= 1:
             raise ValueError(f"hflip must be a probability, got {self.hflip!r}")
         if isinstance(self.color, Mapping):
-            object.__setattr__(self, "color", _dataclass_from_dict(ColorJitterConfig, self.color, "color"))
+            object.__setattr__(self, "color", from_mapping(ColorJitterConfig, self.color, "color"))
         if self.depth_kind not in ("range", "z"):
             raise ValueError(f"depth_kind must be 'range' or 'z', got {self.depth_kind!r}")
 
     @classmethod
     def from_dict(cls, data: Optional[Mapping[str, Any]]) -> PerspectiveTransformConfig:
         """Build from a mapping; unknown keys raise ``ValueError``."""
-        return _dataclass_from_dict(cls, data, "transform")
+        return from_mapping(cls, data, "transform")
 
 
 class PerspectiveTransform:

@@ -41,13 +41,15 @@ from __future__ import annotations
 
 from ..checkpoint import latest_checkpoint, load_checkpoint_weights
 from .cli import main
-from .config import DEFAULT_CONFIG, list_presets, load_config, preset_path
+from .config import DEFAULT_CONFIG, TrainConfig, list_presets, load_config, load_train_config, preset_path
 from .data import StepBatchSampler, TrainStream, build_dataset, random_pinholes
 from .trainer import EMA, Trainer, train
 
 __all__ = [
     "DEFAULT_CONFIG",
+    "TrainConfig",
     "load_config",
+    "load_train_config",
     "list_presets",
     "preset_path",
     "Trainer",

@@ -17,7 +17,7 @@ from ..checkpoint import (
     read_train_state,
     write_training_checkpoint,
 )
-from .config import load_config
+from .config import TrainConfig, load_train_config
 from .data import StepBatchSampler, TrainStream, _ValSet, _worker_init, build_dataset
 
 __all__ = ["EMA", "Trainer", "train"]
@@ -53,7 +53,8 @@ class Trainer:
     """Builds everything from a config and runs the loop.
 
     Args:
-        config: anything :func:`load_config` accepts (already loaded dicts are re-validated).
+        config: anything :func:`~dac_models.train.config.load_train_config` accepts (a preset, a
+            file, a mapping, a :class:`~dac_models.train.config.TrainConfig`); re-validated.
         callbacks: callables ``cb(trainer, step, logs)`` run after every optimiser step
             (after that step's checkpoint); raising stops training (used to test resume).
         **overrides: dotted config keys, e.g. ``**{"train.steps": 5}``.
@@ -62,13 +63,15 @@ class Trainer:
     def __init__(self, config: Any = None, callbacks: Iterable[Callable[..., Any]] = (), **overrides: Any) -> None:
         import torch
 
-        self.config = load_config(config, overrides)
-        cfg = self.config
+        #: the typed config; :attr:`config` is its plain dict (``config.yaml``, checkpoints)
+        self.cfg: TrainConfig = load_train_config(config, overrides)
+        self.config = self.cfg.to_dict()
+        cfg = self.cfg
         self.callbacks = list(callbacks)
-        t = cfg["train"]
-        if t["threads"]:
-            torch.set_num_threads(int(t["threads"]))
-        dev = t["device"]
+        t = cfg.train
+        if t.threads:
+            torch.set_num_threads(int(t.threads))
+        dev = t.device
         if dev == "auto":
             dev = "cuda" if torch.cuda.is_available() else "cpu"
         self.device_type = "cuda" if str(dev).startswith("cuda") else "cpu"
@@ -79,9 +82,9 @@ class Trainer:
             self.device = torch.device("cuda", self.dist.local_rank) if dev == "cuda" else torch.device(dev)
         else:
             self.device = torch.device("cpu")
-        if t["precision"] == "fp16" and self.device_type == "cpu":
+        if t.precision == "fp16" and self.device_type == "cpu":
             raise ValueError("train.precision 'fp16' needs CUDA; use 'bf16' on CPU")
-        self.out_dir = Path(str(cfg["log"]["out_dir"]).format(name=cfg["name"]))
+        self.out_dir = Path(str(cfg.log.out_dir).format(name=cfg.name))
         self.step = 0
         self._build()
 
@@ -94,24 +97,24 @@ class Trainer:
         from ..losses import build_loss
         from ..transforms import build_transform
 
-        cfg = self.config
-        seed = int(cfg["seed"])
+        cfg = self.cfg
+        seed = int(cfg.seed)
         torch.manual_seed(seed)
-        m = cfg["model"]
-        kw = dict(m.get("overrides") or {})
-        if m.get("pretrained"):
-            kw["pretrained"] = m["pretrained"]
-        model = dac_models.create_model(m["name"], **kw)
-        if m.get("init_from"):
-            model.load_state_dict(load_checkpoint_weights(m["init_from"]), strict=True)
+        m = cfg.model
+        kw = dict(m.overrides or {})
+        if m.pretrained:
+            kw["pretrained"] = m.pretrained
+        model = dac_models.create_model(m.name, **kw)
+        if m.init_from:
+            model.load_state_dict(load_checkpoint_weights(m.init_from), strict=True)
         self.model_config = model.config
         model.to(self.device)
         self.raw_model = model
-        self.ema = EMA(model, cfg["train"]["ema"]["decay"]) if cfg["train"]["ema"]["enabled"] else None
+        self.ema = EMA(model, cfg.train.ema.decay) if cfg.train.ema.enabled else None
         if self.dist.distributed:
             from torch.nn.parallel import DistributedDataParallel as DDP
 
-            if cfg["train"]["sync_bn"]:
+            if cfg.train.sync_bn:
                 if self.device_type == "cuda":
                     model = torch.nn.SyncBatchNorm.convert_sync_batchnorm(model)
                     self.raw_model = model
@@ -124,44 +127,44 @@ class Trainer:
         mean = torch.tensor(self.model_config.image_mean, device=self.device).view(1, 3, 1, 1)
         std = torch.tensor(self.model_config.image_std, device=self.device).view(1, 3, 1, 1)
         self._mean, self._std = mean, std
-        loss_cfg = dict(cfg["loss"])
+        loss_cfg = dict(cfg.loss)
         self.loss_fn = build_loss(loss_cfg.pop("name", "silog"), **loss_cfg)
 
         # optimiser: backbone and the rest in two groups (official lr_dedicated)
-        o = cfg["optim"]
+        o = cfg.optim
         enc = [p for n, p in self.raw_model.named_parameters() if n.startswith("pixel_encoder.") and p.requires_grad]
         rest = [p for n, p in self.raw_model.named_parameters() if not n.startswith("pixel_encoder.") and p.requires_grad]
-        blr = o["backbone_lr"] if o["backbone_lr"] is not None else o["lr"]
-        groups = [g for g in ({"params": enc, "lr": blr}, {"params": rest, "lr": o["lr"]}) if g["params"]]
+        blr = o.backbone_lr if o.backbone_lr is not None else o.lr
+        groups = [g for g in ({"params": enc, "lr": blr}, {"params": rest, "lr": o.lr}) if g["params"]]
         self.max_lrs = [g["lr"] for g in groups]
-        self.optimizer = torch.optim.AdamW(groups, lr=o["lr"], betas=tuple(o["betas"]), weight_decay=o["weight_decay"])
-        steps = cfg["train"]["steps"]
-        if o["schedule"] == "onecycle":
+        self.optimizer = torch.optim.AdamW(groups, lr=o.lr, betas=tuple(o.betas), weight_decay=o.weight_decay)
+        steps = cfg.train.steps
+        if o.schedule == "onecycle":
             self.scheduler = torch.optim.lr_scheduler.OneCycleLR(
-                self.optimizer, max_lr=self.max_lrs, total_steps=steps, pct_start=o["pct_start"],
-                div_factor=o["div_factor"], final_div_factor=o["final_div_factor"],
-                cycle_momentum=o["cycle_momentum"], base_momentum=o["base_momentum"],
-                max_momentum=o["max_momentum"])
-        elif o["schedule"] == "cosine":
+                self.optimizer, max_lr=self.max_lrs, total_steps=steps, pct_start=o.pct_start,
+                div_factor=o.div_factor, final_div_factor=o.final_div_factor,
+                cycle_momentum=o.cycle_momentum, base_momentum=o.base_momentum,
+                max_momentum=o.max_momentum)
+        elif o.schedule == "cosine":
             self.scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(self.optimizer, T_max=steps)
         else:
             self.scheduler = torch.optim.lr_scheduler.LambdaLR(self.optimizer, lambda _: 1.0)
-        prec = cfg["train"]["precision"]
+        prec = cfg.train.precision
         self.amp_dtype = {"fp32": None, "bf16": torch.bfloat16, "fp16": torch.float16}[prec]
         self.scaler = torch.amp.GradScaler("cuda", enabled=(prec == "fp16"))
 
         # data
-        tcfg = cfg["transform"]
-        train_tf_cfg = dict(tcfg["train"] or {})
-        self.train_transform = build_transform(tcfg["kind"], train_tf_cfg)
-        self.val_transform = build_transform(tcfg["kind"], {**train_tf_cfg, **dict(tcfg["val"] or {})}, augment=False)
-        d = cfg["data"]
-        self.train_data = build_dataset(d["train"], seed)
+        tcfg = cfg.transform
+        train_tf_cfg = dict(tcfg.train or {})
+        self.train_transform = build_transform(tcfg.kind, train_tf_cfg)
+        self.val_transform = build_transform(tcfg.kind, {**train_tf_cfg, **dict(tcfg.val or {})}, augment=False)
+        d = cfg.data
+        self.train_data = build_dataset(d.train, seed)
         self.val_data = None
-        if d.get("val"):
-            val_spec = d["val"]
-            if isinstance(val_spec, Mapping) and val_spec.get("cameras") is None and isinstance(d["train"], Mapping):
-                val_spec = {**val_spec, "cameras": d["train"].get("cameras")}
+        if d.val:
+            val_spec = d.val
+            if isinstance(val_spec, Mapping) and val_spec.get("cameras") is None and isinstance(d.train, Mapping):
+                val_spec = {**val_spec, "cameras": d.train.get("cameras")}
             self.val_data = build_dataset(val_spec, seed + 1)
         self.stream = TrainStream(self.train_data, self.train_transform, seed)
 
@@ -190,12 +193,12 @@ class Trainer:
         import torch
         from torch.utils.data import DataLoader, default_collate
 
-        t = self.config["train"]
-        sampler = StepBatchSampler(start, t["steps"], t["batch_size"], t["accum_steps"], self.dist.rank,
+        t = self.cfg.train
+        sampler = StepBatchSampler(start, t.steps, t.batch_size, t.accum_steps, self.dist.rank,
                                    self.dist.world_size)
-        nw = int(self.config["data"]["num_workers"])
+        nw = int(self.cfg.data.num_workers)
         # "spawn": forked workers can deadlock once the parent has run OpenMP / OpenCV threads
-        ctx = self.config["data"]["mp_context"] if nw else None
+        ctx = self.cfg.data.mp_context if nw else None
         return DataLoader(self.stream, batch_sampler=sampler, num_workers=nw, collate_fn=default_collate,
                           worker_init_fn=_worker_init if nw else None, persistent_workers=False,
                           multiprocessing_context=ctx,
@@ -217,7 +220,7 @@ class Trainer:
         }
         return write_training_checkpoint(self.out_dir, self.step, self.raw_model, meta, state,
                                          ema_model=None if self.ema is None else self.ema.model,
-                                         keep_last=int(self.config["log"]["keep_last"]))
+                                         keep_last=int(self.cfg.log.keep_last))
 
     def load_checkpoint(self, path: Union[str, os.PathLike]) -> None:
         """Restore weights, EMA, optimiser, scheduler, scaler and step from a checkpoint directory."""
@@ -235,7 +238,7 @@ class Trainer:
         self.step = int(state["step"])
 
     def _maybe_resume(self) -> None:
-        r = self.config["log"]["resume"]
+        r = self.cfg.log.resume
         if r in (False, None, "never", "false"):
             return
         if r in (True, "auto", "true"):
@@ -269,7 +272,7 @@ class Trainer:
                     keep = [rows[0]] + [r for r in rows[1:] if r and int(r[0]) <= start]
                     with open(p, "w", newline="", encoding="utf-8") as fh:
                         csv.writer(fh).writerows(keep)
-        if self.config["log"]["tensorboard"]:
+        if self.cfg.log.tensorboard:
             try:
                 from torch.utils.tensorboard import SummaryWriter
 
@@ -305,7 +308,7 @@ class Trainer:
 
         from ..transforms import resize_batch
 
-        ratios = [float(r) for r in self.config["multi_res_ratios"]]
+        ratios = [float(r) for r in self.cfg.multi_res_ratios]
         accum = len(micro_batches)
         self.model.train()
         totals = {r: 0.0 for r in ratios}
@@ -326,7 +329,7 @@ class Trainer:
                 loss_sum += float(loss.detach())
                 self.scaler.scale(loss).backward()
         self.scaler.unscale_(self.optimizer)
-        clip = self.config["optim"]["grad_clip"]
+        clip = self.cfg.optim.grad_clip
         params = [p for p in self.raw_model.parameters() if p.requires_grad]
         if clip:
             gnorm = float(torch.nn.utils.clip_grad_norm_(params, float(clip)))
@@ -335,12 +338,12 @@ class Trainer:
         lr_used = float(self.optimizer.param_groups[-1]["lr"])
         self.scaler.step(self.optimizer)
         self.scaler.update()
-        if self.step + 1 < self.config["train"]["steps"]:  # OneCycle has exactly `steps` values
+        if self.step + 1 < self.cfg.train.steps:  # OneCycle has exactly `steps` values
             self.scheduler.step()
         self.optimizer.zero_grad(set_to_none=True)
         self.step += 1
-        ema = self.config["train"]["ema"]
-        if self.ema is not None and self.step % int(ema["every"]) == 0:
+        ema = self.cfg.train.ema
+        if self.ema is not None and self.step % int(ema.every) == 0:
             self.ema.update(self.raw_model)
         logs = {"loss": loss_sum, "grad_norm": gnorm, "lr": lr_used}
         if len(ratios) > 1:
@@ -354,13 +357,13 @@ class Trainer:
 
         if self.val_data is None:
             return {}
-        lg = self.config["log"]
-        use_ema = self.ema is not None and self.config["train"]["ema"]["eval"]
+        lg = self.cfg.log
+        use_ema = self.ema is not None and self.cfg.train.ema.eval
         model = self.ema.model if use_ema else self.raw_model
         was = model.training
         model.eval()
-        ds = _ValSet(self.val_data, self.val_transform, lg["val_batches"] * lg["val_batch_size"])
-        loader = DataLoader(ds, batch_size=lg["val_batch_size"], collate_fn=default_collate)
+        ds = _ValSet(self.val_data, self.val_transform, lg.val_batches * lg.val_batch_size)
+        loader = DataLoader(ds, batch_size=lg.val_batch_size, collate_fn=default_collate)
         sums = {"silog": 0.0, "abs_rel": 0.0, "rmse": 0.0, "delta1": 0.0}
         npx = nimg = nb = 0
         with torch.no_grad():
@@ -394,15 +397,15 @@ class Trainer:
         from ..distributed import barrier
 
         self._maybe_resume()
-        cfg, lg = self.config, self.config["log"]
-        steps, accum = cfg["train"]["steps"], cfg["train"]["accum_steps"]
+        cfg, lg = self.cfg, self.cfg.log
+        steps, accum = cfg.train.steps, cfg.train.accum_steps
         start = self.step
         self._open_logs(start)
         bar = None
-        if self.dist.is_main and lg["progress"]:
+        if self.dist.is_main and lg.progress:
             from tqdm.auto import tqdm
 
-            bar = tqdm(total=steps, initial=start, desc=cfg["name"], dynamic_ncols=True, leave=False)
+            bar = tqdm(total=steps, initial=start, desc=cfg.name, dynamic_ncols=True, leave=False)
         last: Dict[str, Any] = {}
         buf: List[Any] = []
         t0 = time.perf_counter()
@@ -415,23 +418,23 @@ class Trainer:
                 logs = self.train_step(buf)
                 buf = []
                 now = time.perf_counter()
-                sps = cfg["train"]["batch_size"] * (self.step - slast) / max(now - tlast, 1e-9)
+                sps = cfg.train.batch_size * (self.step - slast) / max(now - tlast, 1e-9)
                 logs["samples_per_s"] = sps
                 last = dict(logs)
-                if lg["log_every"] and (self.step % lg["log_every"] == 0 or self.step == steps):
+                if lg.log_every and (self.step % lg.log_every == 0 or self.step == steps):
                     self._log("train", self.step, logs)
                     tlast, slast = now, self.step
                 if bar is not None:
                     bar.update(1)
                     bar.set_postfix(loss=f"{logs['loss']:.4f}", sps=f"{sps:.1f}")
-                if lg["val_every"] and (self.step % lg["val_every"] == 0 or self.step == steps):
+                if lg.val_every and (self.step % lg.val_every == 0 or self.step == steps):
                     if self.dist.is_main:
                         v = self.validate()
                         if v:
                             self._log("val", self.step, v)
                             last.update({f"val_{k}": x for k, x in v.items()})
                     barrier()
-                if (lg["ckpt_every"] and self.step % lg["ckpt_every"] == 0) or self.step == steps:
+                if (lg.ckpt_every and self.step % lg.ckpt_every == 0) or self.step == steps:
                     if self.dist.is_main:
                         self.save_checkpoint()
                     barrier()
@@ -453,7 +456,7 @@ def train(config: Any = None, callbacks: Iterable[Callable[..., Any]] = (), **ov
     """Train from a config (preset name, file, or dict); returns the last logs.
 
     Args:
-        config: see :func:`load_config`.
+        config: see :func:`~dac_models.train.config.load_train_config`.
         callbacks: see :class:`Trainer`.
         **overrides: dotted keys, e.g. ``train(cfg, **{"train.steps": 10})``.
     """
