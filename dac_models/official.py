@@ -380,16 +380,19 @@ class OfficialDACModel(DACModel):
       at batch 1), combined with ``mask`` when given;
     * planar variant (IDisc): no attention mask (the official IDisc has none).
 
-    ``forward`` takes the same arguments and returns the same dict as :class:`DACModel`.
+    ``forward`` takes the same arguments and returns the same dict as :class:`DACModel`;
+    ``fill_masked=False`` leaves the image as given and uses ``mask`` for the attention only
+    (the official test loaders' input, which ``dac eval --protocol dac`` rebuilds).
     """
 
-    def forward(self, image, lonlat=None, *, lat_range=None, long_range=None, mask=None, output_size=None):
+    def forward(self, image, lonlat=None, *, lat_range=None, long_range=None, mask=None, output_size=None,
+                fill_masked=True):
         """Predict range at canonical scale (see :meth:`DACModel.forward`)."""
         if not isinstance(image, torch.Tensor) or image.ndim != 4 or image.shape[1] != 3:
             raise ValueError(f"image must be a (B, 3, H, W) tensor, got {getattr(image, 'shape', type(image))}")
         image, lonlat, mask = self._check_inputs(image, lonlat, lat_range, long_range, mask)
         erp = bool(getattr(self.head, "uses_lonlat", False))
-        if mask is not None:
+        if mask is not None and fill_masked:
             mean = torch.tensor(self.config.image_mean, dtype=image.dtype, device=image.device).view(1, 3, 1, 1)
             std = torch.tensor(self.config.image_std, dtype=image.dtype, device=image.device).view(1, 3, 1, 1)
             image = torch.where(mask, image, (-mean / std).expand_as(image))

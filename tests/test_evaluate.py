@@ -310,14 +310,18 @@ def test_cli_oracle_end_to_end(tmp_path, capsys):
                "--per-image"])
     assert rc == 0
     rows = list(csv.reader((out / "results.csv").open(encoding="utf-8")))
+    # default columns: Table 2's metrics per dataset
+    assert rows[0] == ["method"] + [f"matterport3d/{m}" for m in ("d1", "d2", "d3", "abs_rel", "rmse", "log10")]
     assert rows[1][0] == "oracle x1.1"
-    assert float(rows[1][1]) == 1.0 and float(rows[1][2]) == pytest.approx(0.1, abs=1e-9)
+    assert float(rows[1][1]) == 1.0 and float(rows[1][4]) == pytest.approx(0.1, abs=1e-9)
+    assert float(rows[1][6]) == pytest.approx(math.log10(1.1), abs=1e-9)
     doc = json.loads((out / "results.json").read_text(encoding="utf-8"))
     assert len(doc["reports"][0]["per_image"]) == 2
+    assert doc["protocols"] == ["camgeo"] and doc["reports"][0]["settings"]["protocol"] == "camgeo"
     # tabulate earlier results together with a new run (module:attribute predictor)
     rc = main(["--dataset", f"gv2={tmp_path / 'm3d'}", "--predictor", "dac_models.evaluate:GroundTruthPredictor",
                "--method", "exact", "--reports", str(out / "results.json"), "--out", str(tmp_path / "all"),
-               "--formats", "md", "--space", "erp", "--weighting", "cos_lat"])
+               "--formats", "md", "--space", "erp", "--weighting", "cos_lat", "--metrics", "d1,abs_rel"])
     assert rc == 0
     md = (tmp_path / "all" / "results.md").read_text(encoding="utf-8")
     assert "| exact | — | — | 1.0000 | 0.0000 |" in md and "weighting=cos_lat" in md

@@ -1,7 +1,11 @@
-"""Evaluation with the DAC protocol: run a predictor over a test set, score, tabulate.
+"""Evaluation: run a model over a test set, score, tabulate -- with the paper's protocol or ours.
 
-* :func:`evaluate` runs any predictor over a dataset adapter (or any sequence
-  of :class:`~dac_models.data.Sample`) and returns an :class:`EvalReport`:
+* :func:`evaluate_paper` (``dac eval --protocol dac``) is the paper's protocol: each view
+  rebuilt as the released test loaders build it (:func:`paper_input`: ERP patch at the
+  published size, ground truth nearest-resampled into it, crops on it) and scored with their
+  aggregation; it needs a network and one of the six test sets (:data:`PAPER_TEST_SETS`).
+* :func:`evaluate` (``--protocol camgeo``) runs any predictor over a dataset adapter (or any
+  sequence of :class:`~dac_models.data.Sample`) and returns an :class:`EvalReport`:
   the metrics of :mod:`dac_models.metrics` plus every setting that changes them.
 * :func:`write_table` writes reports as a table shaped like the paper's Table 2
   (rows: methods; columns: per dataset delta1 and AbsRel, or any metrics) in
@@ -37,7 +41,8 @@ nearest-neighbour sampling, never mixing valid and invalid pixels.
 gravity-aligned frame (Pano3D's spherical weighting); ``None`` is DAC's
 unweighted protocol.
 
-Layout: :mod:`.protocol` (:func:`evaluate`), :mod:`.predictors` (accepted predictors and outputs),
+Layout: :mod:`.paper_input` (the loaders' inputs), :mod:`.paper` (:func:`evaluate_paper`),
+:mod:`.protocol` (:func:`evaluate`), :mod:`.predictors` (accepted predictors and outputs),
 :mod:`.report` (:class:`EvalReport`), :mod:`.tables` (Markdown / CSV / JSON), :mod:`.baseline`
 (Metric3D), :mod:`.cli` (``dac eval``).
 """
@@ -46,6 +51,8 @@ from __future__ import annotations
 
 from .baseline import Metric3DBaseline, canonical_to_metric, metric3d_focal
 from .cli import main
+from .paper import PAPER_METRICS, evaluate_paper
+from .paper_input import PAPER_TEST_SETS, PaperInput, PaperTestSet, paper_input
 from .predictors import GroundTruthPredictor, Prediction
 from .protocol import evaluate
 from .report import EvalReport
@@ -55,6 +62,12 @@ __all__ = [
     "EvalReport",
     "Prediction",
     "evaluate",
+    "evaluate_paper",
+    "paper_input",
+    "PaperInput",
+    "PaperTestSet",
+    "PAPER_TEST_SETS",
+    "PAPER_METRICS",
     "write_table",
     "results_table",
     "load_reports",

@@ -122,6 +122,7 @@ def evaluate(
         method = getattr(predictor, "name", None) or getattr(predictor, "__name__", None) or type(predictor).__name__
     cap_setting: Any = sorted(set(caps))[0] if len(set(caps)) == 1 else sorted(set(caps))
     settings = {
+        "protocol": "camgeo",
         "space": space,
         "weighting": weighting,
         "aggregation": aggregation,

@@ -70,7 +70,16 @@ def _fmt(v: Optional[float]) -> str:
 
 def _settings_line(r: EvalReport) -> str:
     s = r.settings
-    parts = [f"space={s.get('space')}", f"weighting={s.get('weighting') or 'none'}",
+    if s.get("protocol") == "dac":
+        fh, fw = s.get("fwd_size") or ("?", "?")
+        parts = [f"protocol=dac (the paper's; {s.get('test_config')})", f"input {fh}x{fw}",
+                 f"aggregation={s.get('aggregation')}", f"depth in ({s.get('min_depth')}, {s.get('max_depth')}) m",
+                 f"crop={s.get('crop') or 'none'}"]
+        if s.get("ego_mask"):
+            parts.append("ego-vehicle masks")
+        return ", ".join(parts) + f"; {r.counts.get('n_images', '?')} images"
+    parts = [f"protocol={s.get('protocol', 'camgeo')}", f"space={s.get('space')}",
+             f"weighting={s.get('weighting') or 'none'}",
              f"aggregation={s.get('aggregation')}", f"depth in ({s.get('min_depth')}, {s.get('max_depth')}) m",
              f"crop={'yes' if s.get('crop') else 'no'}", f"gravity={'yes' if s.get('use_gravity') else 'no'}"]
     if s.get("erp_height"):
@@ -162,6 +171,7 @@ def write_table(
         else:
             doc = {
                 "format": "dac-eval/1",
+                "protocols": sorted({str(r.settings.get("protocol", "camgeo")) for r in reports}),
                 "metrics": list(metrics),
                 "methods": methods,
                 "datasets": datasets,
