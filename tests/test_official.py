@@ -683,3 +683,22 @@ def test_swin_l_outdoor_builds_on_meta_with_defattn_decoder():
     assert model.feature_info.channels == (192, 384, 768, 1536)
     n = sum(p.numel() for p in model.parameters())
     assert 200e6 < n < 215e6
+
+
+def test_dac_eval_runs_an_official_pt_with_the_paper_protocol(r101_checkpoint, tmp_path):
+    """``dac eval --weights <authors' .pt beside its .json>``: the paper's protocol on an NYU view."""
+    import numpy as np
+
+    from dac_models.data.io import write_png16, write_rgb
+    from dac_models.evaluate import main as eval_main
+
+    pt, _ = r101_checkpoint
+    rng = np.random.default_rng(0)
+    write_rgb(tmp_path / "nyu" / "bathroom" / "rgb_00001.jpg", rng.integers(0, 255, (480, 640, 3), dtype=np.uint8))
+    write_png16(tmp_path / "nyu" / "bathroom" / "sync_depth_00001.png", np.full((480, 640), 2500, np.uint16))
+    out = tmp_path / "res"
+    assert eval_main(["--weights", str(pt), "--dataset", f"nyu={tmp_path / 'nyu'}", "--out", str(out)]) == 0
+    rep = json.loads((out / "results.json").read_text(encoding="utf-8"))["reports"][0]
+    assert rep["settings"]["protocol"] == "dac" and rep["settings"]["model"]["kind"] == "official"
+    assert rep["method"] == "dac_resnet101.indoor" and rep["counts"]["n_images"] == 1
+    assert all(math.isfinite(rep["metrics"][k]) for k in ("d1", "abs_rel", "rmse", "log10"))
