@@ -46,6 +46,8 @@ _LAZY = {
     "rotation_z": "rotation",
     "rotation_from_pitch_roll": "rotation",
     "pitch_roll_from_rotation": "rotation",
+    "rotation_from_yaw_pitch_roll": "rotation",
+    "yaw_pitch_roll_from_rotation": "rotation",
     # warping and ERP
     "warp": "warping",
     "warp_depth": "warping",

@@ -26,11 +26,11 @@ Scaling rules (all "label" rules, i.e. what depth a network should see):
 from __future__ import annotations
 
 import math
-from functools import lru_cache
 from typing import Any, Tuple
 
 import numpy as np
 
+from ._cache import LRUCache
 from .backend import is_torch
 from .cameras.base import CameraModel
 
@@ -67,12 +67,18 @@ def _check_depth(depth: Any, cam: CameraModel, name: str = "depth") -> Any:
     return depth
 
 
-@lru_cache(maxsize=8)
+#: read-only rays of the last few cameras (per dtype)
+_RAYS = LRUCache(8)
+
+
 def _rays_np(cam: CameraModel, dtype: str) -> Tuple[np.ndarray, np.ndarray]:
-    rays, valid = cam.rays(np.zeros((), dtype=dtype))
-    rays.setflags(write=False)
-    valid.setflags(write=False)
-    return rays, valid
+    def build() -> Tuple[np.ndarray, np.ndarray]:
+        rays, valid = cam.rays(np.zeros((), dtype=dtype))
+        rays.setflags(write=False)
+        valid.setflags(write=False)
+        return rays, valid
+
+    return _RAYS.get((cam, dtype), build)
 
 
 def _rays(cam: CameraModel, like: Any) -> Tuple[Any, Any]:

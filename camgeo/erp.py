@@ -7,7 +7,9 @@ gravity-aligned sphere).  Converting an image to a patch is one warp:
 
 * **Pitch / roll** (pitch-aware conversion): ``R_erp_from_cam = R_x(pitch) @
   R_z(roll)``; a camera pitched up by ``p`` looks at latitude ``-p``, so the
-  patch is normally centred there (:func:`patch_for_camera`).
+  patch is normally centred there (:func:`patch_for_camera`).  A ``yaw`` turns
+  the camera about gravity first (``R_y(yaw) @ R_x(pitch) @ R_z(roll)``, a patch
+  centred at longitude ``yaw``); ``R_erp_from_cam`` may also be given whole.
 * **Tangent-plane augmentation** (DAC paper eq. 4 / ``cam_to_erp_patch_fast``):
   the gnomonic tangent coordinates ``t = (x, y)`` of a patch pixel are mapped to
   ``t' = scale * R2(rotation_2d) t + translation`` before the source camera's
@@ -48,7 +50,7 @@ import numpy as np
 from .backend import real_scalar
 from .cameras.base import CameraModel
 from .cameras.equirectangular import Equirectangular
-from .rotation import rotation_from_pitch_roll, rotation_z
+from .rotation import check_rotation, rotation_from_pitch_roll, rotation_from_yaw_pitch_roll, rotation_z
 from .warping import _check_camera, warp, warp_depth
 
 __all__ = [
@@ -104,17 +106,21 @@ def augmented_camera(
     return camera.replace(fx=p["fx"] * s, fy=p["fy"] * s, cx=p["cx"] + p["fx"] * tx, cy=p["cy"] + p["fy"] * ty)
 
 
-def erp_from_camera_rotation(pitch: float = 0.0, roll: float = 0.0, rotation_2d: float = 0.0) -> np.ndarray:
+def erp_from_camera_rotation(pitch: float = 0.0, roll: float = 0.0, rotation_2d: float = 0.0,
+                             yaw: float = 0.0) -> np.ndarray:
     """``R_erp_from_cam`` including the tangent-plane rotation.
 
-    ``R_x(pitch) @ R_z(roll) @ R_z(-rotation_2d)``: the ray in the camera frame
+    ``R_y(yaw) @ R_x(pitch) @ R_z(roll) @ R_z(-rotation_2d)``: the ray in the camera frame
     is ``R_z(rotation_2d) @ R_cam_from_erp @ ray_erp``, which rotates the
-    gnomonic tangent coordinates by ``R2(rotation_2d)`` (DAC's roll sign).
+    gnomonic tangent coordinates by ``R2(rotation_2d)`` (DAC's roll sign); ``yaw`` turns the
+    camera about gravity, so that its optical axis lands at longitude ``yaw``.
     """
     p = _finite(pitch, "pitch")
     r = _finite(roll, "roll")
     a = _finite(rotation_2d, "rotation_2d")
-    return rotation_from_pitch_roll(p, r) @ rotation_z(-a)
+    y = _finite(yaw, "yaw")
+    R = rotation_from_yaw_pitch_roll(y, p, r) if y != 0.0 else rotation_from_pitch_roll(p, r)
+    return R @ rotation_z(-a)
 
 
 @dataclass(frozen=True)
@@ -309,9 +315,14 @@ def fov_alignment_scale(
 
 # ----------------------------------------------------------- conversions
 def _geometry(camera: CameraModel, pitch: float, roll: float, scale: float, rotation_2d: float,
-              translation: Sequence[float]) -> Tuple[CameraModel, np.ndarray]:
+              translation: Sequence[float], yaw: float = 0.0,
+              R_erp_from_cam: Any = None) -> Tuple[CameraModel, np.ndarray]:
     cam = augmented_camera(camera, scale, translation)
-    return cam, erp_from_camera_rotation(pitch, roll, rotation_2d)
+    if R_erp_from_cam is None:
+        return cam, erp_from_camera_rotation(pitch, roll, rotation_2d, yaw)
+    if any(_finite(v, n) != 0.0 for v, n in ((pitch, "pitch"), (roll, "roll"), (yaw, "yaw"))):
+        raise ValueError("give either R_erp_from_cam or pitch / roll / yaw, not both")
+    return cam, check_rotation(R_erp_from_cam, "R_erp_from_cam") @ rotation_z(-_finite(rotation_2d, "rotation_2d"))
 
 
 def image_to_erp(
@@ -326,6 +337,9 @@ def image_to_erp(
     interpolation: str = "bilinear",
     mask: Any = None,
     border: Any = 0,
+    *,
+    yaw: float = 0.0,
+    R_erp_from_cam: Any = None,
 ) -> Tuple[Any, Any]:
     """Resample an image into an ERP patch (DAC's pitch-aware conversion).
 
@@ -341,12 +355,16 @@ def image_to_erp(
         interpolation: ``"bilinear"`` or ``"nearest"``.
         mask: optional boolean ``(H, W)`` mask of usable image pixels.
         border: value of invalid patch pixels.
+        yaw: heading of the camera about gravity (radians): ``R_erp_from_cam =
+            R_y(yaw) R_x(pitch) R_z(roll)``; the optical axis lands at longitude ``yaw``.
+        R_erp_from_cam: the full camera rotation instead of ``pitch`` / ``roll`` / ``yaw``
+            (the tangent-plane ``rotation_2d`` still applies on top).
 
     Returns:
         ``(erp, valid)``: the patch image and its boolean validity mask.
     """
     _check_patch(patch)
-    cam, R = _geometry(camera, pitch, roll, scale, rotation_2d, translation)
+    cam, R = _geometry(camera, pitch, roll, scale, rotation_2d, translation, yaw, R_erp_from_cam)
     return warp(image, cam, patch, R=R, interpolation=interpolation, src_mask=mask, border=border)
 
 
@@ -363,6 +381,8 @@ def depth_to_erp(
     kind: str,
     mode: str = "nearest",
     mask: Any = None,
+    yaw: float = 0.0,
+    R_erp_from_cam: Any = None,
 ) -> Tuple[Any, Any]:
     """Resample a depth map into an ERP patch as **range**, with DAC's scale rule.
 
@@ -382,12 +402,14 @@ def depth_to_erp(
             differ off-axis).
         mode: ``"nearest"`` or ``"valid_bilinear"``.
         mask: optional boolean ``(H, W)`` mask of usable pixels.
+        yaw: as in :func:`image_to_erp`.
+        R_erp_from_cam: as in :func:`image_to_erp`.
 
     Returns:
         ``(range_erp, valid)``.
     """
     _check_patch(patch)
-    cam, R = _geometry(camera, pitch, roll, scale, rotation_2d, translation)
+    cam, R = _geometry(camera, pitch, roll, scale, rotation_2d, translation, yaw, R_erp_from_cam)
     if kind == "z":
         # the z-buffer belongs to the real camera (z = range * ray_z of its pixels)
         from .depth import z_to_range
@@ -411,6 +433,9 @@ def erp_to_image(
     interpolation: str = "bilinear",
     mask: Any = None,
     border: Any = 0,
+    *,
+    yaw: float = 0.0,
+    R_erp_from_cam: Any = None,
 ) -> Tuple[Any, Any]:
     """Map an ERP patch back into the camera image (the exact inverse of :func:`image_to_erp`).
 
@@ -426,12 +451,14 @@ def erp_to_image(
         interpolation: ``"bilinear"`` or ``"nearest"``.
         mask: optional boolean mask of usable patch pixels (e.g. its ``valid``).
         border: value of invalid output pixels.
+        yaw: the value used for :func:`image_to_erp`.
+        R_erp_from_cam: the value used for :func:`image_to_erp`.
 
     Returns:
         ``(image, valid)``.
     """
     _check_patch(patch)
-    cam, R = _geometry(camera, pitch, roll, scale, rotation_2d, translation)
+    cam, R = _geometry(camera, pitch, roll, scale, rotation_2d, translation, yaw, R_erp_from_cam)
     return warp(erp, patch, cam, R=R.T, interpolation=interpolation, src_mask=mask, border=border)
 
 
@@ -447,6 +474,9 @@ def erp_depth_to_image(
     out_kind: str = "range",
     mode: str = "nearest",
     mask: Any = None,
+    *,
+    yaw: float = 0.0,
+    R_erp_from_cam: Any = None,
 ) -> Tuple[Any, Any]:
     """Map ERP range (e.g. a prediction) back into the camera image.
 
@@ -465,6 +495,8 @@ def erp_depth_to_image(
         out_kind: ``"range"`` or ``"z"``.
         mode: ``"nearest"`` or ``"valid_bilinear"``.
         mask: optional boolean mask of usable patch pixels.
+        yaw: as for :func:`depth_to_erp`.
+        R_erp_from_cam: as for :func:`depth_to_erp`.
 
     Returns:
         ``(depth, valid)`` of the camera's size.
@@ -472,7 +504,7 @@ def erp_depth_to_image(
     _check_patch(patch)
     if out_kind not in ("range", "z"):
         raise ValueError(f"out_kind must be 'range' or 'z', got {out_kind!r}")
-    cam, R = _geometry(camera, pitch, roll, scale, rotation_2d, translation)
+    cam, R = _geometry(camera, pitch, roll, scale, rotation_2d, translation, yaw, R_erp_from_cam)
     out, valid = warp_depth(erp_depth, patch, cam, R=R.T, kind="range", out_kind="range", mode=mode,
                             src_mask=mask)
     s = _finite(scale, "scale")

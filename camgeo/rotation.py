@@ -8,7 +8,9 @@ A camera pitched **up** by ``pitch`` and rolled by ``roll`` has
 
     R_erp_from_cam = R_x(pitch) @ R_z(roll)
 
-so its optical axis ``(0, 0, 1)`` lands at ``(0, -sin p, cos p)`` in the ERP
+and a heading ``yaw`` about the gravity axis (+y, down) comes first:
+``R_y(yaw) @ R_x(pitch) @ R_z(roll)`` (:func:`rotation_from_yaw_pitch_roll`).
+The pitch / roll camera's optical axis ``(0, 0, 1)`` lands at ``(0, -sin p, cos p)`` in the ERP
 frame: latitude ``-pitch`` (latitude is positive downward).  ``R_z(roll)``
 turns the camera's +x axis towards +y: the right side of the camera dips, so
 image content appears rotated counter-clockwise by ``roll``.
@@ -32,6 +34,9 @@ __all__ = [
     "rotation_z",
     "rotation_from_pitch_roll",
     "pitch_roll_from_rotation",
+    "rotation_from_yaw_pitch_roll",
+    "yaw_pitch_roll_from_rotation",
+    "check_rotation",
     "matrix_from_quaternion",
     "quaternion_from_matrix",
 ]
@@ -156,6 +161,85 @@ def pitch_roll_from_rotation(R: Any, atol: float = 1e-6) -> Tuple[float, float]:
     pitch = math.atan2(-M[1, 2], M[2, 2])
     roll = math.atan2(-M[0, 1], M[0, 0])
     return pitch, roll
+
+
+def rotation_from_yaw_pitch_roll(yaw: Any, pitch: Any, roll: Any = 0.0) -> Any:
+    """``R_y(yaw) @ R_x(pitch) @ R_z(roll)``: a camera turned by ``yaw`` about gravity, pitched, rolled.
+
+    This is ``R_gravity_from_cam`` of a dataset sample and the ``R_erp_from_cam`` of an ERP
+    patch centred at longitude ``yaw`` (DAC's yaw augmentation); ``yaw = 0`` gives
+    :func:`rotation_from_pitch_roll`.
+
+    Args:
+        yaw: heading about the gravity (+y, down) axis; ``R_y`` maps +z towards +x.
+        pitch: upward pitch of the optical axis.
+        roll: roll about the optical axis.
+
+    Returns:
+        3x3 rotation (float64 NumPy, or a tensor when an angle is a tensor).
+
+    Example:
+        >>> import numpy as np
+        >>> R = rotation_from_yaw_pitch_roll(0.3, np.deg2rad(20.0), -0.1)
+        >>> [round(a, 6) for a in yaw_pitch_roll_from_rotation(R)]
+        [0.3, 0.349066, -0.1]
+    """
+    R = rotation_from_pitch_roll(pitch, roll)
+    y = _angle(yaw, "yaw")
+    if is_torch(R) and not is_torch(y):
+        import torch
+
+        y = torch.as_tensor(y, dtype=R.dtype, device=R.device)
+    Ry = rotation_y(y)
+    if is_torch(Ry) and not is_torch(R):
+        import torch
+
+        R = torch.as_tensor(R, dtype=Ry.dtype, device=Ry.device)
+    return Ry @ R
+
+
+def yaw_pitch_roll_from_rotation(R: Any) -> Tuple[float, float, float]:
+    """Inverse of :func:`rotation_from_yaw_pitch_roll`: ``(yaw, pitch, roll)`` in radians.
+
+    The yaw is read from the optical axis' horizontal direction and removed; the yaw-free
+    remainder goes through :func:`pitch_roll_from_rotation`.  For a camera looking straight
+    up or down the yaw is undefined and returned as 0 (the roll then absorbs it).
+
+    Args:
+        R: 3x3 rotation (``R_gravity_from_cam``), NumPy or Torch.
+
+    Returns:
+        ``(yaw, pitch, roll)`` as Python floats.
+    """
+    M = check_rotation(R, "R")
+    axis = M[:, 2]
+    horizontal = math.hypot(axis[0], axis[2])
+    yaw = math.atan2(axis[0], axis[2]) if horizontal > 1e-12 else 0.0
+    M0 = rotation_y(-yaw) @ M
+    # numerically the remaining yaw is ~1e-16; clear it so the no-yaw check passes
+    M0[0, 2] = 0.0 if abs(M0[0, 2]) < 1e-9 else M0[0, 2]
+    pitch, roll = pitch_roll_from_rotation(M0, atol=1e-6)
+    return float(yaw), float(pitch), float(roll)
+
+
+def check_rotation(R: Any, name: str) -> np.ndarray:
+    """``R`` (NumPy, Torch or nested lists) as a float64 3x3 proper rotation, or an error naming ``name``.
+
+    Raises:
+        TypeError: not a real matrix.
+        ValueError: not 3x3, not finite, not orthonormal (1e-5) or a reflection.
+    """
+    try:
+        M = np.array(R.detach().cpu().numpy() if is_torch(R) else R, dtype=np.float64)
+    except (TypeError, ValueError) as exc:
+        raise TypeError(f"{name} must be a 3x3 real matrix, got {type(R).__name__}") from exc
+    if M.shape != (3, 3):
+        raise ValueError(f"{name} must have shape (3, 3), got {M.shape}")
+    if not np.all(np.isfinite(M)):
+        raise ValueError(f"{name} must be finite")
+    if np.abs(M @ M.T - np.eye(3)).max() > 1e-5 or np.linalg.det(M) < 0:
+        raise ValueError(f"{name} must be a proper rotation matrix (orthonormal, det +1)")
+    return M
 
 
 def matrix_from_quaternion(q: Any) -> np.ndarray:

@@ -55,7 +55,6 @@ sample's augmentation is a pure function of the seed the trainer derives from
 
 from __future__ import annotations
 
-import json
 import math
 from dataclasses import dataclass, field
 from typing import Any, Dict, Mapping, Optional, Tuple
@@ -213,35 +212,6 @@ def _image01(sample: Any) -> np.ndarray:
     return img.astype(np.float32) / 255.0 if img.dtype == np.uint8 else img.astype(np.float32)
 
 
-_FOV_CACHE: Dict[str, Any] = {}
-
-
-def _camera_fov(camera: CameraModel):
-    key = json.dumps(camera.to_dict(), sort_keys=True, default=float)
-    fov = _FOV_CACHE.get(key)
-    if fov is None:
-        if len(_FOV_CACHE) > 4096:
-            _FOV_CACHE.clear()
-        fov = _FOV_CACHE[key] = camera.fov()
-    return fov
-
-
-def _fov_scale(camera: CameraModel, patch: Equirectangular, axis: str, margin: float) -> float:
-    """``camgeo.fov_alignment_scale`` with the camera FoV cached (cameras repeat)."""
-    fov = _camera_fov(camera)
-    pv = patch.height / patch.fy
-    ph = patch.width / patch.fx
-    if axis == "vertical":
-        s = fov.vertical / pv
-    elif axis == "horizontal":
-        s = fov.horizontal / ph
-    else:
-        s = max(fov.vertical / pv, fov.horizontal / ph)
-    if not s > 0:
-        raise ValueError("camera has an empty field of view")
-    return float(s * margin)
-
-
 def _to_tensors(out: Dict[str, Any]) -> Dict[str, Any]:
     import torch
 
@@ -390,7 +360,7 @@ class DACTransform:
             dict: ``image``, ``depth``, ``mask``, ``valid``, ``lonlat``, ``scale``,
             ``fov_scale``, ``zoom``, ``pitch``, ``roll``, ``yaw``, ``flip``.
         """
-        from camgeo.rotation import rotation_from_pitch_roll, rotation_y
+        from camgeo.erp import depth_to_erp, fov_alignment_scale, image_to_erp
 
         c = self.config
         unknown = set(params) - {"pitch", "roll", "yaw", "zoom", "flip", "color"}
@@ -402,15 +372,15 @@ class DACTransform:
         if not zoom > 0:
             raise ValueError(f"zoom must be > 0, got {zoom}")
         patch = self.patch(lat=-pitch, lon=yaw)
-        fov_scale = _fov_scale(sample.camera, patch, c.fov_axis, c.fov_margin) if c.fov_align else 1.0
+        fov_scale = fov_alignment_scale(sample.camera, patch, c.fov_axis, c.fov_margin) if c.fov_align else 1.0
         scale = fov_scale / zoom
         s = sample.to_range()
         depth_mask = s.mask(c.min_depth, c.max_depth)
-        # camgeo.image_to_erp / depth_to_erp with a yaw offset: the patch sits at longitude
-        # ``yaw`` and the camera is turned by R_y(yaw) on top of R_x(pitch) R_z(roll)
-        R = rotation_y(yaw) @ rotation_from_pitch_roll(pitch, roll)
-        img, valid = _warp_image(_image01(s), s.camera, patch, R, scale)
-        depth, dvalid = _warp_depth(s.depth, s.camera, patch, R, scale, depth_mask, c.depth_mode)
+        # the patch sits at longitude ``yaw``: the camera is turned by R_y(yaw) R_x(pitch) R_z(roll)
+        img, valid = image_to_erp(_image01(s), s.camera, patch, pitch, roll, scale, yaw=yaw)
+        depth, dvalid = depth_to_erp(np.where(depth_mask, s.depth, 0).astype(np.float32), s.camera, patch, pitch,
+                                     roll, scale, kind="range", mode=c.depth_mode, mask=depth_mask, yaw=yaw)
+        depth, dvalid = np.asarray(depth, dtype=np.float32), np.asarray(dvalid)
         lon, lat = patch.lonlat_grid()
         lonlat = np.stack([lon, lat], axis=-1).astype(np.float32)
         out = _finish(img, valid, depth, dvalid, p)
@@ -440,24 +410,6 @@ def _yaw_pitch_roll(sample: Any) -> Tuple[float, float, float]:
     from dac_models.data.sample import yaw_pitch_roll_from_rotation
 
     return yaw_pitch_roll_from_rotation(sample.R_gravity_from_cam)
-
-
-def _warp_image(img, camera, patch, R, scale):
-    from camgeo.erp import augmented_camera
-    from camgeo.warping import warp
-
-    cam = augmented_camera(camera, scale)
-    return warp(img, cam, patch, R=R, interpolation="bilinear", border=0)
-
-
-def _warp_depth(depth, camera, patch, R, scale, mask, mode):
-    from camgeo.erp import augmented_camera
-    from camgeo.warping import warp_depth
-
-    cam = augmented_camera(camera, scale)
-    d = np.where(mask, depth, 0).astype(np.float32)
-    out, valid = warp_depth(d, cam, patch, R=R, kind="range", out_kind="range", mode=mode, src_mask=mask)
-    return np.asarray(out, dtype=np.float32) * np.float32(scale), np.asarray(valid)
 
 
 # ============================================================= perspective

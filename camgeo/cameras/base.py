@@ -174,7 +174,7 @@ class CameraModel:
     param_names: ClassVar[Tuple[str, ...]] = ()
     defaults: ClassVar[Dict[str, float]] = {}
 
-    __slots__ = ("_width", "_height", "_params", "__weakref__")
+    __slots__ = ("_width", "_height", "_params", "_fov_memo", "__weakref__")
 
     def __init__(self, width: int, height: int, **params: Any) -> None:
         object.__setattr__(self, "_width", _check_size("width", width))
@@ -410,7 +410,22 @@ class CameraModel:
         )
 
     def fov(self, samples: int = 2001) -> FovExtent:
-        """Field of view of the image (radians); see :class:`FovExtent`."""
+        """Field of view of the image (radians); see :class:`FovExtent`.
+
+        Computed once per camera and ``samples`` (cameras are immutable) and kept on the camera.
+        """
+        memo: Dict[int, FovExtent]
+        try:
+            memo = object.__getattribute__(self, "_fov_memo")
+        except AttributeError:
+            memo = {}
+            object.__setattr__(self, "_fov_memo", memo)
+        fov = memo.get(samples)
+        if fov is None:
+            fov = memo[samples] = self._compute_fov(samples)
+        return fov
+
+    def _compute_fov(self, samples: int) -> FovExtent:
         p = self._params
         w, h = self._width, self._height
 

@@ -16,7 +16,9 @@ so any world frame with y down will do.  Writing it as
 ``R_x(pitch) @ R_z(roll)`` is exactly ``camgeo.rotation_from_pitch_roll`` -- the
 ``R_erp_from_cam`` of a camera pitched up by ``pitch`` and rolled by ``roll``.
 :attr:`Sample.pitch` and :attr:`Sample.roll` remove the yaw first, so they are
-the same whatever yaw the source data happened to have.
+the same whatever yaw the source data happened to have.  The two conversions
+(:func:`rotation_from_yaw_pitch_roll`, :func:`yaw_pitch_roll_from_rotation`) live in
+:mod:`camgeo.rotation` and are re-exported here.
 """
 
 from __future__ import annotations
@@ -28,6 +30,8 @@ from typing import Any, Dict, Optional, Tuple
 import numpy as np
 
 from camgeo.cameras.base import CameraModel
+from camgeo.rotation import check_rotation as _check_rotation
+from camgeo.rotation import rotation_from_yaw_pitch_roll, yaw_pitch_roll_from_rotation
 
 __all__ = [
     "Sample",
@@ -38,69 +42,6 @@ __all__ = [
 
 #: Accepted values of :attr:`Sample.depth_kind`.
 DEPTH_KINDS = ("range", "z")
-
-
-def rotation_from_yaw_pitch_roll(yaw: float, pitch: float, roll: float = 0.0) -> np.ndarray:
-    """``R_gravity_from_cam = R_y(yaw) @ R_x(pitch) @ R_z(roll)`` (float64, radians).
-
-    Args:
-        yaw: heading about the gravity (+y, down) axis; ``R_y`` maps +z towards +x.
-        pitch: upward pitch of the optical axis.
-        roll: roll about the optical axis (``camgeo.rotation_from_pitch_roll`` convention).
-
-    Returns:
-        3x3 float64 rotation matrix.
-
-    Example:
-        >>> import numpy as np
-        >>> R = rotation_from_yaw_pitch_roll(0.3, np.deg2rad(20.0), -0.1)
-        >>> [round(a, 6) for a in yaw_pitch_roll_from_rotation(R)]
-        [0.3, 0.349066, -0.1]
-    """
-    from camgeo.rotation import rotation_from_pitch_roll, rotation_y
-
-    return np.asarray(rotation_y(yaw) @ rotation_from_pitch_roll(pitch, roll), dtype=np.float64)
-
-
-def yaw_pitch_roll_from_rotation(R: Any) -> Tuple[float, float, float]:
-    """Inverse of :func:`rotation_from_yaw_pitch_roll`: ``(yaw, pitch, roll)`` in radians.
-
-    The yaw is read from the optical axis' horizontal direction and removed; the
-    yaw-free remainder goes through ``camgeo.pitch_roll_from_rotation``.  For a
-    camera looking straight up or down the yaw is undefined and returned as 0
-    (the roll then absorbs it).
-
-    Args:
-        R: 3x3 rotation ``R_gravity_from_cam``.
-
-    Returns:
-        ``(yaw, pitch, roll)`` as Python floats.
-    """
-    from camgeo.rotation import pitch_roll_from_rotation, rotation_y
-
-    M = _check_rotation(R, "R")
-    axis = M[:, 2]
-    horizontal = math.hypot(axis[0], axis[2])
-    yaw = math.atan2(axis[0], axis[2]) if horizontal > 1e-12 else 0.0
-    M0 = rotation_y(-yaw) @ M
-    # numerically the remaining yaw is ~1e-16; clear it so camgeo's no-yaw check passes
-    M0[0, 2] = 0.0 if abs(M0[0, 2]) < 1e-9 else M0[0, 2]
-    pitch, roll = pitch_roll_from_rotation(M0, atol=1e-6)
-    return float(yaw), float(pitch), float(roll)
-
-
-def _check_rotation(R: Any, name: str) -> np.ndarray:
-    try:
-        M = np.array(R, dtype=np.float64)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"{name} must be a 3x3 real matrix, got {type(R).__name__}") from exc
-    if M.shape != (3, 3):
-        raise ValueError(f"{name} must have shape (3, 3), got {M.shape}")
-    if not np.all(np.isfinite(M)):
-        raise ValueError(f"{name} must be finite")
-    if np.abs(M @ M.T - np.eye(3)).max() > 1e-5 or np.linalg.det(M) < 0:
-        raise ValueError(f"{name} must be a proper rotation matrix (orthonormal, det +1)")
-    return M
 
 
 @dataclasses.dataclass(frozen=True, eq=False)
