@@ -11,7 +11,10 @@ marked invalid by the caller.
 
 from __future__ import annotations
 
-from typing import Any, Callable, Tuple
+import math
+from typing import Any, Callable, Dict, Tuple
+
+import numpy as np
 
 from .backend import all_true, detach, is_torch, no_grad
 
@@ -75,6 +78,157 @@ def solve_monotonic(
     return x, converged
 
 
+class MonotoneInverse:
+    """Fast exact inverse of a function ``f`` increasing on ``[0, upper]``.
+
+    At construction the inverse is tabulated once (float64) on ``nodes + 1``
+    values ``y_j`` of ``f``, equally spaced in ``y`` -- or, when ``f'`` vanishes
+    at ``upper`` (a fold, where ``f^-1`` has a square-root singularity), in
+    ``q = 1 - sqrt((y_max - y) / (y_max - y_0))``, in which the inverse is
+    smooth: ``x_j = f^-1(y_j)`` by :func:`solve_monotonic`, with the slopes
+    ``dx/dq``.  A query is one cubic Hermite interpolation in that table (its
+    error is below the solver tolerance almost everywhere) followed by the same
+    final differentiable Newton step and convergence test as
+    :func:`solve_monotonic`.  Entries whose interpolated start does not pass the
+    test (the last table interval at a fold, or outside the table) are solved
+    by :func:`solve_monotonic` from there, so results, convergence flags and
+    gradients are those of the plain solver -- only faster.
+
+    ``f(x)`` returns ``(value, derivative)`` and must accept NumPy float64 arrays
+    (for the table) as well as whatever the callers pass.
+    """
+
+    def __init__(self, f: Callable[[Any], Tuple[Any, Any]], upper: float, nodes: int = 4096) -> None:
+        self.f = f
+        self.upper = float(upper)
+        self._cache: Dict[Any, Any] = {}
+        # refine until the interpolation error at the interval midpoints is below
+        # the tolerance (a strongly distorted lens needs more nodes)
+        tol = residual_tol(np.zeros(1), self.upper)
+        for n in (nodes, 4 * nodes, 16 * nodes):
+            self._build(n)
+            q = np.arange(n - 1 if self._sqrt_map else n) + 0.5  # (the fold's own interval is linear)
+            mid = self.start(np, self._value_at(q))
+            if float(np.max(np.abs(f(mid)[0] - self._value_at(q)))) <= tol:
+                break
+
+    def _value_at(self, q: Any) -> Any:
+        """The target value at table coordinate ``q`` (inverse of the map in :meth:`start`)."""
+        j = q / self.nodes
+        if self._sqrt_map:
+            return self.y_max - (self.y_max - self.y0) * (1.0 - j) ** 2
+        return self.y0 + (self.y_max - self.y0) * j
+
+    def _build(self, nodes: int) -> None:
+        f = self.f
+        y0 = float(f(np.zeros(1))[0][0])
+        y1 = float(f(np.full(1, self.upper))[0][0])
+        if not (math.isfinite(y0) and math.isfinite(y1) and y1 > y0):
+            raise ValueError(f"MonotoneInverse needs f increasing and finite on [0, {self.upper}]")
+        # Where f' vanishes at `upper` (a fold) the inverse has a square-root
+        # singularity there; tabulating it in q = 1 - sqrt((y1 - y) / (y1 - y0))
+        # instead of y makes it smooth (x is analytic in sqrt(y1 - y) at a simple fold).
+        d_end = float(f(np.full(1, self.upper))[1][0])
+        self._sqrt_map = not d_end > 0.05 * (y1 - y0) / self.upper
+        self.y0, self.y_max, self.nodes, self.inv_h = y0, y1, nodes, nodes / (y1 - y0)
+        j = np.arange(nodes + 1, dtype=np.float64)
+        ys = self._value_at(j)
+        if self._sqrt_map:
+            dy_dq = 2.0 * (y1 - y0) * (1.0 - j / nodes) / nodes
+        else:
+            dy_dq = np.full_like(j, (y1 - y0) / nodes)
+        xs, ok = solve_monotonic(np, f, ys, self.upper)
+        xs = np.clip(np.where(ok, xs, 0.0), 0.0, self.upper)
+        _, der = f(xs)
+        good = ok & (der > 0) & np.isfinite(der) & (dy_dq > 0)
+        slope = dy_dq / np.where(good, der, 1.0)  # dx per table step
+        x0, x1 = xs[:-1], xs[1:]
+        s0, s1 = slope[:-1], slope[1:]
+        # cubic Hermite in the local coordinate tau in [0, 1]
+        c2 = 3.0 * (x1 - x0) - 2.0 * s0 - s1
+        c3 = 2.0 * (x0 - x1) + s0 + s1
+        cubic = good[:-1] & good[1:] & np.isfinite(c2) & np.isfinite(c3)
+        # where a slope is not usable (a fold) the interval is linear; the
+        # convergence test then sends those entries to the safeguarded solver
+        coef = np.stack([
+            x0,
+            np.where(cubic, s0, x1 - x0),
+            np.where(cubic, c2, 0.0),
+            np.where(cubic, c3, 0.0),
+        ], axis=-1)
+        # one more row, the end point itself, so that q = nodes needs no special case
+        coef = np.concatenate([coef, [[xs[-1], 0.0, 0.0, 0.0]]])
+        self._coef = np.ascontiguousarray(coef)
+        self._cache.clear()
+
+    def _table(self, t: Any) -> Any:
+        if not is_torch(t):
+            return self._coef if t.dtype == np.float64 else self._cache.setdefault(
+                t.dtype, self._coef.astype(t.dtype))
+        key = (t.dtype, str(t.device))
+        if key not in self._cache:
+            import torch
+
+            self._cache[key] = torch.as_tensor(self._coef, dtype=t.dtype, device=t.device)
+        return self._cache[key]
+
+    def start(self, xp: Any, t: Any) -> Any:
+        """Interpolated inverse of the (detached) targets ``t`` (clipped to the table)."""
+        if self._sqrt_map:
+            u = xp.clip((self.y_max - t) * (1.0 / (self.y_max - self.y0)), 0.0, 1.0)
+            q = (1.0 - xp.sqrt(u)) * float(self.nodes)
+        else:
+            q = xp.clip((t - self.y0) * self.inv_h, 0.0, float(self.nodes))
+        jf = xp.floor(q)  # row `nodes` of the table is the end point itself
+        tau = xp.reshape(q - jf, (-1,))
+        c = xp.take(self._table(t), xp.reshape(xp.astype(jf, xp.int64), (-1,)), axis=0)
+        x = ((c[:, 3] * tau + c[:, 2]) * tau + c[:, 1]) * tau + c[:, 0]
+        return xp.reshape(x, tuple(t.shape))
+
+    def __call__(self, xp: Any, target: Any) -> Tuple[Any, Any]:
+        """Solve ``f(x) = target`` for ``x`` in ``[0, upper]``; returns ``(x, converged)``."""
+        t = detach(target)
+        tol = residual_tol(t, self.upper)
+        with no_grad(target):
+            x0 = self.start(xp, t)
+        fx, dfx = self.f(x0)
+        converged = xp.abs(detach(fx) - t) <= 4 * tol
+        x = x0 - (fx - target) / xp.where(dfx > 0, dfx, xp.ones_like(dfx))
+        if all_true(xp, converged):
+            return x, converged
+        # the few entries the table does not resolve: the safeguarded solver
+        idx = xp.nonzero(xp.reshape(~converged, (-1,)))[0]
+        xsub, oksub = solve_monotonic(xp, self.f, take_flat(xp, target, idx), self.upper, x0=take_flat(xp, x0, idx))
+        return put_flat(xp, x, idx, xsub), put_flat(xp, converged, idx, oksub)
+
+
+def take_flat(xp: Any, a: Any, idx: Any) -> Any:
+    """``a.ravel()[idx]`` (``idx`` from ``xp.nonzero`` of a flattened mask)."""
+    return xp.take(xp.reshape(a, (-1,)), idx, axis=0)
+
+
+def put_flat(xp: Any, a: Any, idx: Any, values: Any) -> Any:
+    """A copy of ``a`` with ``a.ravel()[idx] = values`` (differentiable for Torch)."""
+    flat = _flat_copy(xp, a)
+    flat[idx] = values
+    return xp.reshape(flat, tuple(a.shape))
+
+
+def _norm(xp: Any, x: Any, y: Any) -> Any:
+    """``|(x, y)|`` as ``sqrt(x^2 + y^2)``: NumPy's ``hypot`` is ~10x slower, and the
+    solver's coordinates and residuals are far from over- and underflow."""
+    return xp.sqrt(x * x + y * y)
+
+
+def _worse(xp: Any, f: Any, inside: Any, nx: Any, ny: Any, ax: Any, ay: Any, res: Any) -> Any:
+    """Whether the trial point ``(nx, ny)`` has a larger residual than ``res`` (or leaves ``inside``)."""
+    gx, gy, *_ = f(nx, ny)
+    worse = _norm(xp, gx - ax, gy - ay) > res
+    if inside is not None:
+        worse = worse | ~inside(nx, ny)
+    return worse
+
+
 def _flat_copy(xp: Any, a: Any) -> Any:
     flat = xp.reshape(a, (-1,))
     return flat.clone() if is_torch(flat) else flat.copy()
@@ -101,7 +255,9 @@ def solve_2d(
     halvings do not help, so an iteration started inside stays inside.
     ``patience`` (optional): an entry whose residual has not halved within that
     many iterations is given up (left unconverged), so a few hopeless entries do
-    not keep a large batch iterating to ``max_iter``.
+    not keep a large batch iterating to ``max_iter``.  Entries leave the working
+    set as they converge, and backtracking re-evaluates only the entries whose
+    full step failed, so the cost follows the entries that still need work.
     Returns ``(x, y, converged)``.
     """
     sx, sy = detach(tx), detach(ty)
@@ -116,52 +272,24 @@ def solve_2d(
         tgt_x, tgt_y = xp.reshape(sx, (-1,)), xp.reshape(sy, (-1,))
         idx = None  # None: the working set is everything
         x, y, ax, ay = full_x, full_y, tgt_x, tgt_y
+        F = f(x, y)  # (fx, fy, Jacobian) at the current points
+        scale = xp.maximum(xp.ones_like(ax), _norm(xp, ax, ay))
         ref_res = None
         since = xp.zeros_like(x)
         for _ in range(max_iter):
-            fx, fy, a, b, c, d = f(x, y)
-            rx, ry = fx - ax, fy - ay
-            res = xp.hypot(rx, ry)
-            done = res <= tol * xp.maximum(xp.ones_like(res), xp.hypot(ax, ay))
-            frozen = xp.zeros_like(done)
+            rx, ry = F[0] - ax, F[1] - ay
+            res = _norm(xp, rx, ry)
+            done = res <= tol * scale
+            frozen = (since == math.inf) & ~done  # could not move last time
             if patience is not None:
                 ref_res = res if ref_res is None else ref_res
                 better = res <= 0.5 * ref_res
                 ref_res = xp.where(better, res, ref_res)
                 since = xp.where(better, xp.zeros_like(since), since + 1.0)
-                frozen = (since >= patience) & ~done
-            det = a * d - b * c
-            ok = xp.abs(det) > 1e-300
-            det = xp.where(ok, det, xp.ones_like(det))
-            dx = (d * rx - b * ry) / det
-            dy = (a * ry - c * rx) / det
-            norm = xp.hypot(dx, dy)
-            limit = xp.maximum(0.25 * xp.hypot(x, y), xp.full_like(x, 0.05))
-            shrink = xp.where(norm > limit, limit / xp.where(norm > 0, norm, xp.ones_like(norm)), xp.ones_like(norm))
-            dx, dy = dx * shrink, dy * shrink
-            # backtracking: halve steps that do not reduce the residual
-            step = xp.ones_like(x)
-            for _bt in range(8):
-                nx, ny = x - step * dx, y - step * dy
-                gx, gy, *_ = f(nx, ny)
-                worse = xp.hypot(gx - ax, gy - ay) > res
-                if inside is not None:
-                    worse = worse | ~inside(nx, ny)
-                worse = worse & ~(done | frozen)
-                if not bool(xp.any(worse)):
-                    break
-                step = xp.where(worse, 0.5 * step, step)
-            if inside is not None:
-                step = xp.where(inside(x - step * dx, y - step * dy), step, xp.zeros_like(step))
-            move = (~done) & ok & ~frozen
-            # entries that cannot move (singular Jacobian, or every step leaves
-            # `inside`) would stay where they are forever: give them up
-            frozen = frozen | ((~done) & ((~ok) | (step == 0)))
-            x = xp.where(move, x - step * dx, x)
-            y = xp.where(move, y - step * dy, y)
+                frozen = frozen | ((since >= patience) & ~done)
             keep = ~(done | frozen)
             n_keep = int(xp.sum(xp.astype(keep, xp.int64)))
-            if n_keep == 0 or 2 * n_keep <= int(x.shape[0]):
+            if n_keep == 0 or 10 * n_keep <= 9 * int(x.shape[0]):
                 # write the working set back and shrink it to the entries still iterating
                 if idx is None:
                     full_x, full_y = x, y
@@ -173,9 +301,60 @@ def solve_2d(
                     break
                 sel = xp.nonzero(keep)[0]
                 idx = sel if idx is None else idx[sel]
-                x, y, ax, ay = x[sel], y[sel], ax[sel], ay[sel]
-                since = since[sel]
+                x, y, ax, ay, scale = x[sel], y[sel], ax[sel], ay[sel], scale[sel]
+                F = tuple(v[sel] for v in F)
+                rx, ry, res, since = rx[sel], ry[sel], res[sel], since[sel]
                 ref_res = ref_res[sel] if ref_res is not None else None
+                done, frozen = done[sel], frozen[sel]
+            _, _, a, b, c, d = F
+            det = a * d - b * c
+            ok = xp.abs(det) > 1e-300
+            det = xp.where(ok, det, xp.ones_like(det))
+            dx = (d * rx - b * ry) / det
+            dy = (a * ry - c * rx) / det
+            norm = _norm(xp, dx, dy)
+            limit = xp.maximum(0.25 * _norm(xp, x, y), xp.full_like(x, 0.05))
+            shrink = xp.where(norm > limit, limit / xp.where(norm > 0, norm, xp.ones_like(norm)), xp.ones_like(norm))
+            dx, dy = dx * shrink, dy * shrink
+            # backtracking: halve steps that do not reduce the residual (up to 8
+            # trials); after the full step only the entries that got worse are
+            # evaluated again
+            step = xp.ones_like(x)
+            trial = f(x - dx, y - dy)
+            worse = _norm(xp, trial[0] - ax, trial[1] - ay) > res
+            if inside is not None:
+                worse = worse | ~inside(x - dx, y - dy)
+            worse = worse & ~(done | frozen)
+            if bool(xp.any(worse)):
+                wi = xp.nonzero(worse)[0]
+                wx, wy, wdx, wdy = x[wi], y[wi], dx[wi], dy[wi]
+                wax, way, wres = ax[wi], ay[wi], res[wi]
+                wstep = xp.full_like(wx, 0.5)
+                for _bt in range(7):
+                    w = _worse(xp, f, inside, wx - wstep * wdx, wy - wstep * wdy, wax, way, wres)
+                    if not bool(xp.any(w)):
+                        break
+                    wstep = xp.where(w, 0.5 * wstep, wstep)
+                step[wi] = wstep
+            if inside is not None:
+                step = xp.where(inside(x - step * dx, y - step * dy), step, xp.zeros_like(step))
+            move = (~done) & ok & ~frozen
+            # entries that cannot move (singular Jacobian, or every step leaves
+            # `inside`) would stay where they are forever: give them up
+            gave_up = (~done) & ((~ok) | (step == 0))
+            since = xp.where(gave_up, xp.full_like(since, math.inf), since)
+            x = xp.where(move, x - step * dx, x)
+            y = xp.where(move, y - step * dy, y)
+            # f at the new points: the trial where the full step was taken, a fresh
+            # evaluation only where the step was shortened
+            full = move & (step == 1)
+            F = tuple(xp.where(full, t, o) for t, o in zip(trial, F))
+            short = move & (step != 1) & (step != 0)
+            if bool(xp.any(short)):
+                si = xp.nonzero(short)[0]
+                Fs = f(x[si], y[si])
+                for k in range(6):
+                    F[k][si] = Fs[k]
         if int(x.shape[0]) > 0:
             if idx is None:
                 full_x, full_y = x, y
@@ -183,10 +362,11 @@ def solve_2d(
                 full_x[idx] = x
                 full_y[idx] = y
         x, y = xp.reshape(full_x, shape), xp.reshape(full_y, shape)
-        fx, fy, *_ = f(x, y)
-        res = xp.hypot(fx - sx, fy - sy)
-        converged = res <= 4 * tol * xp.maximum(xp.ones_like(res), xp.hypot(sx, sy))
+    # one differentiable step from the converged point (the only place gradients
+    # enter); the same evaluation gives the convergence test
     fx, fy, a, b, c, d = f(x, y)
+    res = xp.hypot(detach(fx) - sx, detach(fy) - sy)
+    converged = res <= 4 * tol * xp.maximum(xp.ones_like(res), xp.hypot(sx, sy))
     rx, ry = fx - tx, fy - ty
     det = a * d - b * c
     det = xp.where(xp.abs(det) > 1e-300, det, xp.ones_like(det))

@@ -2,10 +2,13 @@
 
 from __future__ import annotations
 
+import functools
 import math
 from typing import Any, Sequence, Tuple
 
 import numpy as np
+
+from .._solvers import MonotoneInverse
 
 
 def incidence(xp: Any, points: Any) -> Tuple[Any, Any, Any, Any, Any]:
@@ -55,6 +58,13 @@ def odd_poly(theta: Any, coeffs: Sequence[float]) -> Tuple[Any, Any]:
     return theta * (1.0 + val), 1.0 + der
 
 
+@functools.lru_cache(maxsize=128)
+def odd_poly_inverse(coeffs: Tuple[float, ...], upper: float) -> MonotoneInverse:
+    """The tabulated inverse of :func:`odd_poly` on ``[0, upper]`` (shared by every
+    camera with these coefficients: scaled and cropped copies reuse it)."""
+    return MonotoneInverse(lambda t: odd_poly(t, coeffs), upper)
+
+
 def monotonic_limit(coeffs: Sequence[float], upper: float = math.pi) -> float:
     """First ``t`` in ``(0, upper]`` where ``d'(t) = 0`` (else ``upper``).
 
@@ -77,11 +87,3 @@ def monotonic_limit(coeffs: Sequence[float], upper: float = math.pi) -> float:
         else:
             hi = mid
     return float(lo)
-
-
-def ray_from_angle(xp: Any, mx: Any, my: Any, rho: Any, theta: Any) -> Any:
-    """Unit ray at incidence ``theta`` in the azimuth of ``(mx, my)`` (radius ``rho``)."""
-    s = xp.sin(theta)
-    pos = rho > 0
-    k = xp.where(pos, s / xp.where(pos, rho, xp.ones_like(rho)), xp.zeros_like(rho))
-    return xp.stack([k * mx, k * my, xp.cos(theta)], axis=-1)

@@ -40,7 +40,7 @@ from typing import Any, ClassVar, Dict, Mapping, NamedTuple, Tuple, Type
 
 import numpy as np
 
-from ..backend import as_float_array, is_torch, namespace
+from ..backend import all_true, as_float_array, is_torch, namespace
 
 __all__ = [
     "CameraModel",
@@ -145,6 +145,15 @@ def _use_chunks(x: Any) -> bool:
     if n <= 2 * _CHUNK:
         return False
     return (not is_torch(x)) or x.device.type == "cpu"
+
+
+def _finite_rows(xp: Any, a: Any) -> Any:
+    """``all(isfinite(a), axis=-1)`` one component at a time (NumPy's reduction over a
+    short last axis is ~20x slower than the element-wise ``&``)."""
+    ok = xp.isfinite(a[..., 0])
+    for i in range(1, int(a.shape[-1])):
+        ok = ok & xp.isfinite(a[..., i])
+    return ok
 
 
 def _chunked(xp: Any, fn: Any, x: Any, out_dim: int) -> Tuple[Any, Any]:
@@ -296,7 +305,7 @@ class CameraModel:
         return self._project_flat(xp, points)
 
     def _project_flat(self, xp: Any, points: Any) -> Tuple[Any, Any]:
-        finite = xp.all(xp.isfinite(points), axis=-1)
+        finite = _finite_rows(xp, points)
         safe = xp.where(finite[..., None], points, xp.ones_like(points))
         mx, my, valid = self._project_normalized(xp, safe)
         p = self._params
@@ -316,13 +325,14 @@ class CameraModel:
         return self._unproject_flat(xp, uv)
 
     def _unproject_flat(self, xp: Any, uv: Any) -> Tuple[Any, Any]:
-        finite = xp.all(xp.isfinite(uv), axis=-1)
+        finite = _finite_rows(xp, uv)
         p = self._params
         mx = (xp.where(finite, uv[..., 0], xp.zeros_like(uv[..., 0])) - p["cx"]) / p["fx"]
         my = (xp.where(finite, uv[..., 1], xp.zeros_like(uv[..., 1])) - p["cy"]) / p["fy"]
         rays, valid = self._unproject_normalized(xp, mx, my)
-        valid = valid & finite & xp.all(xp.isfinite(rays), axis=-1)
-        rays = xp.where(valid[..., None], rays, xp.zeros_like(rays))
+        valid = valid & finite & _finite_rows(xp, rays)
+        if not all_true(xp, valid):  # (the where over (..., 3) costs more than the test)
+            rays = xp.where(valid[..., None], rays, xp.zeros_like(rays))
         return rays, valid
 
     # ------------------------------------------------------------ utilities

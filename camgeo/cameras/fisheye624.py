@@ -24,8 +24,8 @@ from __future__ import annotations
 
 from typing import Any, Tuple
 
-from .._solvers import safe_div, solve_2d, solve_monotonic
-from ._common import incidence, monotonic_limit, odd_poly, odd_poly_value
+from .._solvers import safe_div, solve_2d
+from ._common import incidence, monotonic_limit, odd_poly_inverse, odd_poly_value
 from .base import CameraModel, register_model
 from .opencv import _radius, _ray
 
@@ -104,6 +104,6 @@ class Fisheye624(CameraModel):
         inside = rho <= self.rho_max
         target = xp.where(inside, rho, xp.zeros_like(rho))
         coeffs = self._coeffs()
-        theta, ok1 = solve_monotonic(xp, lambda t: odd_poly(t, coeffs), target, self.theta_max)
+        theta, ok1 = odd_poly_inverse(coeffs, self.theta_max)(xp, target)
         valid = ok & ok1 & inside & (theta < self.theta_max) & self._no_fold(xr, yr)
         return _ray(xp, xr, yr, rho, theta, 1.0), valid

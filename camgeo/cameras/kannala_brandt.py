@@ -7,16 +7,18 @@
 
 Valid domain: ``theta < theta_max`` where ``theta_max`` is the smaller of pi and
 the first angle at which ``d`` stops increasing (past it, the image folds).
-The inverse is a safeguarded 1-D Newton solve of ``d(theta) = rho``.
+The inverse of ``d(theta) = rho`` is a dense cubic table of ``d^-1`` plus one
+Newton step (:class:`camgeo._solvers.MonotoneInverse`), exact to the solver tolerance.
 """
 
 from __future__ import annotations
 
 from typing import Any, Tuple
 
-from .._solvers import safe_div, safe_sqrt, solve_monotonic
-from ._common import incidence, monotonic_limit, odd_poly, odd_poly_value, ray_from_angle
+from .._solvers import safe_div, safe_sqrt
+from ._common import incidence, monotonic_limit, odd_poly_inverse, odd_poly_value
 from .base import CameraModel, register_model
+from .opencv import _ray
 
 
 @register_model
@@ -58,11 +60,7 @@ class KannalaBrandt(CameraModel):
         rho = safe_sqrt(xp, mx * mx + my * my)
         inside = rho <= self.rho_max
         target = xp.where(inside, rho, xp.zeros_like(rho))
-        coeffs = self._coeffs()
-        theta, ok = solve_monotonic(xp, lambda t: odd_poly(t, coeffs), target, self.theta_max)
+        theta, ok = odd_poly_inverse(self._coeffs(), self.theta_max)(xp, target)
         valid = inside & ok & (theta < self.theta_max)
-        rays = ray_from_angle(xp, mx, my, rho, theta)
-        # on the axis sin(theta) / rho -> 1 / d'(0) = 1; set it so the Jacobian is right there
-        axis = rho == 0
-        rays = xp.where(axis[..., None], xp.stack([mx, my, xp.cos(theta)], axis=-1), rays)
-        return rays, valid
+        # on the axis sin(theta) / rho -> 1 / d'(0) = 1 (keeps the Jacobian right there)
+        return _ray(xp, mx, my, rho, theta, 1.0), valid

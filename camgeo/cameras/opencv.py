@@ -25,11 +25,11 @@ iteration with the analytic Jacobian; non-converged pixels are invalid.
 from __future__ import annotations
 
 import math
-from typing import Any, Tuple
+from typing import Any, Optional, Tuple
 
 import numpy as np
 
-from .._solvers import safe_div, solve_2d, solve_monotonic
+from .._solvers import MonotoneInverse, put_flat, safe_div, solve_2d, solve_monotonic, take_flat
 from ..backend import all_true
 from .base import CameraModel, register_model
 
@@ -65,9 +65,13 @@ def _ray(xp: Any, mx: Any, my: Any, rho: Any, theta: Any, limit: float) -> Any:
     ``limit`` is ``d theta / d rho`` at the centre, the value of ``sin(theta) / rho``
     there, so that the ray and its gradient are right at ``rho = 0`` too.
     """
+    # sin and cos from t = tan(theta / 2): one vectorised transcendental instead of two
+    # (NumPy's float64 sin / cos are ~7x slower than tan), exact to a few ulps on [0, pi)
+    t = xp.tan(0.5 * theta)
+    inv = 2.0 / (1.0 + t * t)
     pos = rho > 0
-    k = xp.where(pos, xp.sin(theta) / xp.where(pos, rho, xp.ones_like(rho)), xp.full_like(rho, limit))
-    return xp.stack([k * mx, k * my, xp.cos(theta)], axis=-1)
+    k = xp.where(pos, (t * inv) / xp.where(pos, rho, xp.ones_like(rho)), xp.full_like(rho, limit))
+    return xp.stack([k * mx, k * my, inv - 1.0], axis=-1)
 
 
 def _first_positive_root(poly: np.polynomial.Polynomial) -> float:
@@ -128,6 +132,8 @@ class OpenCV(CameraModel):
         self._set("r_max", math.sqrt(s_max) if math.isfinite(s_max) else math.inf)
         self._set("_s_max", s_max)
         self._set("_radial_only", all(p[n] == 0.0 for n in ("p1", "p2", "s1", "s2", "s3", "s4")))
+        self._set("_rational", any(p[n] != 0.0 for n in ("k4", "k5", "k6")))
+        self._set("_prism", any(p[n] != 0.0 for n in ("s1", "s2", "s3", "s4")))
         tilted = p["tau_x"] != 0.0 or p["tau_y"] != 0.0
         tilt = tilt_matrix(p["tau_x"], p["tau_y"])
         self._set("_tilt", tilt.tolist() if tilted else None)
@@ -155,6 +161,8 @@ class OpenCV(CameraModel):
         p = self._params
         num = 1.0 + s * (p["k1"] + s * (p["k2"] + s * p["k3"]))
         dnum = p["k1"] + s * (2.0 * p["k2"] + s * 3.0 * p["k3"])
+        if not self._rational:  # (the common case; the solvers evaluate this a lot)
+            return num, dnum, 1.0
         den = 1.0 + s * (p["k4"] + s * (p["k5"] + s * p["k6"]))
         dden = p["k4"] + s * (2.0 * p["k5"] + s * 3.0 * p["k6"])
         den_safe = den + (den == 0)  # (bool keeps the dtype)
@@ -165,27 +173,100 @@ class OpenCV(CameraModel):
     def _distort(self, x: Any, y: Any) -> Tuple[Any, Any, Any, Any, Any, Any]:
         """Undistorted ``(x', y')`` -> ``(x'', y'')`` and its Jacobian."""
         p = self._params
+        p1, p2 = p["p1"], p["p2"]
         s = x * x + y * y
         g, dg, _ = self._radial(s)
+        xx, yy, xy = x * x, y * y, x * y
+        xd = x * g + 2.0 * p1 * xy + p2 * (s + 2.0 * xx)
+        yd = y * g + p1 * (s + 2.0 * yy) + 2.0 * p2 * xy
+        off = 2.0 * xy * dg + 2.0 * p1 * x + 2.0 * p2 * y
+        a = g + 2.0 * xx * dg + 2.0 * p1 * y + 6.0 * p2 * x
+        d = g + 2.0 * yy * dg + 6.0 * p1 * y + 2.0 * p2 * x
+        if not self._prism:
+            return xd, yd, a, off, off, d
         ps_x = p["s1"] + 2.0 * p["s2"] * s
         ps_y = p["s3"] + 2.0 * p["s4"] * s
-        xd = x * g + 2.0 * p["p1"] * x * y + p["p2"] * (s + 2.0 * x * x) + s * (p["s1"] + p["s2"] * s)
-        yd = y * g + p["p1"] * (s + 2.0 * y * y) + 2.0 * p["p2"] * x * y + s * (p["s3"] + p["s4"] * s)
-        a = g + 2.0 * x * x * dg + 2.0 * p["p1"] * y + 6.0 * p["p2"] * x + 2.0 * x * ps_x
-        b = 2.0 * x * y * dg + 2.0 * p["p1"] * x + 2.0 * p["p2"] * y + 2.0 * y * ps_x
-        c = 2.0 * x * y * dg + 2.0 * p["p1"] * x + 2.0 * p["p2"] * y + 2.0 * x * ps_y
-        d = g + 2.0 * y * y * dg + 6.0 * p["p1"] * y + 2.0 * p["p2"] * x + 2.0 * y * ps_y
-        return xd, yd, a, b, c, d
+        xd = xd + s * (p["s1"] + p["s2"] * s)
+        yd = yd + s * (p["s3"] + p["s4"] * s)
+        return xd, yd, a + 2.0 * x * ps_x, off + 2.0 * y * ps_x, off + 2.0 * x * ps_y, d + 2.0 * y * ps_y
 
     def _inside(self, x: Any, y: Any) -> Any:
         """Domain test on the undistorted plane (monotonic radius, no fold)."""
         s = x * x + y * y
-        _, _, den = self._radial(s)
-        ok = (den > 0) & (s < self._s_max)
+        ok = s < self._s_max
+        if self._rational:
+            ok = ok & (self._radial(s)[2] > 0)
         if not self._radial_only:
             _, _, a, b, c, d = self._distort(x, y)
             ok = ok & (a * d - b * c > 0)
         return ok
+
+    def _radial_f(self, r: Any) -> Tuple[Any, Any]:
+        """``r g(r^2)`` and its derivative (the radial distortion of a radius)."""
+        g, dg, _ = self._radial(r * r)
+        return r * g, g + 2.0 * r * r * dg
+
+    def _radial_table(self) -> Optional[MonotoneInverse]:
+        """Tabulated inverse of :meth:`_radial_f` over the radii an image can need
+        (built on first use; ``None`` where the radial part cannot be tabulated)."""
+        tab = self.__dict__.get("_radial_tab", False)
+        if tab is False:
+            p = self._params
+            # normalised radius of the farthest image corner, with a margin
+            reach = 2.0 * math.hypot(max(p["cx"] + 0.5, self.width - 0.5 - p["cx"]) / p["fx"],
+                                     max(p["cy"] + 0.5, self.height - 0.5 - p["cy"]) / p["fy"])
+            upper = min(self.r_max * (1.0 - 1e-9), max(reach, 2.0), _R_CAP)
+            try:
+                tab = MonotoneInverse(self._radial_f, upper)
+            except ValueError:
+                tab = None
+            self._set("_radial_tab", tab)
+        return tab
+
+    def _radial_log(self, xp: Any, rho: Any) -> Tuple[Any, Any]:
+        """Solve ``r g(r^2) = rho`` in log space (any radius up to ``R_CAP``).
+
+        In log space the map is close to linear (slope 1 at the centre, ~7 far
+        out), so Newton converges fast from anywhere and the residual test is
+        relative.  ``rho`` must be ``>= exp(U_LO)``.
+        """
+
+        def radial(v: Any) -> Tuple[Any, Any]:
+            r = xp.exp(v + _U_LO)
+            g, dg, _ = self._radial(r * r)
+            g = xp.where(g > 0, g, xp.full_like(g, 1e-300))
+            return v + _U_LO + xp.log(g), 1.0 + 2.0 * r * r * dg / g
+
+        v, ok = solve_monotonic(xp, radial, xp.log(rho), self._v_upper, x0=xp.log(rho) - _U_LO)
+        ok = ok & (v < self._v_upper)
+        v = xp.where(ok, v, xp.zeros_like(v))  # failed entries may have left the range
+        return xp.exp(v + _U_LO), ok
+
+    def _radial_inverse(self, xp: Any, rho: Any, valid: Any) -> Tuple[Any, Any]:
+        """Undistorted radius ``r`` with ``r g(r^2) = rho`` and whether it converged.
+
+        The dense table (:class:`~camgeo._solvers.MonotoneInverse`) serves every
+        radius it covers; the rest (and radii below ``exp(U_LO)``, where ``r = rho``
+        to double precision) go through the log-space solve.  Entries outside
+        ``valid`` come back not converged.
+        """
+        tiny = rho < math.exp(_U_LO)
+        tab = self._radial_table()
+        if tab is None:
+            far = valid & ~tiny
+            r, ok = xp.zeros_like(rho), tiny
+        else:
+            far = valid & ~tiny & (rho > tab.y_max)
+            r, ok = tab(xp, xp.where(far | ~valid, xp.zeros_like(rho), rho))
+            ok = (ok & ~far) | tiny
+        if not all_true(xp, ~far):
+            idx = xp.nonzero(xp.reshape(far, (-1,)))[0]
+            r2, ok2 = self._radial_log(xp, take_flat(xp, rho, idx))
+            r, ok = put_flat(xp, r, idx, r2), put_flat(xp, ok, idx, ok2)
+        if math.isfinite(self.r_max):
+            # no radial preimage (past the peak): the best 2-D seed is next to the fold
+            r = xp.where(ok, r, xp.full_like(r, self._r_seed))
+        return r, ok & valid
 
     # ------------------------------------------------------------- model ops
     def _project_normalized(self, xp: Any, points: Any) -> Tuple[Any, Any, Any]:
@@ -227,24 +308,9 @@ class OpenCV(CameraModel):
         mx = xp.where(valid, mx, xp.zeros_like(mx))
         my = xp.where(valid, my, xp.zeros_like(my))
         rho = xp.where(valid, rho, xp.zeros_like(rho))
-        # Radial part: solve log(r g(r^2)) = log(rho) for v = log(r) - U_LO in
-        # [0, log(min(r_max, R_CAP)) - U_LO].  In log space the map is close to linear
-        # (slope 1 at the centre, ~7 far out), so Newton converges fast from anywhere
-        # and the residual test is relative.  Below exp(U_LO) the distortion is far
-        # below one ulp and r = rho.
         tiny = rho < math.exp(_U_LO)
-        safe_rho = xp.where(tiny | ~valid, xp.ones_like(rho), rho)
-
-        def radial(v: Any) -> Tuple[Any, Any]:
-            r = xp.exp(v + _U_LO)
-            g, dg, _ = self._radial(r * r)
-            g = xp.where(g > 0, g, xp.full_like(g, 1e-300))
-            return v + _U_LO + xp.log(g), 1.0 + 2.0 * r * r * dg / g
-
-        v, ok = solve_monotonic(xp, radial, xp.log(safe_rho), self._v_upper, x0=xp.log(safe_rho) - _U_LO)
-        ok = (ok & (v < self._v_upper)) | tiny
-        v = xp.where(ok, v, xp.zeros_like(v))  # failed entries may have left the range
-        r = xp.where(tiny, rho, xp.exp(v + _U_LO))
+        r, ok = self._radial_inverse(xp, rho, valid)
+        r = xp.where(tiny, rho, r)
         inv_rho = 1.0 / xp.where(rho > 0, rho, xp.ones_like(rho))
         if self._radial_only:
             valid = valid & ok
@@ -262,10 +328,12 @@ class OpenCV(CameraModel):
         x, y, ok = solve_2d(xp, self._distort, mx, my, x0=mx * scale, y0=my * scale, inside=disc, patience=6)
         if not all_true(xp, ok | ~valid):
             # next to the fold the radial seed can sit where the Jacobian vanishes:
-            # retry those pixels from the distorted point itself
-            x2, y2, ok2 = solve_2d(xp, self._distort, mx, my, inside=disc, patience=6)
-            x, y = xp.where(ok, x, x2), xp.where(ok, y, y2)
-            ok = ok | ok2
+            # retry those pixels (only) from the distorted point itself
+            idx = xp.nonzero(xp.reshape(~ok & valid, (-1,)))[0]
+            sx, sy = take_flat(xp, mx, idx), take_flat(xp, my, idx)
+            x2, y2, ok2 = solve_2d(xp, self._distort, sx, sy, inside=disc, patience=6)
+            x, y = put_flat(xp, x, idx, x2), put_flat(xp, y, idx, y2)
+            ok = put_flat(xp, ok, idx, ok2)
         valid = valid & ok
         valid = valid & self._inside(x, y)
         n = xp.sqrt(x * x + y * y + 1.0)

@@ -20,8 +20,8 @@ from __future__ import annotations
 
 from typing import Any, Tuple
 
-from .._solvers import safe_div, solve_2d, solve_monotonic
-from ._common import incidence, monotonic_limit, odd_poly, odd_poly_value
+from .._solvers import safe_div, solve_2d
+from ._common import incidence, monotonic_limit, odd_poly_inverse, odd_poly_value
 from .base import CameraModel, register_model
 from .opencv import _radius, _ray
 
@@ -96,7 +96,7 @@ class ThinPrismFisheye(CameraModel):
         rho = _radius(xp, mx, my)
         coeffs = self._coeffs()
         target = xp.where(rho <= self.rho_max, rho, xp.full_like(rho, self.rho_max))
-        theta, ok = solve_monotonic(xp, lambda t: odd_poly(t, coeffs), target, self.theta_max)
+        theta, ok = odd_poly_inverse(coeffs, self.theta_max)(xp, target)
         scale = xp.where(rho > 0, safe_div(xp, theta, rho), xp.ones_like(rho))
         if self._radial_only:
             a, b = mx * scale, my * scale

@@ -28,7 +28,7 @@ from typing import Any, Tuple
 
 from .._solvers import safe_div, safe_sqrt, solve_2d, solve_monotonic
 from ..backend import detach
-from ._common import odd_poly, odd_poly_value
+from ._common import odd_poly, odd_poly_inverse, odd_poly_value
 from .base import CameraModel, register_model
 
 __all__ = ["Mei", "UnifiedCamera", "ExtendedUnified", "DoubleSphere"]
@@ -200,7 +200,10 @@ class Mei(CameraModel):
                 while float(odd_poly_value(rmax, coeffs)) < need and rmax < 1e300:
                     rmax *= 2.0
             target = xp.minimum(rho, xp.full_like(rho, float(odd_poly_value(rmax, coeffs))))
-            r0, _ = solve_monotonic(xp, lambda t: odd_poly(t, coeffs), detach(target), rmax)
+            if math.isfinite(upper2):  # a fixed range: the shared dense table
+                r0, _ = odd_poly_inverse(coeffs, rmax)(xp, detach(target))
+            else:
+                r0, _ = solve_monotonic(xp, lambda t: odd_poly(t, coeffs), detach(target), rmax)
             scale = xp.where(rho > 0, safe_div(xp, r0, rho), xp.ones_like(rho))
             x0, y0 = scale * detach(mx), scale * detach(my)
         xu, yu, ok = solve_2d(xp, self._distort, mx, my, x0, y0)
