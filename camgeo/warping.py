@@ -31,6 +31,7 @@ from typing import Any, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from ._fastmap import erp_source_map
 from .backend import is_torch, namespace
 from .cameras.base import INVALID_PIXEL, CameraModel
 from .depth import _check_camera, _check_depth
@@ -96,6 +97,11 @@ def _compute_map(src: CameraModel, dst: CameraModel, R: Any, like: Any) -> Tuple
     construction and the normalised coordinates are built separably, so the
     cost is the two models' own math.
     """
+    if not is_torch(like) and like.dtype == np.float32:
+        # an ERP patch from a camera image (image_to_erp): fused float32 kernels
+        fast = erp_source_map(src, dst, _check_rotation(R, np.zeros((), np.float64)))
+        if fast is not None:
+            return fast
     xp = namespace(like)
     pd, ps = dst._params, src._params
     h, w = dst.height, dst.width
@@ -422,6 +428,11 @@ def warp(
     _check_numpy_image(image, src)
     _border_array(border, image.shape[2] if image.ndim == 3 else 1, image.dtype)
     dt = np.float64 if (image.dtype == np.float64 and not (use_cv2 and _cv2 is not None)) else np.float32
+    if dt == np.float32 and src_mask is None:
+        # camera image -> ERP patch: the fused kernels emit remap-ready maps directly
+        fast = erp_source_map(src, dst, _check_rotation(R, np.zeros((), np.float64)), sampling=True, far=_FAR)
+        if fast is not None:
+            return _remap_numpy(image, fast[0], fast[1], interpolation, border, use_cv2), fast[2]
     us, vs, valid = _compute_map(src, dst, R, np.zeros((), dtype=dt))
     valid = _apply_mask(valid, us, vs, src_mask, src, interpolation)
     if dt == np.float64:

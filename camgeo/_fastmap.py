@@ -1,0 +1,288 @@
+"""Fused NumPy kernels for the sampling map of an ERP patch into a camera image.
+
+``image_to_erp`` samples the source camera at ``src.project(R^T ray_erp)`` for
+every patch pixel.  The generic path (:func:`camgeo.warping._compute_map`)
+evaluates the models' array-API code, which keeps NumPy, Torch and autograd on
+one implementation but costs several times a ``cv2.remap`` of the result.
+This module computes the same map for NumPy float32 maps about 3-4x faster:
+
+* the patch rays are separable (``cos lat`` per row times a function of the
+  longitude per column, plus a function of the latitude), so the rotated rays
+  cost two passes per component instead of a trigonometric pass and a matrix
+  product;
+* the map is built in row blocks that stay in the CPU cache, with in-place
+  float32 operations and no ``where``;
+* the source models with a kernel here (Kannala-Brandt, Mei, pinhole) project
+  the unit rays with their closed forms written for this case; every other
+  model is evaluated through its own ``_project_normalized`` per block.
+
+Results equal the float64 map to about 1e-4 px (float32 rounding; tested to
+0.01 px) and the masks agree except for pixels within rounding of a domain or
+image boundary.  No approximation: every pixel gets the exact formula.
+"""
+
+from __future__ import annotations
+
+import functools
+import math
+from typing import Any, Callable, Dict, Optional, Tuple, Type
+
+import numpy as np
+
+from .cameras._common import odd_poly_inverse
+from .cameras.base import CameraModel
+from .cameras.equirectangular import Equirectangular
+from .cameras.kannala_brandt import KannalaBrandt
+from .cameras.pinhole import Pinhole
+from .cameras.unified import Mei
+
+__all__ = ["erp_source_map"]
+
+#: rows per block: ~16k-64k float32 values per array keeps a block's temporaries in L2
+_BLOCK_VALUES = 1 << 15
+
+Kernel = Callable[[Any, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]
+
+
+def _kb(cam: KannalaBrandt, x: np.ndarray, y: np.ndarray, z: np.ndarray,
+        u: np.ndarray, v: np.ndarray, ok: np.ndarray) -> None:
+    """Kannala-Brandt: ``u = cx + fx d(theta) x / r`` (``r = |(x, y)|``, ``theta = atan2(r, z)``)."""
+    p = cam._params
+    r = np.multiply(x, x)
+    t = np.multiply(y, y)
+    r += t
+    np.sqrt(r, out=r)
+    th = np.arctan2(r, z)
+    np.less(th, np.float32(cam.theta_max), out=ok)
+    coeffs = [c for c in cam._coeffs()]
+    while coeffs and coeffs[-1] == 0.0:
+        coeffs.pop()
+    # k = d(theta) / r = (theta / r) (1 + c1 t^2 + ...), t^2 = theta^2
+    np.maximum(r, np.float32(1e-30), out=r)  # the axis: theta = 0 there, k = 0 * x
+    np.divide(th, r, out=r)
+    if coeffs:
+        np.multiply(th, th, out=th)
+        np.multiply(th, np.float32(coeffs[-1]), out=t)
+        for c in reversed(coeffs[:-1]):
+            t += np.float32(c)
+            t *= th
+        t += np.float32(1.0)
+        r *= t
+    np.multiply(r, x, out=u)
+    u *= np.float32(p["fx"])
+    u += np.float32(p["cx"])
+    np.multiply(r, y, out=v)
+    v *= np.float32(p["fy"])
+    v += np.float32(p["cy"])
+
+
+def _mei_safe_r2(cam: Mei) -> float:
+    """Squared undistorted radius below which the distortion Jacobian is certainly
+    positive (no fold): the radial Jacobian's smallest eigenvalue exceeds a bound
+    on the tangential Jacobian's norm, ``12 (|p1| + |p2|) r``."""
+    key = "_fastmap_safe_r2"
+    if key in cam.__dict__:
+        return float(cam.__dict__[key])
+    p = cam._params
+    k1, k2, t = p["k1"], p["k2"], 12.0 * (abs(p["p1"]) + abs(p["p2"]))
+    rmax = min(math.sqrt(cam._r2_max), 10.0)
+    r = np.linspace(0.0, rmax, 20001)
+    s = r * r
+    g = 1.0 + s * (k1 + k2 * s)
+    lam = np.minimum(g, g + 2.0 * s * (k1 + 2.0 * k2 * s))
+    bad = np.nonzero(lam <= t * r)[0]
+    safe = float(r[bad[0] - 1] * 0.999) ** 2 if bad.size else float(rmax) ** 2
+    cam._set(key, safe)
+    return safe
+
+
+def _mei(cam: Mei, x: np.ndarray, y: np.ndarray, z: np.ndarray,
+         u: np.ndarray, v: np.ndarray, ok: np.ndarray) -> None:
+    """Mei on unit rays: ``(xu, yu) = (x, y) / (z + xi)``, then radial-tangential distortion."""
+    p = cam._params
+    xi = p["xi"]
+    np.greater(z, np.float32(-cam._w_sphere), out=ok)
+    den = np.add(z, np.float32(xi))
+    np.divide(np.float32(1.0), den, out=den)
+    xu = np.multiply(x, den)
+    yu = np.multiply(y, den, out=den)
+    r2 = np.multiply(xu, xu)
+    t = np.multiply(yu, yu)
+    r2 += t
+    if math.isfinite(cam._r2_max):
+        ok &= r2 < np.float32(cam._r2_max)
+    if not cam._distorted:
+        np.multiply(xu, np.float32(p["fx"]), out=u)
+        u += np.float32(p["cx"])
+        np.multiply(yu, np.float32(p["fy"]), out=v)
+        v += np.float32(p["cy"])
+        return
+    k1, k2, p1, p2 = p["k1"], p["k2"], p["p1"], p["p2"]
+    if float(r2.max(initial=0.0)) >= _mei_safe_r2(cam):
+        _, _, a, b, c, d = cam._distort(xu, yu)
+        ok &= a * d - b * c > 0
+    g = np.multiply(r2, np.float32(k2))
+    g += np.float32(k1)
+    g *= r2
+    g += np.float32(1.0)
+    xy = np.multiply(xu, yu)
+    # xd = xu (g + 2 p2 xu) + p2 r2 + 2 p1 xu yu;  yd = yu (g + 2 p1 yu) + p1 r2 + 2 p2 xu yu
+    np.multiply(xu, np.float32(2.0 * p2), out=u)
+    u += g
+    u *= xu
+    np.multiply(r2, np.float32(p2), out=t)
+    u += t
+    np.multiply(xy, np.float32(2.0 * p1), out=t)
+    u += t
+    np.multiply(yu, np.float32(2.0 * p1), out=v)
+    v += g
+    v *= yu
+    np.multiply(r2, np.float32(p1), out=t)
+    v += t
+    np.multiply(xy, np.float32(2.0 * p2), out=t)
+    v += t
+    u *= np.float32(p["fx"])
+    u += np.float32(p["cx"])
+    v *= np.float32(p["fy"])
+    v += np.float32(p["cy"])
+
+
+def _pinhole(cam: Pinhole, x: np.ndarray, y: np.ndarray, z: np.ndarray,
+             u: np.ndarray, v: np.ndarray, ok: np.ndarray) -> None:
+    """Pinhole: ``u = cx + fx x / z`` for ``z > 0``."""
+    p = cam._params
+    np.greater(z, np.float32(0.0), out=ok)
+    inv = np.divide(np.float32(1.0), z)
+    np.multiply(x, inv, out=u)
+    u *= np.float32(p["fx"])
+    u += np.float32(p["cx"])
+    np.multiply(y, inv, out=v)
+    v *= np.float32(p["fy"])
+    v += np.float32(p["cy"])
+
+
+_KERNELS: Dict[Type[CameraModel], Kernel] = {KannalaBrandt: _kb, Mei: _mei, Pinhole: _pinhole}
+
+
+def _corner_radius(cam: CameraModel) -> float:
+    """Largest normalised radius of the image rectangle (attained at a corner)."""
+    p = cam._params
+    dx = max(abs(-0.5 - p["cx"]), abs(cam.width - 0.5 - p["cx"])) / p["fx"]
+    dy = max(abs(-0.5 - p["cy"]), abs(cam.height - 0.5 - p["cy"])) / p["fy"]
+    return math.hypot(dx, dy)
+
+
+@functools.lru_cache(maxsize=256)
+def _cone_cos(cam: CameraModel) -> Optional[float]:
+    """``cos`` of an angle no valid image pixel's ray exceeds (with a margin), for the
+    models where that is a closed form; ``None`` (no culling) for the others."""
+    margin = 1e-3
+    if type(cam) is Pinhole:
+        return math.cos(math.atan(_corner_radius(cam)) + margin)
+    if type(cam) is KannalaBrandt:
+        rho = _corner_radius(cam)
+        theta = cam.theta_max
+        if rho < cam.rho_max:
+            t, ok = odd_poly_inverse(cam._coeffs(), cam.theta_max)(np, np.array([rho]))
+            theta = float(t[0]) if bool(ok[0]) else theta
+        return math.cos(min(theta + margin, math.pi))
+    return None
+
+
+def _generic(cam: CameraModel, x: np.ndarray, y: np.ndarray, z: np.ndarray,
+             u: np.ndarray, v: np.ndarray, ok: np.ndarray) -> None:
+    """Any other model: its own normalised-plane projection on the block."""
+    import array_api_compat.numpy as xnp
+
+    mx, my, valid = cam._project_normalized(xnp, np.stack([x, y, z], axis=-1))
+    p = cam._params
+    np.multiply(mx, np.float32(p["fx"]), out=u)
+    u += np.float32(p["cx"])
+    np.multiply(my, np.float32(p["fy"]), out=v)
+    v += np.float32(p["cy"])
+    ok[...] = valid
+
+
+def _ray_factors(dst: Equirectangular, R: Optional[np.ndarray]) -> Tuple[np.ndarray, list, list]:
+    """``cos(lat)`` per row and, per source-frame component i, the column factor
+    ``A_i(lon)`` and row term ``B_i(lat)`` with ``ray_src_i = cos(lat) A_i + B_i``."""
+    lon = (np.arange(dst.width, dtype=np.float64) - dst.cx) / dst.fx
+    lat = (np.arange(dst.height, dtype=np.float64) - dst.cy) / dst.fy
+    M = np.eye(3) if R is None else np.asarray(R, dtype=np.float64).T  # ray_src = R^T ray_dst
+    so, co = np.sin(lon), np.cos(lon)
+    sl = np.sin(lat)
+    cols = [(M[i, 0] * so + M[i, 2] * co).astype(np.float32) for i in range(3)]
+    rows = [(M[i, 1] * sl).astype(np.float32) for i in range(3)]
+    return np.cos(lat).astype(np.float32), cols, rows
+
+
+def erp_source_map(src: CameraModel, dst: Any, R: Any, sampling: bool = False,
+                   far: float = -16.0) -> Optional[Tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """``(u, v, valid)`` float32 source coordinates of every pixel of the ERP patch ``dst``.
+
+    Same contract as :func:`camgeo.warping._compute_map` (``valid`` includes the
+    source image rectangle; ``u, v`` are not clamped).  With ``sampling`` the
+    coordinates come ready for ``cv2.remap`` instead: valid ones clamped to the
+    outer pixel centres, invalid ones set to ``far``.  Returns ``None`` where
+    this fast path does not apply (``dst`` not an ERP, ``R`` not a NumPy matrix).
+    """
+    if type(dst) is not Equirectangular or (R is not None and not isinstance(R, np.ndarray)):
+        return None
+    # every pixel centre must be valid for dst: within pi of the centre longitude and
+    # between the poles (always true for patch_for_camera / Equirectangular.patch)
+    lat_lo, lat_hi = -dst.cy / dst.fy, (dst.height - 1 - dst.cy) / dst.fy
+    if (dst.width - 1) / 2 / dst.fx > math.pi or lat_lo < -math.pi / 2 or lat_hi > math.pi / 2:
+        return None
+    kernel = _KERNELS.get(type(src))
+    h, w = dst.height, dst.width
+    cl, cols, rows = _ray_factors(dst, R)
+    u = np.empty((h, w), np.float32)
+    v = np.empty((h, w), np.float32)
+    ok = np.empty((h, w), bool)
+    step = max(1, _BLOCK_VALUES // max(w, 1))
+    buf = [np.empty((step, w), np.float32) for _ in range(3)]
+    lo_u, hi_u = np.float32(-0.5), np.float32(src.width - 0.5)
+    lo_v, hi_v = np.float32(-0.5), np.float32(src.height - 0.5)
+    zero, w_max, h_max, far32 = np.float32(0), np.float32(src.width - 1), np.float32(src.height - 1), np.float32(far)
+    cone = _cone_cos(src)
+    with np.errstate(all="ignore"):
+        for r0 in range(0, h, step):
+            r1 = min(h, r0 + step)
+            n = r1 - r0
+            z = buf[2][:n]
+            np.multiply(cl[r0:r1, None], cols[2][None, :], out=z)
+            z += rows[2][r0:r1, None]
+            c0, c1 = 0, w
+            if cone is not None:
+                # columns whose rays can reach the image at all (the rest is invalid)
+                hit = np.flatnonzero(np.any(z >= np.float32(cone), axis=0))
+                c0, c1 = (int(hit[0]), int(hit[-1]) + 1) if hit.size else (0, 0)
+                if c0 > 0 or c1 < w:
+                    u[r0:r1, :c0], u[r0:r1, c1:] = far32, far32
+                    v[r0:r1, :c0], v[r0:r1, c1:] = far32, far32
+                    ok[r0:r1, :c0], ok[r0:r1, c1:] = False, False
+                if c1 == c0:
+                    continue
+            comp = []
+            for i in range(2):
+                a = buf[i][:n, c0:c1]
+                np.multiply(cl[r0:r1, None], cols[i][None, c0:c1], out=a)
+                a += rows[i][r0:r1, None]
+                comp.append(a)
+            comp.append(z[:, c0:c1])
+            ub, vb, okb = u[r0:r1, c0:c1], v[r0:r1, c0:c1], ok[r0:r1, c0:c1]
+            if kernel is None:
+                _generic(src, comp[0], comp[1], comp[2], ub, vb, okb)
+            else:
+                kernel(src, comp[0], comp[1], comp[2], ub, vb, okb)
+            okb &= ub >= lo_u
+            okb &= ub <= hi_u
+            okb &= vb >= lo_v
+            okb &= vb <= hi_v
+            if sampling:
+                np.clip(ub, zero, w_max, out=ub)
+                np.clip(vb, zero, h_max, out=vb)
+                bad = np.logical_not(okb)
+                np.putmask(ub, bad, far32)
+                np.putmask(vb, bad, far32)
+    return u, v, ok

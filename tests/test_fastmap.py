@@ -1,0 +1,130 @@
+"""The fused float32 ERP-patch map (camgeo._fastmap) against the float64 public-API map.
+
+image_to_erp builds its map with hand-fused kernels for Kannala-Brandt, Mei and
+pinhole sources (and the models' own code, blockwise, for the rest).  The
+reference is ``dst.unproject -> rotate -> src.project -> src.contains`` in
+float64 (camgeo.warping._compute_map_reference): coordinates must agree to
+0.01 px (the issue's exactness bound; float32 rounding gives ~1e-4 px) and the
+masks may differ only for pixels within that distance of the image rectangle.
+"""
+
+from __future__ import annotations
+
+import json
+from importlib import resources
+
+import numpy as np
+import pytest
+
+import camgeo
+from camgeo._fastmap import _KERNELS, erp_source_map
+from camgeo.erp import erp_from_camera_rotation
+from camgeo.warping import _FAR, _compute_map_reference, _sampling_uv
+
+
+def example(name: str) -> camgeo.CameraModel:
+    text = resources.files("camgeo").joinpath("examples", name).read_text()
+    return camgeo.camera_from_dict(json.loads(text))
+
+
+SOURCES = {
+    "scannetpp_kb": lambda: example("scannetpp_kb.json"),
+    "kitti360_mei": lambda: example("kitti360_mei.json"),
+    "kb_200": lambda: camgeo.KannalaBrandt(width=400, height=300, fx=100.2, fy=99.7, cx=210.3, cy=148.9,
+                                           k1=0.05, k2=-0.01, k3=0.002, k4=-0.0003),
+    "kb_folding": lambda: camgeo.KannalaBrandt(width=300, height=300, fx=60.0, fy=60.0, cx=149.5, cy=149.5,
+                                               k1=-0.08),
+    "mei_plain": lambda: camgeo.Mei(width=300, height=240, fx=150.0, fy=151.0, cx=149.5, cy=119.5, xi=0.9),
+    "mei_folding": lambda: camgeo.Mei(width=300, height=300, fx=120.0, fy=120.0, cx=149.5, cy=149.5, xi=0.8,
+                                      k1=-0.3, k2=0.02, p1=0.02, p2=-0.03),
+    "pinhole": lambda: camgeo.Pinhole(width=320, height=240, fx=150.0, fy=152.0, cx=170.0, cy=110.0),
+    "double_sphere": lambda: camgeo.DoubleSphere(width=300, height=300, fx=100.0, fy=100.0, cx=149.5,
+                                                 cy=149.5, xi=-0.1, alpha=0.6),
+    "opencv": lambda: camgeo.OpenCV(width=320, height=240, fx=200.0, fy=201.0, cx=160.2, cy=119.8,
+                                    k1=-0.1, k2=0.01, p1=1e-3, p2=-5e-4),
+}
+ANGLES = [(0.0, 0.0), (0.35, -0.2), (-1.2, 0.4)]
+
+
+def patch_for(src: camgeo.CameraModel) -> camgeo.Equirectangular:
+    return camgeo.Equirectangular.patch(max(src.height, 200), min(src.height, 240), min(src.width, 300))
+
+
+def check_against_reference(src, dst, R) -> None:
+    fast = erp_source_map(src, dst, R)
+    assert fast is not None
+    u, v, ok = fast
+    assert u.dtype == np.float32 and ok.shape == (dst.height, dst.width)
+    uv_ref, ok_ref = _compute_map_reference(src, dst, R, np.zeros((), np.float64))
+    both = ok & ok_ref
+    assert both.sum() > 0.2 * ok_ref.size or ok_ref.sum() == both.sum()
+    assert np.abs(u[both] - uv_ref[..., 0][both]).max() <= 0.01
+    assert np.abs(v[both] - uv_ref[..., 1][both]).max() <= 0.01
+    differ = ok != ok_ref
+    if differ.any():
+        ur, vr = uv_ref[..., 0], uv_ref[..., 1]
+        # a flipped decision is only allowed where rounding can decide it
+        m = np.minimum.reduce([np.abs(u + 0.5), np.abs(u - (src.width - 0.5)),
+                               np.abs(v + 0.5), np.abs(v - (src.height - 0.5))])
+        mr = np.minimum.reduce([np.abs(ur + 0.5), np.abs(ur - (src.width - 0.5)),
+                                np.abs(vr + 0.5), np.abs(vr - (src.height - 0.5))])
+        assert (np.minimum(m, mr)[differ] <= 0.01).all()
+        assert differ.mean() < 1e-3
+
+
+@pytest.mark.parametrize("pitch,roll", ANGLES)
+@pytest.mark.parametrize("key", list(SOURCES))
+def test_fast_map_matches_float64_reference(key: str, pitch: float, roll: float) -> None:
+    src = SOURCES[key]()
+    check_against_reference(src, patch_for(src), erp_from_camera_rotation(pitch, roll))
+
+
+def test_kernels_cover_the_dac_cameras() -> None:
+    assert {camgeo.KannalaBrandt, camgeo.Mei, camgeo.Pinhole} <= set(_KERNELS)
+
+
+@pytest.mark.parametrize("key", ["scannetpp_kb", "kitti360_mei"])
+def test_dac_sized_cases_match(key: str) -> None:
+    """The benchmark cases themselves (ScanNet++ 1752x1168 -> 500x750, KITTI-360 1400x1400 -> 700x700)."""
+    src = SOURCES[key]()
+    dst = (camgeo.Equirectangular.patch(750, 500, 750) if key == "scannetpp_kb"
+           else camgeo.Equirectangular.patch(700, 700, 700))
+    check_against_reference(src, dst, erp_from_camera_rotation(0.1, 0.05))
+
+
+def test_sampling_output_is_the_remap_ready_map() -> None:
+    src = SOURCES["kb_200"]()
+    dst = patch_for(src)
+    R = erp_from_camera_rotation(0.2, 0.1)
+    u, v, ok = erp_source_map(src, dst, R)
+    us, vs, ok2 = erp_source_map(src, dst, R, sampling=True, far=_FAR)
+    assert np.array_equal(ok, ok2)
+    ur, vr = _sampling_uv(u, v, ok, src)
+    assert np.array_equal(us, ur) and np.array_equal(vs, vr)
+    assert (us[~ok] == _FAR).all()
+
+
+def test_image_to_erp_uses_the_same_map() -> None:
+    src = SOURCES["scannetpp_kb"]().scaled(0.25)
+    dst = camgeo.Equirectangular.patch(190, 125, 190)
+    rng = np.random.default_rng(0)
+    img = rng.integers(0, 255, (src.height, src.width, 3), dtype=np.uint8)
+    out, ok = camgeo.image_to_erp(img, src, dst, pitch=0.2)
+    # the generic path (a source mask forces it) gives the same image
+    out2, ok2 = camgeo.image_to_erp(img, src, dst, pitch=0.2, mask=np.ones(img.shape[:2], bool))
+    assert np.array_equal(ok, ok2)
+    assert np.abs(out.astype(int) - out2.astype(int)).max() <= 1
+
+
+def test_not_applicable_cases_fall_back() -> None:
+    src = SOURCES["pinhole"]()
+    full = camgeo.Equirectangular.full(100)
+    # a full ERP's outer columns are exactly pi from the centre: still a valid window
+    assert erp_source_map(src, full, None) is not None
+    wide = camgeo.Equirectangular(width=400, height=100, fx=100 / np.pi, fy=100 / np.pi, cx=199.5, cy=49.5)
+    assert erp_source_map(src, wide, None) is None  # more than one turn of longitude
+    assert erp_source_map(src, src, None) is None  # not an ERP destination
+    # and warp still works there, through the generic path
+    img = np.zeros((src.height, src.width), np.uint8)
+    out, ok = camgeo.warp(img, src, wide)
+    assert out.shape == (100, 400) and ok.any()
