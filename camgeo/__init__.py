@@ -53,6 +53,7 @@ _LAZY = {
     "warp_depth": "warping",
     "Warper": "warping",
     "sampling_map": "warping",
+    "WarpMaps": "maps",
     "image_to_erp": "erp",
     "depth_to_erp": "erp",
     "erp_to_image": "erp",
@@ -94,7 +95,7 @@ __all__ = [
 
 
 #: Subpackages reachable as attributes without an explicit import (``camgeo.io.CameraFileError``).
-_SUBMODULES = ("io", "rig", "cameras", "erp", "warping", "depth", "rotation", "colmap", "fitting", "pointcloud")
+_SUBMODULES = ("io", "rig", "cameras", "erp", "warping", "maps", "depth", "rotation", "colmap", "fitting", "pointcloud")
 
 
 def __getattr__(name: str) -> Any:
