@@ -5,7 +5,9 @@
    ``cv2.omnidir.projectPoints`` / ``undistortPoints`` (pycolmap OPENCV_FISHEYE too),
    camgeo on NumPy and on Torch CPU.  Best of ``--repeat`` runs, single thread for
    every library (``--threads`` to change), ratios against OpenCV.
-2. Round-trip accuracy near 90 degrees and beyond: for rings of directions at a fixed
+2. Unprojection of a full 1280x960 grid of OpenCV-model lenses, two of which fold
+   inside the image, against ``cv2.undistortPoints`` on the same pixels.
+3. Round-trip accuracy near 90 degrees and beyond: for rings of directions at a fixed
    incidence angle, each library's own ``unproject(project(X))`` against ``X`` (max
    angle error, degrees).  OpenCV and COLMAP unproject to ``x/z`` and so cannot
    represent rays at 90 degrees or more; those rows show what a caller gets.
@@ -166,6 +168,38 @@ def throughput(n: int, repeat: int) -> List[Dict[str, Any]]:
     return rows
 
 
+# ------------------------------------------------------- full grids of folding lenses
+OPENCV_GRID = dict(width=1280, height=960, fx=700.0, fy=702.5, cx=641.3, cy=478.6)
+OPENCV_LENSES = (
+    ("k1 -0.1 (no fold in the image)", dict(k1=-0.1)),
+    ("k1 -0.3 (folds inside the image)", dict(k1=-0.3)),
+    ("k1 -0.25, k2 0.02, p1/p2 +-1e-3 (folds)", dict(k1=-0.25, k2=0.02, p1=1e-3, p2=-1e-3)),
+)
+
+
+def opencv_grids(repeat: int) -> List[Dict[str, Any]]:
+    """Unprojection of every pixel of a 1280x960 OpenCV-model image vs cv2.undistortPoints.
+
+    cv2.undistortPoints (default criteria: 5 fixed-point iterations, no domain
+    check) is the time reference; past the fold its answers are wrong, ours are
+    reported invalid.
+    """
+    import cv2
+
+    rows = []
+    for label, dist in OPENCV_LENSES:
+        cam = camgeo.OpenCV(**OPENCV_GRID, **dist)
+        grid = cam.pixel_grid().reshape(-1, 2)
+        flat = np.ascontiguousarray(grid.reshape(-1, 1, 2))
+        t_cv = best_time(lambda c=cam, f=flat: cv2.undistortPoints(f, c.K, c.dist_coeffs()), repeat)
+        t_cg = best_time(lambda c=cam, g=grid: c.unproject(g), repeat)
+        rays, ok = cam.unproject(grid)
+        uv, ok2 = cam.project(rays[ok])
+        rows.append(dict(lens=label, camgeo_s=t_cg, cv2_s=t_cv, valid=float(ok.mean()),
+                         round_trip=float(np.abs(uv - grid[ok]).max()) if ok.any() else float("nan")))
+    return rows
+
+
 # ------------------------------------------------------------------------- accuracy
 def accuracy() -> List[Dict[str, Any]]:
     rows: List[Dict[str, Any]] = []
@@ -234,6 +268,17 @@ def accuracy() -> List[Dict[str, Any]]:
 
 
 # --------------------------------------------------------------------------- output
+def print_grids(rows: List[Dict[str, Any]]) -> None:
+    print()
+    print("### OpenCV model, unprojection of a full 1280x960 pixel grid (best of runs; ratio = camgeo / cv2)")
+    print()
+    print("| lens | camgeo (s) | cv2.undistortPoints (s) | ratio | valid | round trip (px) |")
+    print("|---|---:|---:|---:|---:|---:|")
+    for r in rows:
+        print(f"| {r['lens']} | {r['camgeo_s']:.3f} | {r['cv2_s']:.3f} | {r['camgeo_s'] / r['cv2_s']:.2f} "
+              f"| {r['valid']:.1%} | {r['round_trip']:.1e} |")
+
+
 def print_tables(tp: List[Dict[str, Any]], acc: List[Dict[str, Any]], n: int, threads: int) -> None:
     import cv2
     import torch
@@ -274,6 +319,8 @@ def main(argv: Optional[List[str]] = None) -> None:
     tp = [] if args.skip_throughput else throughput(args.n, args.repeat)
     acc = accuracy()
     print_tables(tp, acc, args.n, args.threads)
+    if not args.skip_throughput:
+        print_grids(opencv_grids(args.repeat))
 
 
 if __name__ == "__main__":

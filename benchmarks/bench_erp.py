@@ -1,98 +1,134 @@
 """Benchmark: image -> ERP patch conversion (camgeo.image_to_erp / camgeo.Warper).
 
-Cases (DAC's test resolutions):
-  (a) ScanNet++-like 1752x1168 Kannala-Brandt DSLR fisheye -> 500x750 patch
-  (b) KITTI-360-like 1400x1400 Mei fisheye (~180 deg)      -> 700x700 patch
-  (c) NYU-like 640x480 pinhole                              -> 500x700 patch
+Cases (DAC's test cameras, camgeo/examples):
+  (a) ScanNet++ 1752x1168 Kannala-Brandt DSLR fisheye (scannetpp_kb.json) -> 500x750 patch
+  (b) KITTI-360 1400x1400 Mei fisheye (kitti360_mei.json)                  -> 700x700 patch
+  (c) NYU 640x480 pinhole (nyu_pinhole.json)                               -> 500x700 patch
 
-Each time is reported against the *floor*: one plain ``cv2.remap`` of the same
-output size with a precomputed float32 map.  ``cold`` builds the map
-(``image_to_erp``), ``warm`` reuses it (``Warper``).  Peak Python heap
-(tracemalloc) of a cold conversion is compared with what materialising the
-full 1400x2800 ERP would need.
+Every time is a ratio to the *floor* measured in the same run: one plain
+``cv2.remap`` of the same output with a precomputed float32 map.  ``cold``
+builds the map in the call (``image_to_erp``), ``warm`` reuses it (``Warper``).
+The timings interleave the floor and the measured call and keep the best of
+``--repeat`` rounds, so both see the same machine load.  ``max err`` is the
+largest distance (px) between the cold path's map and the float64 map of the
+public API (``dst.unproject -> R -> src.project``) over the pixels both call valid;
+``mask diff`` counts pixels on which they disagree.  Peak Python heap
+(tracemalloc) of a cold NumPy conversion is compared with the full 1400x2800 ERP.
 
-Run:  python benchmarks/bench_erp.py [--repeat 20] [--threads N]
+Run:  python benchmarks/bench_erp.py [--repeat 30] [--threads 1] [--no-torch]
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import time
 import tracemalloc
+from importlib import resources
+from typing import Any, Callable, List
 
 import cv2
 import numpy as np
 
 import camgeo
+from camgeo.warping import _compute_map, _compute_map_reference
 
 
-def cases():
-    snpp = camgeo.KannalaBrandt(width=1752, height=1168, fx=789.0, fy=789.9, cx=875.4, cy=583.1,
-                                k1=-0.0293, k2=-0.0062, k3=0.0011, k4=-0.0002)
-    mei = camgeo.Mei(width=1400, height=1400, fx=1336.3, fy=1335.8, cx=716.9, cy=705.8, xi=2.2134,
-                     k1=0.01680, k2=1.6549, p1=4.2e-4, p2=4.2e-4)
-    nyu = camgeo.Pinhole(width=640, height=480, fx=518.8579, fy=519.4696, cx=325.5824, cy=253.7362)
+def example(name: str) -> Any:
+    return camgeo.camera_from_dict(json.loads(resources.files("camgeo").joinpath("examples", name).read_text()))
+
+
+def cases() -> List[Any]:
     # patch angular resolution: the patch covers the camera like DAC's test crops
-    # (ScanNet++ 933x1400 and KITTI-360 1400x1400 at erp_h 1400, resized to fwd_sz),
-    # i.e. a patch of the requested size at a proportionally smaller erp height.
+    # (ScanNet++ 933x1400 and KITTI-360 1400x1400 at erp_h 1400, resized to the network
+    # input), i.e. a patch of the requested size at a proportionally smaller ERP height
     return [
-        ("(a) ScanNet++ KB 1752x1168 -> 500x750", snpp, camgeo.Equirectangular.patch(750, 500, 750)),
-        ("(b) KITTI-360 Mei 1400x1400 -> 700x700", mei, camgeo.Equirectangular.patch(700, 700, 700)),
-        ("(c) NYU pinhole 640x480 -> 500x700", nyu, camgeo.Equirectangular.patch(2200, 500, 700)),
+        ("(a) ScanNet++ KB 1752x1168 -> 500x750", example("scannetpp_kb.json"),
+         camgeo.Equirectangular.patch(750, 500, 750)),
+        ("(b) KITTI-360 Mei 1400x1400 -> 700x700", example("kitti360_mei.json"),
+         camgeo.Equirectangular.patch(700, 700, 700)),
+        ("(c) NYU pinhole 640x480 -> 500x700", example("nyu_pinhole.json"),
+         camgeo.Equirectangular.patch(2200, 500, 700)),
     ]
 
 
-def best(fn, repeat):
-    fn()
-    ts = []
+def interleaved(fns: List[Callable[[], Any]], repeat: int) -> List[float]:
+    """Best time (ms) of each function, the functions run alternately."""
+    for f in fns:
+        f()
+    best = [float("inf")] * len(fns)
     for _ in range(repeat):
-        t = time.perf_counter()
-        fn()
-        ts.append(time.perf_counter() - t)
-    return min(ts) * 1e3
+        for i, f in enumerate(fns):
+            t = time.perf_counter()
+            f()
+            best[i] = min(best[i], time.perf_counter() - t)
+    return [1e3 * b for b in best]
 
 
-def measure(name, cam, patch, rng, repeat):
-    import torch
+def exactness(cam: Any, patch: Any) -> tuple:
+    u, v, ok = _compute_map(cam, patch, None, np.zeros((), np.float32))
+    uv, ok_ref = _compute_map_reference(cam, patch, None, np.zeros((), np.float64))
+    both = ok & ok_ref
+    err = max(float(np.abs(u - uv[..., 0])[both].max()), float(np.abs(v - uv[..., 1])[both].max()))
+    return err, int((ok != ok_ref).sum())
 
+
+def measure(name: str, cam: Any, patch: Any, rng: np.random.Generator, repeat: int, torch_too: bool) -> dict:
     img = rng.integers(0, 255, (cam.height, cam.width, 3), dtype=np.uint8)
-    timg = torch.as_tensor(img).permute(2, 0, 1).float().contiguous()
     w = camgeo.Warper(cam, patch)
     u, v = w._u, w._v  # the float32 map of the same output, for the floor
-    floor = best(lambda: cv2.remap(img, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT), repeat)
-    np_cold = best(lambda: camgeo.image_to_erp(img, cam, patch), repeat)
-    np_warm = best(lambda: w(img), repeat)
-    t_cold = best(lambda: camgeo.image_to_erp(timg, cam, patch), max(3, repeat // 3))
-    t_warm = best(lambda: w(timg), repeat)
+
+    def floor() -> Any:
+        return cv2.remap(img, u, v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+
+    fl, cold, warm = interleaved([floor, lambda: camgeo.image_to_erp(img, cam, patch), lambda: w(img)], repeat)
+    row = dict(name=name, floor=fl, cold=cold, warm=warm, t_cold=float("nan"), t_warm=float("nan"))
+    if torch_too:
+        import torch
+
+        timg = torch.as_tensor(img).permute(2, 0, 1).float().contiguous()
+        fl2, tc, tw = interleaved([floor, lambda: camgeo.image_to_erp(timg, cam, patch), lambda: w(timg)],
+                                  max(3, repeat // 3))
+        row.update(t_cold=tc * fl / fl2, t_warm=tw * fl / fl2)  # as ratios to this run's floor
     tracemalloc.start()
     camgeo.image_to_erp(img, cam, patch)
-    peak = tracemalloc.get_traced_memory()[1] / 2**20
+    row["peak"] = tracemalloc.get_traced_memory()[1] / 2**20
     tracemalloc.stop()
-    return (name, floor, np_cold, np_warm, t_cold, t_warm, peak, w.valid.mean())
+    row["err"], row["mask_diff"] = exactness(cam, patch)
+    row["valid"] = float(w.valid.mean())
+    return row
 
 
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
-    ap.add_argument("--repeat", type=int, default=15)
+    ap.add_argument("--repeat", type=int, default=30)
     ap.add_argument("--threads", type=int, default=1,
                     help="cv2 and torch threads (default 1: stable numbers on a shared machine)")
+    ap.add_argument("--no-torch", action="store_true", help="skip the Torch columns")
     args = ap.parse_args()
-    import torch
+    cv2.setNumThreads(args.threads)
+    if not args.no_torch:
+        import torch
 
-    if args.threads:
-        cv2.setNumThreads(args.threads)
         torch.set_num_threads(args.threads)
     rng = np.random.default_rng(0)
-    rows = [measure(name, cam, patch, rng, args.repeat) for name, cam, patch in cases()]
+    rows = [measure(name, cam, patch, rng, args.repeat, not args.no_torch) for name, cam, patch in cases()]
     full_mb = 1400 * 2800 * (3 + 3 * 4) / 2**20  # uint8 RGB ERP + its float32 rays
-    print(f"cv2 threads {cv2.getNumThreads()}, torch threads {torch.get_num_threads()}, best of {args.repeat}")
-    print("| case | floor ms | NumPy cold | NumPy warm | Torch cold | Torch warm | peak MiB (cold) | valid |")
-    print("|---|---|---|---|---|---|---|---|")
-    for name, f, nc, nw, tc, tw, peak, val in rows:
-        print(f"| {name} | {f:.2f} | {nc:.1f} ms ({nc / f:.1f}x) | {nw:.2f} ms ({nw / f:.2f}x) | "
-              f"{tc:.1f} ms ({tc / f:.1f}x) | {tw:.1f} ms ({tw / f:.1f}x) | {peak:.1f} | {val:.0%} |")
+    print(f"cv2 {cv2.__version__}, {cv2.getNumThreads()} thread(s), NumPy {np.__version__}, best of {args.repeat} "
+          "interleaved rounds; ratios to the floor of the same run")
+    print()
+    print("| case | floor ms | NumPy cold | NumPy warm | Torch cold | Torch warm | max err px | mask diff "
+          "| peak MiB (cold) | valid |")
+    print("|---|---|---|---|---|---|---|---|---|---|")
+    for r in rows:
+        f = r["floor"]
+        print(f"| {r['name']} | {f:.2f} | {r['cold']:.2f} ms ({r['cold'] / f:.2f}x) "
+              f"| {r['warm']:.2f} ms ({r['warm'] / f:.2f}x) | {r['t_cold']:.1f} ms ({r['t_cold'] / f:.1f}x) "
+              f"| {r['t_warm']:.1f} ms ({r['t_warm'] / f:.1f}x) | {r['err']:.1e} | {r['mask_diff']} "
+              f"| {r['peak']:.1f} | {r['valid']:.0%} |")
+    print()
     print(f"a full 1400x2800 ERP (uint8 RGB + float32 rays) would need {full_mb:.0f} MiB; "
-          f"it is never built (patch-only maps).")
+          "it is never built (patch-only maps).")
 
 
 if __name__ == "__main__":

@@ -313,17 +313,21 @@ def solve_2d(
             dx = (d * rx - b * ry) / det
             dy = (a * ry - c * rx) / det
             norm = _norm(xp, dx, dy)
-            limit = xp.maximum(0.25 * _norm(xp, x, y), xp.full_like(x, 0.05))
-            shrink = xp.where(norm > limit, limit / xp.where(norm > 0, norm, xp.ones_like(norm)), xp.ones_like(norm))
-            dx, dy = dx * shrink, dy * shrink
+            if bool(xp.any(norm > 0.05)):  # (the trust region never binds below 0.05)
+                limit = xp.maximum(0.25 * _norm(xp, x, y), xp.full_like(x, 0.05))
+                shrink = xp.where(norm > limit, limit / xp.where(norm > 0, norm, xp.ones_like(norm)),
+                                  xp.ones_like(norm))
+                dx, dy = dx * shrink, dy * shrink
             # backtracking: halve steps that do not reduce the residual (up to 8
             # trials); after the full step only the entries that got worse are
             # evaluated again
             step = xp.ones_like(x)
-            trial = f(x - dx, y - dy)
+            nx, ny = x - dx, y - dy
+            trial = f(nx, ny)
             worse = _norm(xp, trial[0] - ax, trial[1] - ay) > res
-            if inside is not None:
-                worse = worse | ~inside(x - dx, y - dy)
+            step_inside = None if inside is None else inside(nx, ny)
+            if step_inside is not None:
+                worse = worse | ~step_inside
             worse = worse & ~(done | frozen)
             if bool(xp.any(worse)):
                 wi = xp.nonzero(worse)[0]
@@ -336,8 +340,10 @@ def solve_2d(
                         break
                     wstep = xp.where(w, 0.5 * wstep, wstep)
                 step[wi] = wstep
-            if inside is not None:
-                step = xp.where(inside(x - step * dx, y - step * dy), step, xp.zeros_like(step))
+                if step_inside is not None:
+                    step_inside[wi] = inside(wx - wstep * wdx, wy - wstep * wdy)
+            if step_inside is not None:
+                step = xp.where(step_inside, step, xp.zeros_like(step))
             move = (~done) & ok & ~frozen
             # entries that cannot move (singular Jacobian, or every step leaves
             # `inside`) would stay where they are forever: give them up
@@ -365,8 +371,8 @@ def solve_2d(
     # one differentiable step from the converged point (the only place gradients
     # enter); the same evaluation gives the convergence test
     fx, fy, a, b, c, d = f(x, y)
-    res = xp.hypot(detach(fx) - sx, detach(fy) - sy)
-    converged = res <= 4 * tol * xp.maximum(xp.ones_like(res), xp.hypot(sx, sy))
+    res = _norm(xp, detach(fx) - sx, detach(fy) - sy)
+    converged = res <= 4 * tol * xp.maximum(xp.ones_like(res), _norm(xp, sx, sy))
     rx, ry = fx - tx, fy - ty
     det = a * d - b * c
     det = xp.where(xp.abs(det) > 1e-300, det, xp.ones_like(det))
