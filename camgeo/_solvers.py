@@ -340,7 +340,7 @@ def solve_2d(
                         break
                     wstep = xp.where(w, 0.5 * wstep, wstep)
                 step[wi] = wstep
-                if step_inside is not None:
+                if inside is not None and step_inside is not None:
                     step_inside[wi] = inside(wx - wstep * wdx, wy - wstep * wdy)
             if step_inside is not None:
                 step = xp.where(step_inside, step, xp.zeros_like(step))

@@ -418,7 +418,14 @@ def warp(
 
         like_dtype = image.dtype if image.is_floating_point() else torch.float32
         like = torch.zeros((), dtype=like_dtype, device=image.device)
-        us, vs, valid = _compute_map(src, dst, R, like)
+        fast = None
+        if image.device.type == "cpu" and like_dtype == torch.float32 and not is_torch(R):
+            # a CPU image into an ERP patch: the fused NumPy kernels build the map
+            fast = erp_source_map(src, dst, _check_rotation(R, np.zeros((), np.float64)))
+        if fast is not None:
+            us, vs, valid = (torch.from_numpy(a) for a in fast)
+        else:
+            us, vs, valid = _compute_map(src, dst, R, like)
         valid = _apply_mask(valid, us, vs, src_mask, src, interpolation)
         u, v = _sampling_uv(us, vs, valid, src)
         grid = _grid_from_uv(u, v, src)

@@ -128,3 +128,18 @@ def test_not_applicable_cases_fall_back() -> None:
     img = np.zeros((src.height, src.width), np.uint8)
     out, ok = camgeo.warp(img, src, wide)
     assert out.shape == (100, 400) and ok.any()
+
+
+def test_torch_cpu_image_uses_the_fast_map_and_agrees_with_the_generic_path() -> None:
+    torch = pytest.importorskip("torch")
+    src = SOURCES["kb_200"]()
+    dst = patch_for(src)
+    R = erp_from_camera_rotation(0.3, -0.1)
+    yy, xx = np.mgrid[: src.height, : src.width]
+    img = torch.as_tensor(np.stack([xx, yy, xx + yy]).astype(np.float32))
+    out, ok = camgeo.warp(img, src, dst, R=R)  # NumPy R: fused map
+    ref, ok_ref = camgeo.warp(img, src, dst, R=torch.as_tensor(R))  # tensor R: the generic Torch path
+    differ = ok != ok_ref
+    assert differ.float().mean() < 1e-3
+    both = ok & ok_ref
+    assert (out - ref).abs()[:, both].max() < 0.05  # float32 maps, a smooth image
