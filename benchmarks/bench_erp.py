@@ -15,7 +15,10 @@ public API (``dst.unproject -> R -> src.project``) over the pixels both call val
 ``mask diff`` counts pixels on which they disagree.  Peak Python heap
 (tracemalloc) of a cold NumPy conversion is compared with the full 1400x2800 ERP.
 
-Run:  python benchmarks/bench_erp.py [--repeat 30] [--threads 1] [--no-torch]
+Run:  python benchmarks/bench_erp.py [--repeat 30] [--threads 1] [--no-torch] [--authors PATH]
+
+``--authors PATH`` also times the official DAC conversion (a checkout of
+yuliangguo/depth_any_camera kept outside this repository) on its two fisheye demo images.
 """
 
 from __future__ import annotations
@@ -99,12 +102,62 @@ def measure(name: str, cam: Any, patch: Any, rng: np.random.Generator, repeat: i
     return row
 
 
+_CANO = 1400  # the released models' canonical ERP height
+
+
+def authors_params(cam: Any) -> dict:
+    """The official demo's ``cam_params`` for one of our cameras (their pixel centres are +0.5)."""
+    p = cam.params
+    if cam.model == "kannala_brandt":
+        return {"dataset": "scannetpp", "camera_model": "OPENCV_FISHEYE", "fl_x": p["fx"], "fl_y": p["fy"],
+                "cx": p["cx"] + 0.5, "cy": p["cy"] + 0.5, **{k: p[k] for k in ("k1", "k2", "k3", "k4")}}
+    return {"dataset": "kitti360", "camera_model": "MEI", "fx": p["fx"], "fy": p["fy"], "cx": p["cx"] + 0.5,
+            "cy": p["cy"] + 0.5, **{k: p[k] for k in ("xi", "k1", "k2", "p1", "p2")}}
+
+
+def authors_comparison(repo: str, repeat: int) -> None:
+    """The official code's conversion as its single-sample demo runs it -- ``cam_to_erp_patch_fast``
+    to a 1400-ERP patch of the demo's crop, then ``resize_for_input`` to the network size --
+    against ``image_to_erp`` straight to that size, on their two fisheye demo images."""
+    import sys
+
+    sys.path.insert(0, repo)
+    from dac.dataloders.dataset import resize_for_input  # type: ignore[import-not-found]
+    from dac.utils.erp_geometry import cam_to_erp_patch_fast  # type: ignore[import-not-found]
+    from PIL import Image
+
+    print()
+    print(f"Authors' conversion ({repo}) vs camgeo, same images, best of runs:")
+    print()
+    print("| demo sample | authors (cam_to_erp_patch_fast + resize) | camgeo image_to_erp | speed-up |")
+    print("|---|---|---|---|")
+    for (label, cam, patch), img_name in zip(cases()[:2], ("scannetpp_rgb.jpg", "kitti360_rgb.png")):
+        img8 = np.asarray(Image.open(f"{repo}/demo/input/{img_name}").convert("RGB"))
+        fh, fw = patch.height, patch.width
+        crop_h = int(_CANO * fh / fw)  # the demo's crop: crop_wFoV = 180 -> crop_w = cano_h
+        params = authors_params(cam)
+
+        def theirs(img8: Any = img8, crop_h: int = crop_h, params: dict = params, fh: int = fh, fw: int = fw) -> Any:
+            image = img8.astype(np.float32) / 255.0
+            depth = np.zeros((*img8.shape[:2], 1), np.float32)
+            im, dp, _, m, _, _ = cam_to_erp_patch_fast(image, depth, depth.copy(), 0, np.float32(0), crop_h, _CANO,
+                                                       _CANO, 2 * _CANO, params, np.float32(0), scale_fac=None)
+            return resize_for_input((im * 255.0).astype(np.uint8), dp, (fh, fw), None, list(im.shape[:2]), 1.0,
+                                    padding_rgb=[0, 0, 0], mask=m)
+
+        t_theirs, t_ours = interleaved([theirs, lambda i=img8, c=cam, p=patch: camgeo.image_to_erp(i, c, p)],
+                                       max(3, repeat // 5))
+        print(f"| {label} | {t_theirs:.1f} ms | {t_ours:.2f} ms | {t_theirs / t_ours:.1f}x |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=30)
     ap.add_argument("--threads", type=int, default=1,
                     help="cv2 and torch threads (default 1: stable numbers on a shared machine)")
     ap.add_argument("--no-torch", action="store_true", help="skip the Torch columns")
+    ap.add_argument("--authors", metavar="PATH", help="a checkout of the official DAC code "
+                    "(yuliangguo/depth_any_camera, outside this repository) to time its conversion too")
     args = ap.parse_args()
     cv2.setNumThreads(args.threads)
     if not args.no_torch:
@@ -129,6 +182,8 @@ def main() -> None:
     print()
     print(f"a full 1400x2800 ERP (uint8 RGB + float32 rays) would need {full_mb:.0f} MiB; "
           "it is never built (patch-only maps).")
+    if args.authors:
+        authors_comparison(args.authors, args.repeat)
 
 
 if __name__ == "__main__":
