@@ -288,7 +288,7 @@ def solve_2d(
                 since = xp.where(better, xp.zeros_like(since), since + 1.0)
                 frozen = frozen | ((since >= patience) & ~done)
             keep = ~(done | frozen)
-            n_keep = int(xp.sum(xp.astype(keep, xp.int64)))
+            n_keep = int(xp.sum(keep))
             if n_keep == 0 or 10 * n_keep <= 9 * int(x.shape[0]):
                 # write the working set back and shrink it to the entries still iterating
                 if idx is None:
@@ -305,7 +305,7 @@ def solve_2d(
                 F = tuple(v[sel] for v in F)
                 rx, ry, res, since = rx[sel], ry[sel], res[sel], since[sel]
                 ref_res = ref_res[sel] if ref_res is not None else None
-                done, frozen = done[sel], frozen[sel]
+                done, frozen, keep = done[sel], frozen[sel], keep[sel]
             _, _, a, b, c, d = F
             det = a * d - b * c
             ok = xp.abs(det) > 1e-300
@@ -328,7 +328,12 @@ def solve_2d(
             step_inside = None if inside is None else inside(nx, ny)
             if step_inside is not None:
                 worse = worse | ~step_inside
-            worse = worse & ~(done | frozen)
+            worse = worse & keep
+            if n_keep == int(x.shape[0]) and not bool(xp.any(worse)) and all_true(xp, ok):
+                # the common case: every entry iterates and takes its full step
+                if step_inside is None or all_true(xp, step_inside):
+                    x, y, F = nx, ny, trial
+                    continue
             if bool(xp.any(worse)):
                 wi = xp.nonzero(worse)[0]
                 wx, wy, wdx, wdy = x[wi], y[wi], dx[wi], dy[wi]

@@ -259,6 +259,9 @@ class OpenCV(CameraModel):
             far = valid & ~tiny & (rho > tab.y_max)
             r, ok = tab(xp, xp.where(far | ~valid, xp.zeros_like(rho), rho))
             ok = (ok & ~far) | tiny
+            if tab.upper >= self.r_max * (1.0 - 2e-9):
+                # the table reaches the fold: past its end there is no radial preimage
+                far = far & ~far
         if not all_true(xp, ~far):
             idx = xp.nonzero(xp.reshape(far, (-1,)))[0]
             r2, ok2 = self._radial_log(xp, take_flat(xp, rho, idx))
