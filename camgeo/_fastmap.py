@@ -29,7 +29,7 @@ from typing import Any, Callable, Dict, Optional, Tuple, Type
 
 import numpy as np
 
-from .cameras._common import odd_poly_inverse
+from .cameras._common import odd_poly_value
 from .cameras.base import CameraModel
 from .cameras.equirectangular import Equirectangular
 from .cameras.kannala_brandt import KannalaBrandt
@@ -164,29 +164,60 @@ def _pinhole(cam: Pinhole, x: np.ndarray, y: np.ndarray, z: np.ndarray,
 _KERNELS: Dict[Type[CameraModel], Kernel] = {KannalaBrandt: _kb, Mei: _mei, Pinhole: _pinhole}
 
 
-def _corner_radius(cam: CameraModel) -> float:
-    """Largest normalised radius of the image rectangle (attained at a corner)."""
+def _half_extent(cam: CameraModel) -> Tuple[float, float]:
+    """Largest ``|m_x|`` and ``|m_y|`` (normalised image coordinates) of the image rectangle."""
     p = cam._params
     dx = max(abs(-0.5 - p["cx"]), abs(cam.width - 0.5 - p["cx"])) / p["fx"]
     dy = max(abs(-0.5 - p["cy"]), abs(cam.height - 0.5 - p["cy"])) / p["fy"]
-    return math.hypot(dx, dy)
+    return dx, dy
+
+
+def _radial(cam: CameraModel) -> Optional[Tuple[Callable[[np.ndarray], np.ndarray], float]]:
+    """``(d, theta_max)``: a radially symmetric model's ``|m| = d(theta)`` and its domain."""
+    if type(cam) is Pinhole:
+        return np.tan, math.pi / 2
+    if type(cam) is KannalaBrandt:
+        coeffs = cam._coeffs()
+        return (lambda t: np.asarray(odd_poly_value(t, coeffs))), cam.theta_max
+    return None
 
 
 @functools.lru_cache(maxsize=256)
-def _cone_cos(cam: CameraModel) -> Optional[float]:
-    """``cos`` of an angle no valid image pixel's ray exceeds (with a margin), for the
-    models where that is a closed form; ``None`` (no culling) for the others."""
-    margin = 1e-3
-    if type(cam) is Pinhole:
-        return math.cos(math.atan(_corner_radius(cam)) + margin)
-    if type(cam) is KannalaBrandt:
-        rho = _corner_radius(cam)
-        theta = cam.theta_max
-        if rho < cam.rho_max:
-            t, ok = odd_poly_inverse(cam._coeffs(), cam.theta_max)(np, np.array([rho]))
-            theta = float(t[0]) if bool(ok[0]) else theta
-        return math.cos(min(theta + margin, math.pi))
-    return None
+def _bounds(cam: CameraModel) -> Optional[Tuple[float, float, float]]:
+    """Necessary conditions for a unit ray to land in the image, for radially symmetric
+    models: ``(cos_min, x_max, y_max)`` with ``z >= cos_min``, ``|x| <= x_max``,
+    ``|y| <= y_max`` (with margins); ``None`` (no culling) for the other models.
+
+    With ``m = k(theta) (x, y)``, ``k = d / sin``, a ray in the image has
+    ``|x| k(theta) <= X`` (the largest ``|m_x|`` of the image) and ``theta >= asin |x|``,
+    so ``|x| min_{theta >= asin|x|} k(theta) <= X``: the smallest ``|x|`` beyond which
+    that bound always fails is ``x_max``; the same for ``y``; and ``theta`` is at most
+    ``d^-1`` of the corner radius.
+    """
+    rd = _radial(cam)
+    if rd is None:
+        return None
+    d, theta_max = rd
+    X, Y = _half_extent(cam)
+    th = np.linspace(0.0, theta_max, 20001)[1:-1]
+    dv = d(th)
+    inside = np.nonzero(dv >= math.hypot(X, Y))[0]
+    theta_c = float(th[inside[0]]) if inside.size else theta_max  # d^-1(corner radius)
+    keep = th <= theta_c + 1e-3
+    th, k = th[keep], (dv / np.sin(th))[keep]
+    kmin = np.minimum.accumulate(k[::-1])[::-1]  # min of k over [theta, theta_c]
+    s = np.linspace(0.0, 1.0, 4001)
+    # min k over theta >= asin(s), i.e. from the first grid angle at or past asin(s)
+    j = np.minimum(np.searchsorted(th, np.arcsin(s)), th.size - 1)
+    ms = s * kmin[j]
+
+    def limit(extent: float) -> float:
+        fails = ms > extent * (1.0 + 1e-3) + 1e-3
+        ok = np.nonzero(~fails)[0]
+        last = int(ok[-1]) if ok.size else 0
+        return min(1.0, float(s[min(last + 2, s.size - 1)]) + 1e-3)
+
+    return math.cos(min(theta_c + 2e-3, math.pi)), limit(X), limit(Y)
 
 
 def _generic(cam: CameraModel, x: np.ndarray, y: np.ndarray, z: np.ndarray,
@@ -244,33 +275,36 @@ def erp_source_map(src: CameraModel, dst: Any, R: Any, sampling: bool = False,
     lo_u, hi_u = np.float32(-0.5), np.float32(src.width - 0.5)
     lo_v, hi_v = np.float32(-0.5), np.float32(src.height - 0.5)
     zero, w_max, h_max, far32 = np.float32(0), np.float32(src.width - 1), np.float32(src.height - 1), np.float32(far)
-    cone = _cone_cos(src)
+    bounds = _bounds(src)
     with np.errstate(all="ignore"):
         for r0 in range(0, h, step):
             r1 = min(h, r0 + step)
             n = r1 - r0
-            z = buf[2][:n]
-            np.multiply(cl[r0:r1, None], cols[2][None, :], out=z)
-            z += rows[2][r0:r1, None]
-            c0, c1 = 0, w
-            if cone is not None:
-                # columns whose rays can reach the image at all (the rest is invalid)
-                hit = np.flatnonzero(np.any(z >= np.float32(cone), axis=0))
-                c0, c1 = (int(hit[0]), int(hit[-1]) + 1) if hit.size else (0, 0)
-                if c0 > 0 or c1 < w:
-                    u[r0:r1, :c0], u[r0:r1, c1:] = far32, far32
-                    v[r0:r1, :c0], v[r0:r1, c1:] = far32, far32
-                    ok[r0:r1, :c0], ok[r0:r1, c1:] = False, False
+            comp = [buf[i][:n] for i in range(3)]
+            for i in (2, 1) if bounds is not None else ():
+                np.multiply(cl[r0:r1, None], cols[i][None, :], out=comp[i])
+                comp[i] += rows[i][r0:r1, None]
+            c0, c1, q0, q1 = 0, w, 0, n
+            if bounds is not None:
+                # the sub-rectangle of rays that can reach the image at all (the rest is invalid)
+                reach = (comp[2] >= np.float32(bounds[0])) & (np.abs(comp[1]) <= np.float32(bounds[2]))
+                hit_c = np.flatnonzero(np.any(reach, axis=0))
+                hit_r = np.flatnonzero(np.any(reach, axis=1))
+                if hit_c.size:
+                    c0, c1, q0, q1 = int(hit_c[0]), int(hit_c[-1]) + 1, int(hit_r[0]), int(hit_r[-1]) + 1
+                else:
+                    c0 = c1 = q0 = q1 = 0
+                if (c0, c1, q0, q1) != (0, w, 0, n):
+                    for a, val in ((u, far32), (v, far32), (ok, False)):
+                        blk = a[r0:r1]
+                        blk[:q0], blk[q1:], blk[:, :c0], blk[:, c1:] = val, val, val, val
                 if c1 == c0:
                     continue
-            comp = []
-            for i in range(2):
-                a = buf[i][:n, c0:c1]
-                np.multiply(cl[r0:r1, None], cols[i][None, c0:c1], out=a)
-                a += rows[i][r0:r1, None]
-                comp.append(a)
-            comp.append(z[:, c0:c1])
-            ub, vb, okb = u[r0:r1, c0:c1], v[r0:r1, c0:c1], ok[r0:r1, c0:c1]
+            for i in (0,) if bounds is not None else (0, 1, 2):
+                np.multiply(cl[r0 + q0:r0 + q1, None], cols[i][None, c0:c1], out=comp[i][q0:q1, c0:c1])
+                comp[i][q0:q1, c0:c1] += rows[i][r0 + q0:r0 + q1, None]
+            comp = [a[q0:q1, c0:c1] for a in comp]
+            ub, vb, okb = u[r0 + q0:r0 + q1, c0:c1], v[r0 + q0:r0 + q1, c0:c1], ok[r0 + q0:r0 + q1, c0:c1]
             if kernel is None:
                 _generic(src, comp[0], comp[1], comp[2], ub, vb, okb)
             else:

@@ -34,6 +34,8 @@ SOURCES = {
                                            k1=0.05, k2=-0.01, k3=0.002, k4=-0.0003),
     "kb_folding": lambda: camgeo.KannalaBrandt(width=300, height=300, fx=60.0, fy=60.0, cx=149.5, cy=149.5,
                                                k1=-0.08),
+    "kb_offcentre": lambda: camgeo.KannalaBrandt(width=400, height=300, fx=90.0, fy=120.0, cx=80.0, cy=260.0,
+                                                 k1=0.3, k2=-0.2, k3=0.05, k4=-0.004),
     "mei_plain": lambda: camgeo.Mei(width=300, height=240, fx=150.0, fy=151.0, cx=149.5, cy=119.5, xi=0.9),
     "mei_folding": lambda: camgeo.Mei(width=300, height=300, fx=120.0, fy=120.0, cx=149.5, cy=149.5, xi=0.8,
                                       k1=-0.3, k2=0.02, p1=0.02, p2=-0.03),
@@ -77,6 +79,24 @@ def check_against_reference(src, dst, R) -> None:
 def test_fast_map_matches_float64_reference(key: str, pitch: float, roll: float) -> None:
     src = SOURCES[key]()
     check_against_reference(src, patch_for(src), erp_from_camera_rotation(pitch, roll))
+
+
+@pytest.mark.parametrize("key", ["scannetpp_kb", "kb_200", "kb_folding", "kb_offcentre", "pinhole"])
+def test_culling_bounds_keep_every_ray_that_lands_in_the_image(key: str) -> None:
+    """_bounds is a necessary condition: every direction that projects into the image passes it."""
+    from camgeo._fastmap import _bounds
+
+    src = SOURCES[key]()
+    cos_min, x_max, y_max = _bounds(src)
+    i = np.arange(400_000) + 0.5
+    z = 1.0 - 2.0 * i / i.size
+    phi = np.pi * (1.0 + 5**0.5) * i
+    d = np.stack([np.sqrt(1 - z * z) * np.cos(phi), np.sqrt(1 - z * z) * np.sin(phi), z], -1)
+    uv, ok = src.project(d)
+    seen = d[ok & src.contains(uv)]
+    assert seen.shape[0] > 1000
+    assert (seen[:, 2] >= cos_min).all()
+    assert (np.abs(seen[:, 0]) <= x_max).all() and (np.abs(seen[:, 1]) <= y_max).all()
 
 
 def test_kernels_cover_the_dac_cameras() -> None:
