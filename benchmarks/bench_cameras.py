@@ -51,13 +51,18 @@ def ring(theta_deg: float, n: int = 360) -> np.ndarray:
     return np.stack([math.sin(t) * np.cos(phi), math.sin(t) * np.sin(phi), np.full(n, math.cos(t))], axis=-1)
 
 
+#: CPU time of this process by default (time spent waiting for a CPU on a shared machine
+#: does not count; every library runs single-threaded), wall time with --clock wall
+CLOCK: Callable[[], float] = time.process_time
+
+
 def best_time(fn: Callable[[], Any], repeat: int) -> float:
     fn()  # warm-up
     best = math.inf
     for _ in range(repeat):
-        t0 = time.perf_counter()
+        t0 = CLOCK()
         fn()
-        best = min(best, time.perf_counter() - t0)
+        best = min(best, CLOCK() - t0)
     return best
 
 
@@ -285,7 +290,7 @@ def print_tables(tp: List[Dict[str, Any]], acc: List[Dict[str, Any]], n: int, th
 
     print(f"camgeo {camgeo.__version__}, NumPy {np.__version__}, Torch {torch.__version__}, "
           f"OpenCV {cv2.__version__}, Python {platform.python_version()}, {platform.machine()}, "
-          f"{threads} thread(s)")
+          f"{threads} thread(s), {'CPU' if CLOCK is time.process_time else 'wall'} time")
     print()
     print(f"### Throughput, {n:,} points, float64 unless noted (best of runs; ratio = time / OpenCV time)")
     print()
@@ -309,7 +314,11 @@ def main(argv: Optional[List[str]] = None) -> None:
     ap.add_argument("--repeat", type=int, default=3, help="timed runs per measurement (best is kept)")
     ap.add_argument("--threads", type=int, default=1, help="threads for Torch and OpenCV (default 1)")
     ap.add_argument("--skip-throughput", action="store_true")
+    ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu",
+                    help="cpu: process CPU time (robust on a shared machine), wall: elapsed time")
     args = ap.parse_args(argv)
+    global CLOCK
+    CLOCK = time.process_time if args.clock == "cpu" else time.perf_counter
 
     import cv2
     import torch

@@ -9,7 +9,9 @@ Every time is a ratio to the *floor* measured in the same run: one plain
 ``cv2.remap`` of the same output with a precomputed float32 map.  ``cold``
 builds the map in the call (``image_to_erp``), ``warm`` reuses it (``Warper``).
 The timings interleave the floor and the measured call and keep the best of
-``--repeat`` rounds, so both see the same machine load.  ``max err`` is the
+``--repeat`` rounds, so both see the same machine load; by default they are the
+process's CPU time (``--clock wall`` for elapsed time), which on a shared machine
+leaves out the time spent waiting for a CPU.  ``max err`` is the
 largest distance (px) between the cold path's map and the float64 map of the
 public API (``dst.unproject -> R -> src.project``) over the pixels both call valid;
 ``mask diff`` counts pixels on which they disagree.  Peak Python heap
@@ -55,6 +57,11 @@ def cases() -> List[Any]:
     ]
 
 
+#: the clock: CPU time of this process (default; time spent waiting for a CPU on a shared
+#: machine does not count) or wall time (--clock wall)
+CLOCK: Callable[[], float] = time.process_time
+
+
 def interleaved(fns: List[Callable[[], Any]], repeat: int) -> List[float]:
     """Best time (ms) of each function, the functions run alternately."""
     for f in fns:
@@ -62,9 +69,9 @@ def interleaved(fns: List[Callable[[], Any]], repeat: int) -> List[float]:
     best = [float("inf")] * len(fns)
     for _ in range(repeat):
         for i, f in enumerate(fns):
-            t = time.perf_counter()
+            t = CLOCK()
             f()
-            best[i] = min(best[i], time.perf_counter() - t)
+            best[i] = min(best[i], CLOCK() - t)
     return [1e3 * b for b in best]
 
 
@@ -158,7 +165,12 @@ def main() -> None:
     ap.add_argument("--no-torch", action="store_true", help="skip the Torch columns")
     ap.add_argument("--authors", metavar="PATH", help="a checkout of the official DAC code "
                     "(yuliangguo/depth_any_camera, outside this repository) to time its conversion too")
+    ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu",
+                    help="cpu: process CPU time (robust on a shared machine; with one thread it is the "
+                         "call's own time), wall: elapsed time")
     args = ap.parse_args()
+    global CLOCK
+    CLOCK = time.process_time if args.clock == "cpu" else time.perf_counter
     cv2.setNumThreads(args.threads)
     if not args.no_torch:
         import torch
@@ -167,8 +179,8 @@ def main() -> None:
     rng = np.random.default_rng(0)
     rows = [measure(name, cam, patch, rng, args.repeat, not args.no_torch) for name, cam, patch in cases()]
     full_mb = 1400 * 2800 * (3 + 3 * 4) / 2**20  # uint8 RGB ERP + its float32 rays
-    print(f"cv2 {cv2.__version__}, {cv2.getNumThreads()} thread(s), NumPy {np.__version__}, best of {args.repeat} "
-          "interleaved rounds; ratios to the floor of the same run")
+    print(f"cv2 {cv2.__version__}, {cv2.getNumThreads()} thread(s), NumPy {np.__version__}, {args.clock} time, "
+          f"best of {args.repeat} interleaved rounds; ratios to the floor of the same run")
     print()
     print("| case | floor ms | NumPy cold | NumPy warm | Torch cold | Torch warm | max err px | mask diff "
           "| peak MiB (cold) | valid |")

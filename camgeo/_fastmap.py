@@ -297,7 +297,9 @@ def erp_source_map(src: CameraModel, dst: Any, R: Any, sampling: bool = False,
                 if (c0, c1, q0, q1) != (0, w, 0, n):
                     for a, val in ((u, far32), (v, far32), (ok, False)):
                         blk = a[r0:r1]
-                        blk[:q0], blk[q1:], blk[:, :c0], blk[:, c1:] = val, val, val, val
+                        for part in (blk[:q0], blk[q1:], blk[:, :c0], blk[:, c1:]):
+                            if part.size:
+                                part[...] = val
                 if c1 == c0:
                     continue
             for i in (0,) if bounds is not None else (0, 1, 2):
@@ -314,6 +316,7 @@ def erp_source_map(src: CameraModel, dst: Any, R: Any, sampling: bool = False,
             okb &= vb >= lo_v
             okb &= vb <= hi_v
             if sampling:
+                # valid: the outer pixel centres replicate the edge; invalid: far outside
                 np.clip(ub, zero, w_max, out=ub)
                 np.clip(vb, zero, h_max, out=vb)
                 bad = np.logical_not(okb)

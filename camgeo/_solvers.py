@@ -162,14 +162,16 @@ class MonotoneInverse:
         self._cache.clear()
 
     def _table(self, t: Any) -> Any:
-        if not is_torch(t):
-            return self._coef if t.dtype == np.float64 else self._cache.setdefault(
-                t.dtype, self._coef.astype(t.dtype))
-        key = (t.dtype, str(t.device))
+        """The four coefficient columns, each contiguous, in the dtype / device of ``t``."""
+        key = (t.dtype, str(t.device)) if is_torch(t) else t.dtype
         if key not in self._cache:
-            import torch
+            cols = [np.ascontiguousarray(self._coef[:, k]) for k in range(4)]
+            if is_torch(t):
+                import torch
 
-            self._cache[key] = torch.as_tensor(self._coef, dtype=t.dtype, device=t.device)
+                self._cache[key] = [torch.as_tensor(c, dtype=t.dtype, device=t.device) for c in cols]
+            else:
+                self._cache[key] = [c.astype(t.dtype, copy=False) for c in cols]
         return self._cache[key]
 
     def start(self, xp: Any, t: Any) -> Any:
@@ -181,8 +183,9 @@ class MonotoneInverse:
             q = xp.clip((t - self.y0) * self.inv_h, 0.0, float(self.nodes))
         jf = xp.floor(q)  # row `nodes` of the table is the end point itself
         tau = xp.reshape(q - jf, (-1,))
-        c = xp.take(self._table(t), xp.reshape(xp.astype(jf, xp.int64), (-1,)), axis=0)
-        x = ((c[:, 3] * tau + c[:, 2]) * tau + c[:, 1]) * tau + c[:, 0]
+        j = xp.reshape(xp.astype(jf, xp.int64), (-1,))
+        c0, c1, c2, c3 = (xp.take(c, j, axis=0) for c in self._table(t))
+        x = ((c3 * tau + c2) * tau + c1) * tau + c0
         return xp.reshape(x, tuple(t.shape))
 
     def __call__(self, xp: Any, target: Any) -> Tuple[Any, Any]:
@@ -193,7 +196,8 @@ class MonotoneInverse:
             x0 = self.start(xp, t)
         fx, dfx = self.f(x0)
         converged = xp.abs(detach(fx) - t) <= 4 * tol
-        x = x0 - (fx - target) / xp.where(dfx > 0, dfx, xp.ones_like(dfx))
+        pos = dfx > 0
+        x = x0 - (fx - target) / (dfx if all_true(xp, pos) else xp.where(pos, dfx, xp.ones_like(dfx)))
         if all_true(xp, converged):
             return x, converged
         # the few entries the table does not resolve: the safeguarded solver

@@ -327,8 +327,11 @@ class CameraModel:
     def _unproject_flat(self, xp: Any, uv: Any) -> Tuple[Any, Any]:
         finite = _finite_rows(xp, uv)
         p = self._params
-        mx = (xp.where(finite, uv[..., 0], xp.zeros_like(uv[..., 0])) - p["cx"]) / p["fx"]
-        my = (xp.where(finite, uv[..., 1], xp.zeros_like(uv[..., 1])) - p["cy"]) / p["fy"]
+        u, v = uv[..., 0], uv[..., 1]
+        if not all_true(xp, finite):  # keep non-finite pixels out of the model's arithmetic
+            u, v = xp.where(finite, u, xp.zeros_like(u)), xp.where(finite, v, xp.zeros_like(v))
+        mx = (u - p["cx"]) / p["fx"]
+        my = (v - p["cy"]) / p["fy"]
         rays, valid = self._unproject_normalized(xp, mx, my)
         valid = valid & finite & _finite_rows(xp, rays)
         if not all_true(xp, valid):  # (the where over (..., 3) costs more than the test)

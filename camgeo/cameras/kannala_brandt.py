@@ -15,7 +15,10 @@ from __future__ import annotations
 
 from typing import Any, Tuple
 
+import numpy as np
+
 from .._solvers import safe_div, safe_sqrt
+from ..backend import all_true
 from ._common import incidence, monotonic_limit, odd_poly_inverse, odd_poly_value
 from .base import CameraModel, register_model
 from .opencv import _ray
@@ -56,11 +59,25 @@ class KannalaBrandt(CameraModel):
         return k * x, k * y, valid
 
     def _unproject_normalized(self, xp: Any, mx: Any, my: Any) -> Tuple[Any, Any]:
-        # safe_sqrt, not hypot: hypot's gradient is NaN at the principal point
-        rho = safe_sqrt(xp, mx * mx + my * my)
+        # not hypot: its gradient is NaN at the principal point.  Clipping to the smallest
+        # normal number keeps sqrt's gradient finite there (and zero through the clip);
+        # rho = 1e-154 instead of 0 changes nothing (theta = rho there).
+        half = mx.dtype == xp.float16
+        if half:
+            rho = safe_sqrt(xp, mx * mx + my * my)
+        else:
+            tiny = float(np.finfo(np.float64 if mx.dtype == xp.float64 else np.float32).tiny)
+            rho = xp.sqrt(xp.clip(mx * mx + my * my, tiny, None))
         inside = rho <= self.rho_max
-        target = xp.where(inside, rho, xp.zeros_like(rho))
+        target = rho if all_true(xp, inside) else xp.where(inside, rho, xp.zeros_like(rho))
         theta, ok = odd_poly_inverse(self._coeffs(), self.theta_max)(xp, target)
         valid = inside & ok & (theta < self.theta_max)
-        # on the axis sin(theta) / rho -> 1 / d'(0) = 1 (keeps the Jacobian right there)
-        return _ray(xp, mx, my, rho, theta, 1.0), valid
+        if half:
+            # on the axis sin(theta) / rho -> 1 / d'(0) = 1 (keeps the Jacobian right there)
+            return _ray(xp, mx, my, rho, theta, 1.0), valid
+        # rho > 0 everywhere, so sin(theta) / rho needs no case for the axis (it is 1 there
+        # to rounding); sin and cos from tan(theta / 2), as in _ray
+        t = xp.tan(0.5 * theta)
+        inv = 2.0 / (1.0 + t * t)
+        k = t * inv / rho
+        return xp.stack([k * mx, k * my, inv - 1.0], axis=-1), valid
