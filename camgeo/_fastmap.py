@@ -44,13 +44,26 @@ _BLOCK_VALUES = 1 << 15
 Kernel = Callable[[Any, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray, np.ndarray], None]
 
 
-def _kb(cam: KannalaBrandt, x: np.ndarray, y: np.ndarray, z: np.ndarray,
+def _kb(cam: KannalaBrandt, X: np.ndarray, Y: np.ndarray, z: np.ndarray,
         u: np.ndarray, v: np.ndarray, ok: np.ndarray) -> None:
-    """Kannala-Brandt: ``u = cx + fx d(theta) x / r`` (``r = |(x, y)|``, ``theta = atan2(r, z)``)."""
+    """Kannala-Brandt: ``u = cx + d(theta) X / r`` with ``X = fx x`` (the rays come scaled,
+    see ``_PRESCALED``), ``r = |(x, y)|``, ``theta = atan2(r, z)``."""
     p = cam._params
-    r = np.multiply(x, x)
-    t = np.multiply(y, y)
-    r += t
+    r = np.multiply(z, z)
+    if float(z.min(initial=1.0)) < -0.5:
+        # far behind the camera 1 - z^2 loses the precision of r: from x, y instead
+        np.multiply(X, np.float32(1.0 / p["fx"]), out=r)
+        r *= r
+        t = np.multiply(Y, np.float32(1.0 / p["fy"]))
+        t *= t
+        r += t
+    else:
+        # unit rays: r^2 = 1 - z^2.  Near the axis its relative error is large, but theta
+        # = atan2(r, z) carries the same error and k = d(theta) / r ~ 1 + O(theta^2) is
+        # insensitive to it (the image coordinate comes from the exact X)
+        np.subtract(np.float32(1.0), r, out=r)
+    # the axis (r = 0): theta = 0 there too and k -> 1; also guards 1 - z^2 < 0 from rounding
+    np.maximum(r, np.float32(1e-38), out=r)
     np.sqrt(r, out=r)
     th = np.arctan2(r, z)
     np.less(th, np.float32(cam.theta_max), out=ok)
@@ -58,21 +71,18 @@ def _kb(cam: KannalaBrandt, x: np.ndarray, y: np.ndarray, z: np.ndarray,
     while coeffs and coeffs[-1] == 0.0:
         coeffs.pop()
     # k = d(theta) / r = (theta / r) (1 + c1 t^2 + ...), t^2 = theta^2
-    np.maximum(r, np.float32(1e-30), out=r)  # the axis: theta = 0 there, k = 0 * x
     np.divide(th, r, out=r)
     if coeffs:
         np.multiply(th, th, out=th)
-        np.multiply(th, np.float32(coeffs[-1]), out=t)
+        t = np.multiply(th, np.float32(coeffs[-1]))
         for c in reversed(coeffs[:-1]):
             t += np.float32(c)
             t *= th
         t += np.float32(1.0)
         r *= t
-    np.multiply(r, x, out=u)
-    u *= np.float32(p["fx"])
+    np.multiply(r, X, out=u)
     u += np.float32(p["cx"])
-    np.multiply(r, y, out=v)
-    v *= np.float32(p["fy"])
+    np.multiply(r, Y, out=v)
     v += np.float32(p["cy"])
 
 
@@ -147,21 +157,22 @@ def _mei(cam: Mei, x: np.ndarray, y: np.ndarray, z: np.ndarray,
     v += np.float32(p["cy"])
 
 
-def _pinhole(cam: Pinhole, x: np.ndarray, y: np.ndarray, z: np.ndarray,
+def _pinhole(cam: Pinhole, X: np.ndarray, Y: np.ndarray, z: np.ndarray,
              u: np.ndarray, v: np.ndarray, ok: np.ndarray) -> None:
-    """Pinhole: ``u = cx + fx x / z`` for ``z > 0``."""
+    """Pinhole: ``u = cx + X / z`` (``X = fx x``, scaled rays) for ``z > 0``."""
     p = cam._params
     np.greater(z, np.float32(0.0), out=ok)
     inv = np.divide(np.float32(1.0), z)
-    np.multiply(x, inv, out=u)
-    u *= np.float32(p["fx"])
+    np.multiply(X, inv, out=u)
     u += np.float32(p["cx"])
-    np.multiply(y, inv, out=v)
-    v *= np.float32(p["fy"])
+    np.multiply(Y, inv, out=v)
     v += np.float32(p["cy"])
 
 
 _KERNELS: Dict[Type[CameraModel], Kernel] = {KannalaBrandt: _kb, Mei: _mei, Pinhole: _pinhole}
+#: kernels that take the rays' x and y already multiplied by fx and fy (free: the
+#: separable ray factors are scaled instead, which saves passes in the kernel)
+_PRESCALED = (KannalaBrandt, Pinhole)
 
 
 def _half_extent(cam: CameraModel) -> Tuple[float, float]:
@@ -267,6 +278,11 @@ def erp_source_map(src: CameraModel, dst: Any, R: Any, sampling: bool = False,
     kernel = _KERNELS.get(type(src))
     h, w = dst.height, dst.width
     cl, cols, rows = _ray_factors(dst, R)
+    sy = 1.0
+    if kernel is not None and type(src) in _PRESCALED:
+        sx, sy = src._params["fx"], src._params["fy"]
+        cols[0], rows[0] = cols[0] * np.float32(sx), rows[0] * np.float32(sx)
+        cols[1], rows[1] = cols[1] * np.float32(sy), rows[1] * np.float32(sy)
     u = np.empty((h, w), np.float32)
     v = np.empty((h, w), np.float32)
     ok = np.empty((h, w), bool)
@@ -287,7 +303,7 @@ def erp_source_map(src: CameraModel, dst: Any, R: Any, sampling: bool = False,
             c0, c1, q0, q1 = 0, w, 0, n
             if bounds is not None:
                 # the sub-rectangle of rays that can reach the image at all (the rest is invalid)
-                reach = (comp[2] >= np.float32(bounds[0])) & (np.abs(comp[1]) <= np.float32(bounds[2]))
+                reach = (comp[2] >= np.float32(bounds[0])) & (np.abs(comp[1]) <= np.float32(bounds[2] * sy))
                 hit_c = np.flatnonzero(np.any(reach, axis=0))
                 hit_r = np.flatnonzero(np.any(reach, axis=1))
                 if hit_c.size:
