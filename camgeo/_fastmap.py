@@ -23,12 +23,12 @@ image boundary.  No approximation: every pixel gets the exact formula.
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import Any, Callable, Dict, Optional, Tuple, Type
 
 import numpy as np
 
+from ._cache import LRUCache
 from .cameras._common import odd_poly_value
 from .cameras.base import CameraModel
 from .cameras.equirectangular import Equirectangular
@@ -193,8 +193,15 @@ def _radial(cam: CameraModel) -> Optional[Tuple[Callable[[np.ndarray], np.ndarra
     return None
 
 
-@functools.lru_cache(maxsize=256)
+_BOUNDS = LRUCache(64)
+
+
 def _bounds(cam: CameraModel) -> Optional[Tuple[float, float, float]]:
+    """:func:`_compute_bounds`, cached per camera."""
+    return _BOUNDS.get(cam, lambda: _compute_bounds(cam))
+
+
+def _compute_bounds(cam: CameraModel) -> Optional[Tuple[float, float, float]]:
     """Necessary conditions for a unit ray to land in the image, for radially symmetric
     models: ``(cos_min, x_max, y_max)`` with ``z >= cos_min``, ``|x| <= x_max``,
     ``|y| <= y_max`` (with margins); ``None`` (no culling) for the other models.

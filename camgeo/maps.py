@@ -6,9 +6,9 @@ reused for every frame: the forward sampling map (camera image -> target,
 e.g. DAC's image -> ERP patch), the backward map (target -> camera image, the
 back-projection of a prediction), their valid masks, the camera's unit rays and
 the range -> z factors.  Build one per (camera, target, R) -- for DAC per
-(camera, pitch, roll, patch) -- and keep it, e.g. in a bounded LRU keyed by
-:meth:`WarpMaps.key` (cameras are immutable and hashable); Torch grids are
-cached inside it per (device, dtype).
+(camera, pitch, roll, patch) -- and keep it, e.g. in the bounded
+``camgeo._cache.LRUCache`` keyed by :meth:`WarpMaps.key` (cameras are immutable
+and hashable); Torch grids are cached inside it per (device, dtype).
 
 Each array is built on first use, so a plan that never maps depth back does
 not pay for the backward map.  Results equal the one-shot functions:

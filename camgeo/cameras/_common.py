@@ -2,12 +2,12 @@
 
 from __future__ import annotations
 
-import functools
 import math
 from typing import Any, Sequence, Tuple
 
 import numpy as np
 
+from .._cache import LRUCache
 from .._solvers import MonotoneInverse
 
 
@@ -58,11 +58,13 @@ def odd_poly(theta: Any, coeffs: Sequence[float]) -> Tuple[Any, Any]:
     return theta * (1.0 + val), 1.0 + der
 
 
-@functools.lru_cache(maxsize=128)
+_INVERSES = LRUCache(128)
+
+
 def odd_poly_inverse(coeffs: Tuple[float, ...], upper: float) -> MonotoneInverse:
     """The tabulated inverse of :func:`odd_poly` on ``[0, upper]`` (shared by every
     camera with these coefficients: scaled and cropped copies reuse it)."""
-    return MonotoneInverse(lambda t: odd_poly(t, coeffs), upper)
+    return _INVERSES.get((coeffs, upper), lambda: MonotoneInverse(lambda t: odd_poly(t, coeffs), upper))
 
 
 def monotonic_limit(coeffs: Sequence[float], upper: float = math.pi) -> float:
