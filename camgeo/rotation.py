@@ -181,8 +181,8 @@ def rotation_from_yaw_pitch_roll(yaw: Any, pitch: Any, roll: Any = 0.0) -> Any:
     Example:
         >>> import numpy as np
         >>> R = rotation_from_yaw_pitch_roll(0.3, np.deg2rad(20.0), -0.1)
-        >>> [round(a, 6) for a in yaw_pitch_roll_from_rotation(R)]
-        [0.3, 0.349066, -0.1]
+        >>> tuple(round(a, 6) for a in yaw_pitch_roll_from_rotation(R))
+        (0.3, 0.349066, -0.1)
     """
     R = rotation_from_pitch_roll(pitch, roll)
     y = _angle(yaw, "yaw")
