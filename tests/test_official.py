@@ -701,4 +701,6 @@ def test_dac_eval_runs_an_official_pt_with_the_paper_protocol(r101_checkpoint, t
     rep = json.loads((out / "results.json").read_text(encoding="utf-8"))["reports"][0]
     assert rep["settings"]["protocol"] == "dac" and rep["settings"]["model"]["kind"] == "official"
     assert rep["method"] == "dac_resnet101.indoor" and rep["counts"]["n_images"] == 1
+    assert rep["settings"]["cano_size"] == [1400, 1400] and rep["settings"]["cano_from"] == "test config"
+    assert rep["settings"]["fwd_size"] == [480, 640]
     assert all(math.isfinite(rep["metrics"][k]) for k in ("d1", "abs_rel", "rmse", "log10"))

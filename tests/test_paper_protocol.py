@@ -382,6 +382,24 @@ def test_runner_metrics_closed_form_and_aggregation():
     assert call["lat_range"].tolist() == [[pytest.approx(-math.pi / 2), pytest.approx(math.pi / 2)]]
 
 
+def test_config_scales_with_the_models_canonical_height():
+    # a model with a 700-row canonical ERP sees every view at the released models' relative resolution
+    net = _StubNet(values=(2.0,))
+    net.config.erp_height = 700
+    rep = evaluate_paper(net, [_coded_sample("nyu", CAMS["nyu"])], dataset_name="nyu")
+    assert rep.settings["cano_size"] == [700, 700] and rep.settings["fwd_size"] == [240, 320]
+    assert tuple(net.calls[0]["image"].shape) == (1, 3, 240, 320)
+    pw = int(700 * (1.105 + 0.314) / math.pi)
+    ph = int(pw * 240 / 320)
+    assert (ph, pw) == (237, 316)
+    lat = net.calls[0]["lat_range"][0].tolist()
+    assert lat[1] == pytest.approx(ph / 700 * math.pi / 2, rel=1e-6)
+    mask = net.calls[0]["mask"][0, 0].numpy()
+    assert mask.shape == (240, 320)
+    # the Eigen crop as the same fractions of the 240 x 320 input
+    assert rep.counts["n_gt_pixels"] <= (int(471 / 2) - int(45 / 2)) * (int(601 / 2) - int(41 / 2))
+
+
 def test_run_network_passes_the_attention_mask_without_filling():
     cam = CAMS["nyu"]
     inp = paper_input(_coded_sample("nyu", cam), PAPER_TEST_SETS["nyu"])
@@ -434,9 +452,12 @@ def test_cli_dac_protocol_end_to_end(tmp_path, tiny_checkpoint, capsys):
     row = doc["table"][0]["nyu"]
     assert set(row) == {"d1", "d2", "d3", "abs_rel", "rmse", "log10"} and all(v is not None for v in row.values())
     rep = doc["reports"][0]
-    assert rep["settings"]["protocol"] == "dac" and rep["settings"]["fwd_size"] == [480, 640]
-    assert rep["settings"]["crop"] == "eigen_nyu" and rep["counts"]["n_images"] == 2
+    assert rep["settings"]["protocol"] == "dac" and rep["counts"]["n_images"] == 2
+    assert rep["settings"]["crop"] == "eigen_nyu"
     assert rep["settings"]["model"]["kind"] == "checkpoint"
+    # dac_tiny's canonical ERP is 140 rows, not 1400: the released config scaled by 1/10 (NYU 48 x 64)
+    assert rep["settings"]["cano_size"] == [140, 140] and rep["settings"]["fwd_size"] == [48, 64]
+    assert rep["settings"]["cano_from"].startswith("model erp_height")
     assert "protocol=dac" in (out / "results.md").read_text(encoding="utf-8")
     # the same model with our protocol: image-space scoring, the paper's resolution rule
     rc = main(["--protocol", "camgeo", "--weights", str(tiny_checkpoint), "--dataset", f"nyu={tmp_path / 'nyu'}",

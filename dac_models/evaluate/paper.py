@@ -19,6 +19,7 @@ skipped and counted (theirs turns every metric into NaN), and a non-finite predi
 
 from __future__ import annotations
 
+import dataclasses
 import inspect
 import math
 from pathlib import Path
@@ -104,6 +105,25 @@ def run_network(model: Any, inp: PaperInput, device: Any = "cpu") -> np.ndarray:
     return d.astype(np.float64) * inp.scale
 
 
+def _for_model(ts: PaperTestSet, model: Any) -> PaperTestSet:
+    """The test config for the model's canonical ERP height (the released models': 1400, as published).
+
+    The network predicts range at its canonical resolution.  For a model with another canonical
+    height ``H`` the config is scaled by ``H / 1400`` -- ``cano_sz`` and ``fwd_sz`` alike -- so the
+    network sees each view at the same resolution relative to its canonical ERP as the released
+    models do (e.g. NYU: 1.0127 x canonical); run unscaled, it would be several times off its
+    training resolution and its metric output off by that factor.
+    """
+    h = int(getattr(model.config, "erp_height", ts.cano_size[0]) or ts.cano_size[0])
+    h0 = ts.cano_size[0]
+    if h == h0:
+        return ts
+    k = h / h0
+    fwd = (max(1, int(round(ts.fwd_size[0] * k))), max(1, int(round(ts.fwd_size[1] * k))))
+    cano = (h, 2 * h) if ts.cano_size[1] == 2 * h0 else (h, h)
+    return dataclasses.replace(ts, cano_size=cano, fwd_size=fwd)
+
+
 def _crop_for(name: str, model: Any, crop: Any) -> Any:
     if crop != "default":
         return None if crop in ("none", "") else crop
@@ -159,7 +179,7 @@ def evaluate_paper(
         progress: progress bar.
     """
     name = dataset_name or getattr(dataset, "name", None) or ""
-    ts = paper_test_set(name)
+    ts = _for_model(paper_test_set(name), model)
     masks: Mapping[str, np.ndarray] = {}
     if name == "kitti360":
         if ego_mask == "auto":
@@ -191,6 +211,8 @@ def evaluate_paper(
         "test_config": ts.config,
         "fwd_size": list(ts.fwd_size),
         "cano_size": list(ts.cano_size),
+        "cano_from": ("test config" if ts.cano_size[0] == PAPER_TEST_SETS[name].cano_size[0] else
+                      f"model erp_height (test config scaled by {ts.cano_size[0]}/{PAPER_TEST_SETS[name].cano_size[0]})"),
         "patch": ts.patch,
         "crop": sorted({str(n["crop"]) for n in notes}) if notes else None,
         "ego_mask": sorted(masks) if masks and any(n["ego_mask"] for n in notes) else None,

@@ -308,6 +308,19 @@ def _ground_truth(sample: Any, ts: PaperTestSet) -> Tuple[np.ndarray, str]:
     return z, "range as stored"
 
 
+def _crop(h: int, w: int, name: Optional[str]) -> Optional[np.ndarray]:
+    """The evaluation crop of the network input; NYU's ``[45:471, 41:601]`` as fractions when not 480 x 640."""
+    from ..data.testsets import crop_mask
+
+    if not name:
+        return None
+    if name == "eigen_nyu" and (h, w) != (480, 640):
+        m = np.zeros((h, w), dtype=bool)
+        m[int(45 / 480 * h):int(471 / 480 * h), int(41 / 640 * w):int(601 / 640 * w)] = True
+        return m
+    return crop_mask(h, w, name)
+
+
 def _quantize(image_float: np.ndarray) -> np.ndarray:
     return (image_float * 255.0).astype(np.uint8)
 
@@ -327,8 +340,6 @@ def paper_input(sample: Any, ts: PaperTestSet, *, crop: Any = "default", ego_mas
     Returns:
         :class:`PaperInput`.
     """
-    from ..data.testsets import crop_mask
-
     gt_img, gt_note = _ground_truth(sample, ts)
     cap = float(sample.depth_cap)
     rgb = np.asarray(sample.image)
@@ -373,7 +384,7 @@ def paper_input(sample: Any, ts: PaperTestSet, *, crop: Any = "default", ego_mas
     with np.errstate(invalid="ignore"):
         mask = (depth > 0.01) & (depth < cap)
     crop_name = ts.crop if crop == "default" else crop
-    cm = crop_mask(depth.shape[0], depth.shape[1], crop_name) if crop_name else None
+    cm = _crop(depth.shape[0], depth.shape[1], crop_name)
     if cm is not None:
         mask &= cm
     attn = act_f if ts.attn_mask else None
