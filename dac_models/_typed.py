@@ -84,3 +84,14 @@ def to_plain(obj: Any) -> Any:
     if isinstance(obj, (list, tuple)):
         return [to_plain(v) for v in obj]
     return obj
+
+
+def positive_int_pair(value: Any, name: str) -> tuple[int, int]:
+    """``(height, width)`` of positive integers, or ``ValueError`` naming ``name``."""
+    try:
+        a, b = (int(v) for v in value)
+    except (TypeError, ValueError):
+        raise ValueError(f"{name} must be a pair of ints (height, width), got {value!r}") from None
+    if a <= 0 or b <= 0:
+        raise ValueError(f"{name} must be positive, got {value!r}")
+    return a, b

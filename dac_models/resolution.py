@@ -25,6 +25,8 @@ from __future__ import annotations
 import math
 from typing import Sequence, Tuple, Union
 
+from ._typed import positive_int_pair
+
 __all__ = ["PAPER_TRAIN_HW", "PAPER_TEST_SIZES", "RESOLUTION_RULES", "paper_test_size", "paper_forward_ratio",
            "parse_resolution"]
 
@@ -47,16 +49,6 @@ PAPER_TEST_SIZES = {
 }
 
 
-def _hw(value: Sequence[int], name: str) -> Tuple[int, int]:
-    try:
-        a, b = (int(v) for v in value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be an (H, W) pair of integers, got {value!r}") from None
-    if a <= 0 or b <= 0:
-        raise ValueError(f"{name} must be positive, got {value!r}")
-    return a, b
-
-
 def paper_test_size(image_hw: Sequence[int], train_hw: Sequence[int] = PAPER_TRAIN_HW) -> Tuple[int, int]:
     """The paper's test size ``(H, W)`` of an ``image_hw`` input for a model trained at ``train_hw``.
 
@@ -64,8 +56,8 @@ def paper_test_size(image_hw: Sequence[int], train_hw: Sequence[int] = PAPER_TRA
         >>> paper_test_size((1168, 1752)), paper_test_size((1400, 1400)), paper_test_size((512, 1024))
         ((500, 750), (700, 700), (512, 1024))
     """
-    H, W = _hw(image_hw, "image_hw")
-    h, w = _hw(train_hw, "train_hw")
+    H, W = positive_int_pair(image_hw, "image_hw")
+    h, w = positive_int_pair(train_hw, "train_hw")
     if H < 2 * h and W < 2 * w:
         return H, W
     s = max(h / H, w / W)
@@ -85,7 +77,7 @@ def paper_forward_ratio(canonical_hw: Sequence[int], image_hw: Sequence[int],
         >>> round(paper_forward_ratio((1400, 2800), (512, 1024)) * 1400)   # a 512-high panorama
         512
     """
-    hc, wc = _hw(canonical_hw, "canonical_hw")
+    hc, wc = positive_int_pair(canonical_hw, "canonical_hw")
     ht, wt = paper_test_size(image_hw, train_hw)
     r = min(ht / hc, wt / wc, 1.0)
     if not (math.isfinite(r) and r > 0):  # pragma: no cover - sizes are positive integers

@@ -64,7 +64,7 @@ import numpy as np
 from camgeo.cameras.base import CameraModel
 from camgeo.cameras.equirectangular import Equirectangular
 
-from ._typed import from_mapping
+from ._typed import from_mapping, positive_int_pair
 
 __all__ = [
     "DACTransform",
@@ -82,14 +82,7 @@ NUM_OPS_PROBS = (0.3, 0.4, 0.2, 0.1)
 _OPS = ("identity", "brightness", "contrast", "saturation", "gamma", "hue", "scale")
 
 
-def _pair_int(value: Any, name: str) -> Tuple[int, int]:
-    try:
-        a, b = (int(v) for v in value)
-    except (TypeError, ValueError):
-        raise ValueError(f"{name} must be a pair of ints (height, width), got {value!r}") from None
-    if a <= 0 or b <= 0:
-        raise ValueError(f"{name} must be positive, got {value!r}")
-    return a, b
+_pair_int = positive_int_pair
 
 
 def _nonneg(value: Any, name: str) -> float:
