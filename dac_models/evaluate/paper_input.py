@@ -41,6 +41,7 @@ exact geometry (:mod:`dac_models.infer`, ``--protocol camgeo``) does differently
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple
@@ -196,9 +197,12 @@ def _project(camera: Any, X: Any, Y: Any, Z: Any, cx_offset: float) -> Tuple[Any
                      f"{model!r} camera has none (use --protocol camgeo)")
 
 
+@functools.lru_cache(maxsize=4)
 def dac_sampling_grid(camera: Any, patch_hw: Tuple[int, int], erp_height: int, cx_offset: float = 0.0
                       ) -> Tuple[Any, Any, np.ndarray, np.ndarray]:
     """The authors' ``grid_sample`` grid of an ERP window centred at (0, 0) for ``camera``.
+
+    Cached (a test set has one or two cameras); the returned arrays are shared, not to be modified.
 
     Returns:
         ``(grid (1, h, w, 2) float32 tensor, active (h, w) bool tensor, lat (h,), lon (w,))``.
