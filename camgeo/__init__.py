@@ -23,21 +23,13 @@ from .cameras import (
 
 __version__ = "0.1.0"
 
-# Public names served lazily: name -> module (relative to camgeo).
+#: Camera classes by class name (``camgeo.Pinhole``), built from the model registry: the
+#: built-in camera modules are imported with :mod:`camgeo.cameras` anyway.
+_CAMERA_CLASSES = {model_class(name).__name__: model_class(name) for name in list_camera_models()}
+globals().update(_CAMERA_CLASSES)
+
+# Other public names, served lazily: name -> module (relative to camgeo).
 _LAZY = {
-    # camera classes
-    "Pinhole": "cameras.pinhole",
-    "OpenCV": "cameras.opencv",
-    "Division": "cameras.division",
-    "KannalaBrandt": "cameras.kannala_brandt",
-    "ThinPrismFisheye": "cameras.thin_prism",
-    "Fisheye624": "cameras.fisheye624",
-    "FieldOfView": "cameras.field_of_view",
-    "Mei": "cameras.unified",
-    "UnifiedCamera": "cameras.unified",
-    "ExtendedUnified": "cameras.unified",
-    "DoubleSphere": "cameras.unified",
-    "Equirectangular": "cameras.equirectangular",
     "from_colmap": "colmap",
     "to_colmap": "colmap",
     # rotations
@@ -90,6 +82,7 @@ __all__ = [
     "list_camera_models",
     "model_class",
     "register_model",
+    *_CAMERA_CLASSES,
     *_LAZY,
 ]
 

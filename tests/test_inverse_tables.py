@@ -15,8 +15,7 @@ import pytest
 
 import camgeo
 from camgeo._solvers import MonotoneInverse, solve_monotonic
-from camgeo.cameras._common import odd_poly, odd_poly_inverse
-from camgeo.cameras.opencv import _ray
+from camgeo.cameras._common import odd_poly, odd_poly_inverse, ray_from_incidence
 
 COEFFS = {
     "kb_mild": (0.05, -0.01, 0.002, -0.0003),  # ~200 deg lens, monotonic to 136.5 deg
@@ -121,7 +120,7 @@ def test_kb_unproject_equals_plain_solver(key: str) -> None:
                                   cam.theta_max)
     ok_ref = inside & conv & (theta < cam.theta_max)
     assert np.array_equal(ok, ok_ref)
-    ref = _ray(np, mx, my, rho, theta, 1.0)
+    ref = ray_from_incidence(np, mx, my, rho, theta, 1.0)
     assert np.abs(rays[ok] - ref[ok]).max() <= 1e-12
     # both reproject onto the pixel
     assert np.abs(cam.project(rays[ok])[0] - uv[ok]).max() <= 1e-9

@@ -11,17 +11,39 @@ from .._cache import LRUCache
 from .._solvers import MonotoneInverse
 
 
+def radius(xp: Any, x: Any, y: Any) -> Any:
+    """``|(x, y)|`` without underflow, with a finite (zero) gradient at the origin.
+
+    The one radius of the camera models: ``hypot`` keeps full precision where
+    ``x*x + y*y`` would underflow; the ``where`` keeps the gradient finite on the axis.
+    """
+    off = (x != 0) | (y != 0)
+    one = xp.ones_like(x)
+    return xp.where(off, xp.hypot(xp.where(off, x, one), xp.where(off, y, one)), xp.zeros_like(x))
+
+
+def ray_from_incidence(xp: Any, mx: Any, my: Any, rho: Any, theta: Any, limit: float) -> Any:
+    """The one unit ray of the camera models: incidence ``theta`` in the azimuth of ``(mx, my)`` (radius ``rho``).
+
+    ``limit`` is ``d theta / d rho`` at the centre, the value of ``sin(theta) / rho``
+    there, so that the ray and its gradient are right at ``rho = 0`` too.
+    """
+    # sin and cos from t = tan(theta / 2): one vectorised transcendental instead of two
+    # (NumPy's float64 sin / cos are ~7x slower than tan), exact to a few ulps on [0, pi)
+    t = xp.tan(0.5 * theta)
+    inv = 2.0 / (1.0 + t * t)
+    pos = rho > 0
+    k = xp.where(pos, (t * inv) / xp.where(pos, rho, xp.ones_like(rho)), xp.full_like(rho, limit))
+    return xp.stack([k * mx, k * my, inv - 1.0], axis=-1)
+
+
 def incidence(xp: Any, points: Any) -> Tuple[Any, Any, Any, Any, Any]:
-    """``(x, y, z, r, theta)`` with ``r = |(x, y)|`` and ``theta = atan2(r, z)``.
+    """``(x, y, z, r, theta)`` with ``r = |(x, y)|`` (:func:`radius`) and ``theta = atan2(r, z)``.
 
     ``r`` has a finite gradient at the optical axis.
     """
     x, y, z = points[..., 0], points[..., 1], points[..., 2]
-    # hypot keeps full precision where x*x + y*y would underflow; the where keeps
-    # the gradient finite (zero) on the axis
-    off = (x != 0) | (y != 0)
-    one = xp.ones_like(x)
-    r = xp.where(off, xp.hypot(xp.where(off, x, one), xp.where(off, y, one)), xp.zeros_like(x))
+    r = radius(xp, x, y)
     theta = xp.atan2(r, z)
     return x, y, z, r, theta
 

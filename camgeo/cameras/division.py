@@ -22,6 +22,7 @@ from __future__ import annotations
 from typing import Any, Tuple
 
 from .._solvers import safe_div, safe_sqrt
+from ._common import radius
 from .base import CameraModel, register_model
 
 
@@ -44,9 +45,7 @@ class Division(CameraModel):
     def _project_normalized(self, xp: Any, points: Any) -> Tuple[Any, Any, Any]:
         k = self._params["k"]
         x, y, z = points[..., 0], points[..., 1], points[..., 2]
-        off = (x != 0) | (y != 0)
-        one = xp.ones_like(x)
-        rho = xp.where(off, xp.hypot(xp.where(off, x, one), xp.where(off, y, one)), xp.zeros_like(x))
+        rho = radius(xp, x, y)
         disc2 = z * z - 4.0 * k * rho * rho
         disc = safe_sqrt(xp, disc2)
         front = z >= 0

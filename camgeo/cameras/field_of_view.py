@@ -21,9 +21,8 @@ import math
 from typing import Any, Tuple
 
 from .._solvers import safe_div
-from ._common import incidence
+from ._common import incidence, radius, ray_from_incidence
 from .base import CameraModel, register_model
-from .opencv import _radius, _ray
 
 
 @register_model
@@ -65,7 +64,7 @@ class FieldOfView(CameraModel):
         return k * x, k * y, (r > 0) | (z > 0)
 
     def _unproject_normalized(self, xp: Any, mx: Any, my: Any) -> Tuple[Any, Any]:
-        rd = _radius(xp, mx, my)
+        rd = radius(xp, mx, my)
         if self._pinhole:
             theta = xp.atan(rd)
             valid = xp.ones_like(mx, dtype=xp.bool)
@@ -77,4 +76,4 @@ class FieldOfView(CameraModel):
             valid = wr <= math.pi * (1.0 + 4.5e-16)
             wr = xp.where(wr < math.pi, wr, xp.full_like(wr, math.pi))
             theta = xp.atan2(xp.sin(wr), self._a * xp.cos(wr))
-        return _ray(xp, mx, my, rd, theta, 1.0 if self._pinhole else self._params["w"] / self._a), valid
+        return ray_from_incidence(xp, mx, my, rd, theta, 1.0 if self._pinhole else self._params["w"] / self._a), valid

@@ -25,9 +25,8 @@ from __future__ import annotations
 from typing import Any, Tuple
 
 from .._solvers import safe_div, solve_2d
-from ._common import incidence, monotonic_limit, odd_poly_inverse, odd_poly_value
+from ._common import incidence, monotonic_limit, odd_poly_inverse, odd_poly_value, radius, ray_from_incidence
 from .base import CameraModel, register_model
-from .opencv import _radius, _ray
 
 _RADIAL = ("k0", "k1", "k2", "k3", "k4", "k5")
 _DIST = (*_RADIAL, "p0", "p1", "s0", "s1", "s2", "s3")
@@ -100,10 +99,10 @@ class Fisheye624(CameraModel):
             ok = xp.ones_like(mx, dtype=xp.bool)
         else:
             xr, yr, ok = solve_2d(xp, self._tangential, mx, my, patience=6)
-        rho = _radius(xp, xr, yr)
+        rho = radius(xp, xr, yr)
         inside = rho <= self.rho_max
         target = xp.where(inside, rho, xp.zeros_like(rho))
         coeffs = self._coeffs()
         theta, ok1 = odd_poly_inverse(coeffs, self.theta_max)(xp, target)
         valid = ok & ok1 & inside & (theta < self.theta_max) & self._no_fold(xr, yr)
-        return _ray(xp, xr, yr, rho, theta, 1.0), valid
+        return ray_from_incidence(xp, xr, yr, rho, theta, 1.0), valid

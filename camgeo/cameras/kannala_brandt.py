@@ -19,9 +19,8 @@ import numpy as np
 
 from .._solvers import safe_div, safe_sqrt
 from ..backend import all_true
-from ._common import incidence, monotonic_limit, odd_poly_inverse, odd_poly_value
+from ._common import incidence, monotonic_limit, odd_poly_inverse, odd_poly_value, ray_from_incidence
 from .base import CameraModel, register_model
-from .opencv import _ray
 
 
 @register_model
@@ -74,9 +73,9 @@ class KannalaBrandt(CameraModel):
         valid = inside & ok & (theta < self.theta_max)
         if half:
             # on the axis sin(theta) / rho -> 1 / d'(0) = 1 (keeps the Jacobian right there)
-            return _ray(xp, mx, my, rho, theta, 1.0), valid
+            return ray_from_incidence(xp, mx, my, rho, theta, 1.0), valid
         # rho > 0 everywhere, so sin(theta) / rho needs no case for the axis (it is 1 there
-        # to rounding); sin and cos from tan(theta / 2), as in _ray
+        # to rounding); sin and cos from tan(theta / 2), as in ray_from_incidence
         t = xp.tan(0.5 * theta)
         inv = 2.0 / (1.0 + t * t)
         k = t * inv / rho

@@ -31,6 +31,7 @@ import numpy as np
 
 from .._solvers import MonotoneInverse, put_flat, safe_div, solve_2d, solve_monotonic, take_flat
 from ..backend import all_true
+from ._common import radius
 from .base import CameraModel, register_model
 
 #: radii below exp(_U_LO) are undistorted to double precision; radii above _R_CAP
@@ -50,28 +51,6 @@ def tilt_matrix(tau_x: float, tau_y: float) -> np.ndarray:
     r = rot_y @ rot_x
     proj = np.array([[r[2, 2], 0.0, -r[0, 2]], [0.0, r[2, 2], -r[1, 2]], [0.0, 0.0, 1.0]])
     return proj @ r
-
-
-def _radius(xp: Any, x: Any, y: Any) -> Any:
-    """``|(x, y)|`` without underflow, with a finite (zero) gradient at the origin."""
-    off = (x != 0) | (y != 0)
-    one = xp.ones_like(x)
-    return xp.where(off, xp.hypot(xp.where(off, x, one), xp.where(off, y, one)), xp.zeros_like(x))
-
-
-def _ray(xp: Any, mx: Any, my: Any, rho: Any, theta: Any, limit: float) -> Any:
-    """Unit ray at incidence ``theta`` in the azimuth of ``(mx, my)`` (radius ``rho``).
-
-    ``limit`` is ``d theta / d rho`` at the centre, the value of ``sin(theta) / rho``
-    there, so that the ray and its gradient are right at ``rho = 0`` too.
-    """
-    # sin and cos from t = tan(theta / 2): one vectorised transcendental instead of two
-    # (NumPy's float64 sin / cos are ~7x slower than tan), exact to a few ulps on [0, pi)
-    t = xp.tan(0.5 * theta)
-    inv = 2.0 / (1.0 + t * t)
-    pos = rho > 0
-    k = xp.where(pos, (t * inv) / xp.where(pos, rho, xp.ones_like(rho)), xp.full_like(rho, limit))
-    return xp.stack([k * mx, k * my, inv - 1.0], axis=-1)
 
 
 def _first_positive_root(poly: np.polynomial.Polynomial) -> float:
@@ -306,7 +285,7 @@ class OpenCV(CameraModel):
             q2 = t[2][0] * mx + t[2][1] * my + t[2][2]
             valid = q2 > 0
             mx, my = safe_div(xp, q0, q2), safe_div(xp, q1, q2)
-        rho = _radius(xp, mx, my)
+        rho = radius(xp, mx, my)
         valid = valid & (rho <= self._reach)
         mx = xp.where(valid, mx, xp.zeros_like(mx))
         my = xp.where(valid, my, xp.zeros_like(my))

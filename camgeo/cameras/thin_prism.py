@@ -21,9 +21,8 @@ from __future__ import annotations
 from typing import Any, Tuple
 
 from .._solvers import safe_div, solve_2d
-from ._common import incidence, monotonic_limit, odd_poly_inverse, odd_poly_value
+from ._common import incidence, monotonic_limit, odd_poly_inverse, odd_poly_value, radius, ray_from_incidence
 from .base import CameraModel, register_model
-from .opencv import _radius, _ray
 
 _DIST = ("k1", "k2", "p1", "p2", "k3", "k4", "sx1", "sy1")
 
@@ -93,7 +92,7 @@ class ThinPrismFisheye(CameraModel):
         return xd, yd, valid
 
     def _unproject_normalized(self, xp: Any, mx: Any, my: Any) -> Tuple[Any, Any]:
-        rho = _radius(xp, mx, my)
+        rho = radius(xp, mx, my)
         coeffs = self._coeffs()
         target = xp.where(rho <= self.rho_max, rho, xp.full_like(rho, self.rho_max))
         theta, ok = odd_poly_inverse(coeffs, self.theta_max)(xp, target)
@@ -110,6 +109,6 @@ class ThinPrismFisheye(CameraModel):
                 return a * a + b * b < t2_max
 
             a, b, ok = solve_2d(xp, self._distort, mx, my, x0=mx * scale, y0=my * scale, inside=disc, patience=6)
-        t = _radius(xp, a, b)
+        t = radius(xp, a, b)
         valid = ok & (t < self.theta_max) & self._no_fold(a, b)
-        return _ray(xp, a, b, t, t, 1.0), valid
+        return ray_from_incidence(xp, a, b, t, t, 1.0), valid
