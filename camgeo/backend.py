@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import contextlib
 import math
+import numbers
 import sys
 from typing import Any, Iterator
 
@@ -108,18 +109,18 @@ def to_numpy(x: Any) -> np.ndarray:
 def real_scalar(x: Any, name: str, what: str = "a real number") -> float:
     """``x`` as a finite Python float; ``TypeError`` / ``ValueError`` naming ``name`` otherwise.
 
-    Accepts Python and NumPy numbers and one-element tensors; rejects booleans.
+    Accepts Python and NumPy numbers and one-element arrays or tensors.  Booleans and
+    strings (``"0.1"``) are ``TypeError``; arrays or tensors with several elements are
+    ``ValueError`` (one value was expected, not a batch).
     """
-    if is_torch(x):
-        if x.numel() != 1:
-            raise ValueError(f"{name} must be a scalar, got shape {tuple(x.shape)}")
-        x = x.item()
-    if isinstance(x, (bool, np.bool_)):
+    if is_torch(x) or isinstance(x, np.ndarray):
+        n = x.numel() if is_torch(x) else x.size
+        if n != 1:
+            raise ValueError(f"{name} must be a single number, got an array of shape {tuple(x.shape)}")
+        x = x.item() if is_torch(x) else x.reshape(()).item()
+    if isinstance(x, (bool, np.bool_)) or not isinstance(x, numbers.Real):
         raise TypeError(f"{name} must be {what}, got {x!r}")
-    try:
-        v = float(x)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"{name} must be {what}, got {x!r}") from exc
+    v = float(x)
     if not math.isfinite(v):
         raise ValueError(f"{name} must be finite, got {x!r}")
     return v

@@ -40,7 +40,7 @@ from typing import Any, ClassVar, Dict, Mapping, NamedTuple, Tuple, Type
 
 import numpy as np
 
-from ..backend import all_true, as_float_array, is_torch, namespace
+from ..backend import all_true, as_float_array, detach, is_torch, namespace, real_scalar
 
 __all__ = [
     "CameraModel",
@@ -50,6 +50,8 @@ __all__ = [
     "model_class",
     "list_camera_models",
     "INVALID_PIXEL",
+    "MAX_IMAGE_SIDE",
+    "MAX_PARAM",
 ]
 
 #: Value written into ``uv`` where ``valid`` is False (outside every image).
@@ -121,7 +123,22 @@ class FovExtent(NamedTuple):
     max_angle: float
 
 
+#: Largest image width or height (pixels) of a camera: 2**20 = 1,048,576.
+MAX_IMAGE_SIDE = 1 << 20
+#: Largest magnitude of any camera parameter (focal lengths, principal point, distortion).
+MAX_PARAM = 1e12
+#: Smallest focal length (pixels).
+MIN_FOCAL = 1e-6
+#: Every camera must be valid and radially increasing for rays up to this incidence
+#: (radians, 0.057 degrees) -- "monotonic near the centre".
+CENTRE_CONE = 1e-3
+
+
 def _check_size(name: str, value: Any) -> int:
+    if is_torch(value) or isinstance(value, np.ndarray):
+        if (value.numel() if is_torch(value) else value.size) != 1:
+            raise ValueError(f"{name} must be one integer, got an array of shape {tuple(value.shape)}")
+        value = value.item() if is_torch(value) else value.reshape(()).item()
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
         if isinstance(value, (float, np.floating)) and float(value).is_integer():
             value = int(value)
@@ -129,7 +146,19 @@ def _check_size(name: str, value: Any) -> int:
             raise TypeError(f"{name} must be an integer number of pixels, got {value!r}")
     if value <= 0:
         raise ValueError(f"{name} must be positive, got {value}")
+    if value > MAX_IMAGE_SIDE:
+        raise ValueError(f"{name} = {value} exceeds the largest supported image side {MAX_IMAGE_SIDE}")
     return int(value)
+
+
+def _check_param(name: str, raw: Any) -> float:
+    """One camera parameter as a float: finite, at most ``MAX_PARAM`` in magnitude."""
+    v = real_scalar(raw, f"parameter {name}")
+    if abs(v) > MAX_PARAM:
+        raise ValueError(f"parameter {name} = {v:g} is outside the supported range [-{MAX_PARAM:g}, {MAX_PARAM:g}]")
+    if name in ("fx", "fy") and v < MIN_FOCAL:
+        raise ValueError(f"parameter {name} must be >= {MIN_FOCAL:g} (pixels), got {v:g}")
+    return v
 
 
 #: Large batches are processed in pieces of this many elements on the CPU, so that
@@ -167,6 +196,39 @@ def _chunked(xp: Any, fn: Any, x: Any, out_dim: int) -> Tuple[Any, Any]:
     return xp.reshape(values, (*batch, out_dim)), xp.reshape(valid, batch)
 
 
+#: largest binary exponent a scale factor may have, by item size (float16, 32, 64)
+_MAX_EXP = {2: 14, 4: 126, 8: 1022}
+
+
+def _unit_scale(xp: Any, points: Any) -> Any:
+    """``(..., 1)`` powers of two taking each point's largest ``|component|`` into ``[0.5, 1)``.
+
+    Exact (no rounding), constant for autograd; zero points get 1, and subnormal points
+    the largest representable factor.
+    """
+    a = xp.abs(detach(points))
+    m = xp.maximum(xp.maximum(a[..., 0:1], a[..., 1:2]), a[..., 2:3])  # (NumPy's max(axis=-1) is 10x slower)
+    _, e = xp.frexp(m)
+    lim = _MAX_EXP[m.element_size() if is_torch(m) else m.dtype.itemsize]
+    return xp.ldexp(xp.ones_like(m), xp.clip(-e, -lim, lim))
+
+
+def _zero_grad_where_invalid(x: Any, valid: Any) -> None:
+    """Make the gradient reaching ``x`` zero where ``valid`` is False (Torch autograd).
+
+    Invalid entries are replaced by sentinels, but the model math may still have
+    overflowed there (a pixel at 1e200), and ``0 * inf`` in the backward pass would
+    put NaN into the caller's gradient.  No-op for NumPy and without autograd.
+    """
+    if is_torch(x) and x.requires_grad:
+        import torch
+
+        def hook(g: Any) -> Any:
+            return None if g is None else torch.where(valid, g, torch.zeros_like(g))
+
+        x.register_hook(hook)
+
+
 class CameraModel:
     """Base class of every camera model.
 
@@ -202,20 +264,11 @@ class CameraModel:
                 raw = self.defaults[name]
             else:
                 raise TypeError(f"{type(self).__name__} missing required parameter {name!r}")
-            if is_torch(raw):
-                raw = raw.item()
-            if isinstance(raw, bool) or not isinstance(raw, (int, float, np.integer, np.floating)):
-                raise TypeError(f"parameter {name} must be a real number, got {raw!r}")
-            v = float(raw)
-            if not math.isfinite(v):
-                raise ValueError(f"parameter {name} must be finite, got {v}")
-            values[name] = v
-        for name in ("fx", "fy"):
-            if name in values and values[name] <= 0:
-                raise ValueError(f"parameter {name} must be > 0, got {values[name]}")
+            values[name] = _check_param(name, raw)
         object.__setattr__(self, "_params", values)
         self._validate_params()
         self._setup()
+        self._check_centre()
 
     # ------------------------------------------------------------------ hooks
     def _validate_params(self) -> None:
@@ -223,6 +276,33 @@ class CameraModel:
 
     def _setup(self) -> None:
         """Precompute derived constants (subclass hook); use ``_set`` to store."""
+
+    def _check_centre(self) -> None:
+        """Refuse parameters whose model is not valid and monotonic near the optical axis.
+
+        Rays up to :data:`CENTRE_CONE` from +z in four azimuths must project validly,
+        finitely and ever farther from the principal point; otherwise the distortion
+        folds (or leaves the domain) next to the centre and no image can be formed.
+        """
+        if len(self.param_names) <= 4:  # fx, fy, cx, cy alone: nothing can fold
+            return
+        t = np.array([0.25, 0.5, 1.0]) * CENTRE_CONE
+        st, ct = np.sin(t), np.cos(t)
+        pts = [np.zeros(3) + [0.0, 0.0, 1.0]]
+        for cx, cy in ((1.0, 0.0), (0.0, 1.0), (-1.0, 0.0), (0.0, -1.0)):
+            pts += list(np.stack([cx * st, cy * st, ct], axis=-1))
+        arr = np.array(pts)
+        uv, ok = self._project_flat(namespace(arr), arr)
+        p = self._params
+        m = np.hypot((uv[:, 0] - p["cx"]) / p["fx"], (uv[:, 1] - p["cy"]) / p["fy"])
+        rings = m[1:].reshape(4, 3)
+        if bool(ok.all()) and bool(np.all(np.diff(rings, axis=1) > 0)) and bool(np.all(rings[:, 0] > m[0])):
+            return
+        named = [f"{k}={v:g}" for k, v in p.items() if k not in ("fx", "fy", "cx", "cy") and v != 0.0]
+        raise ValueError(
+            f"{type(self).__name__}: parameters {', '.join(named) or 'fx, fy'} give a projection that is not "
+            f"valid and increasing within {CENTRE_CONE:g} rad of the optical axis (the model folds at the centre)"
+        )
 
     def _set(self, name: str, value: Any) -> None:
         object.__setattr__(self, name, value)
@@ -307,11 +387,16 @@ class CameraModel:
     def _project_flat(self, xp: Any, points: Any) -> Tuple[Any, Any]:
         finite = _finite_rows(xp, points)
         safe = xp.where(finite[..., None], points, xp.ones_like(points))
+        # central camera: scale each point by an exact power of two so that its largest
+        # component lies in [0.5, 1); the model math then neither overflows nor underflows
+        # for points anywhere in [1e-300, 1e300] (and the gradient is the true one)
+        safe = safe * _unit_scale(xp, safe)
         mx, my, valid = self._project_normalized(xp, safe)
         p = self._params
         u = mx * p["fx"] + p["cx"]
         v = my * p["fy"] + p["cy"]
         valid = valid & finite & xp.isfinite(u) & xp.isfinite(v)
+        _zero_grad_where_invalid(safe, valid[..., None])
         uv = xp.stack([u, v], axis=-1)
         uv = xp.where(valid[..., None], uv, xp.full_like(uv, INVALID_PIXEL))
         return uv, valid
@@ -333,7 +418,12 @@ class CameraModel:
         mx = (u - p["cx"]) / p["fx"]
         my = (v - p["cy"]) / p["fy"]
         rays, valid = self._unproject_normalized(xp, mx, my)
-        valid = valid & finite & _finite_rows(xp, rays)
+        # a ray that underflowed or overflowed to (near) zero length is never valid (NaN / inf
+        # rays fail both comparisons, so this is also the finiteness test)
+        n2 = rays[..., 0] * rays[..., 0] + rays[..., 1] * rays[..., 1] + rays[..., 2] * rays[..., 2]
+        valid = valid & finite & (n2 > 0.25) & (n2 < 4.0)
+        _zero_grad_where_invalid(mx, valid)
+        _zero_grad_where_invalid(my, valid)
         if not all_true(xp, valid):  # (the where over (..., 3) costs more than the test)
             rays = xp.where(valid[..., None], rays, xp.zeros_like(rays))
         return rays, valid

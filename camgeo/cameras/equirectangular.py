@@ -76,6 +76,9 @@ class Equirectangular(CameraModel):
             cy=(height - 1) / 2 - f * float(lat),
         )
 
+    def _check_centre(self) -> None:
+        """No distortion to check; the longitude window may wrap at the optical axis."""
+
     @property
     def center_lon(self) -> float:
         """Longitude (radians) seen by the image centre column."""

@@ -10,7 +10,8 @@ form continues it to the whole sphere (``r_d`` grows monotonically to
 ``pi / w`` as ``theta -> pi``).  Inverse (closed form):
 ``theta = atan2(sin(w r_d), a cos(w r_d))``.
 
-Valid domain: ``0 < w < pi``: every ray except straight backwards
+``w`` is 0 (the pinhole limit) or lies in ``[1e-8, pi)``.
+Valid domain for ``w > 0``: every ray except straight backwards
 (``theta < pi``); pixels with ``w r_d < pi`` (up to two ulps of rounding).  ``w = 0`` is the pinhole limit
 (``r_d = tan(theta)``, ``z > 0``), evaluated without dividing by ``w``.
 """
@@ -23,6 +24,10 @@ from typing import Any, Tuple
 from .._solvers import safe_div
 from ._common import incidence, radius, ray_from_incidence
 from .base import CameraModel, register_model
+
+#: Smallest non-zero ``w``: below it the model is the pinhole to double precision
+#: (relative difference ``w^2 tan(theta)^2 / 3``), and ``tan(w / 2)`` loses digits.
+_W_MIN = 1e-8
 
 
 @register_model
@@ -47,6 +52,8 @@ class FieldOfView(CameraModel):
         w = self._params["w"]
         if not 0.0 <= w < math.pi:
             raise ValueError(f"parameter w must lie in [0, pi), got {w}")
+        if 0.0 < w < _W_MIN:
+            raise ValueError(f"parameter w must be 0 (the pinhole limit) or at least {_W_MIN:g}, got {w:g}")
 
     def _setup(self) -> None:
         w = self._params["w"]

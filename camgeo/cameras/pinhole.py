@@ -34,6 +34,9 @@ class Pinhole(CameraModel):
         return safe_div(xp, points[..., 0], z), safe_div(xp, points[..., 1], z), valid
 
     def _unproject_normalized(self, xp: Any, mx: Any, my: Any) -> Tuple[Any, Any]:
-        n = xp.sqrt(mx * mx + my * my + 1.0)
-        rays = xp.stack([mx / n, my / n, 1.0 / n], axis=-1)
+        # (mx, my, 1) divided by its largest component first: no overflow for far pixels
+        big = xp.maximum(xp.maximum(xp.abs(mx), xp.abs(my)), xp.ones_like(mx))
+        x, y, z = mx / big, my / big, 1.0 / big
+        n = xp.sqrt(x * x + y * y + z * z)
+        rays = xp.stack([x / n, y / n, z / n], axis=-1)
         return rays, xp.ones_like(mx, dtype=xp.bool)
