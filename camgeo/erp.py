@@ -51,7 +51,7 @@ from .backend import real_scalar
 from .cameras.base import CameraModel
 from .cameras.equirectangular import Equirectangular
 from .rotation import check_rotation, rotation_from_pitch_roll, rotation_from_yaw_pitch_roll, rotation_z
-from .warping import _check_camera, warp, warp_depth
+from .warping import _check_camera, check_mask, warp, warp_depth
 
 __all__ = [
     "patch_for_camera",
@@ -365,7 +365,8 @@ def image_to_erp(
     """
     _check_patch(patch)
     cam, R = _geometry(camera, pitch, roll, scale, rotation_2d, translation, yaw, R_erp_from_cam)
-    return warp(image, cam, patch, R=R, interpolation=interpolation, src_mask=mask, border=border)
+    return warp(image, cam, patch, R=R, interpolation=interpolation, src_mask=check_mask(mask, cam, "mask"),
+                border=border)
 
 
 def depth_to_erp(
@@ -416,7 +417,8 @@ def depth_to_erp(
 
         depth, _ = z_to_range(depth, camera)
         kind = "range"
-    out, valid = warp_depth(depth, cam, patch, R=R, kind=kind, out_kind="range", mode=mode, src_mask=mask)
+    out, valid = warp_depth(depth, cam, patch, R=R, kind=kind, out_kind="range", mode=mode,
+                            src_mask=check_mask(mask, cam, "mask"))
     s = _finite(scale, "scale")
     return (out * s if s != 1.0 else out), valid
 
@@ -459,7 +461,8 @@ def erp_to_image(
     """
     _check_patch(patch)
     cam, R = _geometry(camera, pitch, roll, scale, rotation_2d, translation, yaw, R_erp_from_cam)
-    return warp(erp, patch, cam, R=R.T, interpolation=interpolation, src_mask=mask, border=border)
+    return warp(erp, patch, cam, R=R.T, interpolation=interpolation, src_mask=check_mask(mask, patch, "mask"),
+                border=border)
 
 
 def erp_depth_to_image(
@@ -506,7 +509,7 @@ def erp_depth_to_image(
         raise ValueError(f"out_kind must be 'range' or 'z', got {out_kind!r}")
     cam, R = _geometry(camera, pitch, roll, scale, rotation_2d, translation, yaw, R_erp_from_cam)
     out, valid = warp_depth(erp_depth, patch, cam, R=R.T, kind="range", out_kind="range", mode=mode,
-                            src_mask=mask)
+                            src_mask=check_mask(mask, patch, "mask"))
     s = _finite(scale, "scale")
     if s != 1.0:
         out = out / s

@@ -211,16 +211,41 @@ def _sampling_uv(us: Any, vs: Any, valid: Any, src: CameraModel) -> Tuple[Any, A
     return u, v
 
 
+def check_mask(mask: Any, src: CameraModel, name: str = "src_mask") -> Any:
+    """``mask`` as a boolean-like ``(H, W)`` array or tensor of ``src``'s image, or None.
+
+    NumPy arrays, Torch tensors and nested lists of bool or integer values are
+    accepted; anything else is a ``TypeError`` and a wrong shape a ``ValueError``,
+    both naming ``name``.
+    """
+    if mask is None:
+        return None
+    if not (is_torch(mask) or isinstance(mask, np.ndarray)):
+        if not isinstance(mask, (list, tuple)):
+            raise TypeError(f"{name} must be a boolean (H, W) array or tensor, got {type(mask).__name__}")
+        mask = np.asarray(mask)
+    kind = str(mask.dtype)
+    if is_torch(mask):
+        ok = not (mask.is_floating_point() or mask.is_complex())
+    else:
+        ok = mask.dtype == np.bool_ or np.issubdtype(mask.dtype, np.integer)
+    if not ok:
+        raise TypeError(f"{name} must hold booleans (or 0/1 integers), got dtype {kind}")
+    h, w = src.height, src.width
+    if tuple(mask.shape) != (h, w):
+        raise ValueError(f"{name} must have shape {(h, w)} (the source image), got {tuple(mask.shape)}")
+    return mask
+
+
 def _apply_mask(valid: Any, us: Any, vs: Any, src_mask: Any, src: CameraModel,
                 interpolation: str = "nearest") -> Any:
     """Fold ``src_mask`` into ``valid``: with nearest sampling the nearest source
     pixel must be in the mask, with bilinear sampling all four neighbours that
     contribute (so no masked-out pixel ever leaks into a valid output)."""
+    src_mask = check_mask(src_mask, src)
     if src_mask is None:
         return valid
     h, w = src.height, src.width
-    if tuple(src_mask.shape) != (h, w):
-        raise ValueError(f"src_mask must have shape {(h, w)} (the source image), got {tuple(src_mask.shape)}")
     if is_torch(valid):
         import torch
 
@@ -596,9 +621,8 @@ def warp_depth(
     else:
         rng = depth
         ok = (depth > 0) & _isfinite(depth)
+    src_mask = check_mask(src_mask, src)
     if src_mask is not None:
-        if tuple(src_mask.shape) != (src.height, src.width):
-            raise ValueError(f"src_mask must have shape {(src.height, src.width)}, got {tuple(src_mask.shape)}")
         m = src_mask
         if is_torch(depth) and not is_torch(m):
             import torch

@@ -303,3 +303,19 @@ def test_a_bright_point_lands_where_the_destination_camera_says():
         # every output pixel showing the dot lies within ~1 source pixel of the prediction
         d = np.linalg.norm(hit[:, ::-1] - uv_dst, axis=1)
         assert d.min() < 1.0 and d.max() < 3.0
+
+
+@pytest.mark.parametrize("dtype", ["float32", "float64"])
+def test_sampling_map_torch_matches_numpy_with_sentinels(dtype):
+    """The Torch branch of sampling_map gives NumPy's map: same valid mask, same source pixels,
+    and the sentinel -1 in every invalid entry (a wide KB view of a narrow pinhole has many)."""
+    torch = pytest.importorskip("torch")
+    for src, dst, R in ((PIN, KB, rotation_y(0.2)), (KB, PIN, rotation_y(1.3)), (PIN, PIN, rotation_y(0.5))):
+        uv_np, ok_np = sampling_map(src, dst, R, dtype=getattr(np, dtype))
+        uv_t, ok_t = sampling_map(src, dst, R, like=torch.zeros((), dtype=getattr(torch, dtype)))
+        assert isinstance(uv_t, torch.Tensor) and uv_t.dtype == getattr(torch, dtype)
+        assert 0 < ok_np.sum() < ok_np.size, "the pairs must have valid and invalid entries"
+        np.testing.assert_array_equal(ok_t.numpy(), ok_np)
+        assert (uv_t.numpy()[~ok_np] == camgeo.INVALID_PIXEL).all()
+        tol = 1e-9 if dtype == "float64" else 2e-3
+        np.testing.assert_allclose(uv_t.numpy(), uv_np, rtol=0, atol=tol)
