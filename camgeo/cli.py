@@ -13,7 +13,8 @@ Commands (``camgeo COMMAND --help`` shows each one with examples)::
 lists them); ``--example NAME`` is the same for commands with one camera.
 
 Exit status: 0 on success, 2 for usage errors, 1 for errors while running
-(unreadable file, impossible conversion); messages name the file concerned.
+(unreadable file, impossible conversion); messages name the file concerned.  Every
+error is one line on stderr; ``camgeo --debug COMMAND ...`` shows the traceback.
 """
 
 from __future__ import annotations
@@ -27,6 +28,8 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ._cliutil import ArgumentParser, UsageError, check_writable, finite_float, int_in_range, positive_finite
+from ._cliutil import run_command as _run_command
 from .examples import EXAMPLES_DIR as _EXAMPLES_DIR
 from .examples import example_names, load_example
 
@@ -39,8 +42,11 @@ class CLIError(Exception):
     """A runtime error reported as ``camgeo: error: ...`` with exit status 1."""
 
 
-class _UsageError(Exception):
-    """A usage error detected after parsing (exit status 2)."""
+_UsageError = UsageError  # a usage error detected after parsing (exit status 2)
+
+#: Largest image ``warp`` writes and largest ray grid ``rays`` computes (pixels): checked
+#: before anything is allocated.
+MAX_OUTPUT_PIXELS = 1 << 28
 
 
 # ------------------------------------------------------------------ cameras
@@ -77,6 +83,8 @@ def _load(spec: str, args: argparse.Namespace) -> Tuple[str, Any]:
     path = Path(spec)
     if not path.exists():
         raise CLIError(f"{spec}: no such camera file")
+    if path.is_dir():
+        raise CLIError(f"{spec}: is a folder, not a camera file")
     opts: Dict[str, Any] = {}
     size = _parse_size(getattr(args, "image_size", None), "--image-size")
     if size is not None:
@@ -218,6 +226,8 @@ def _all_cameras(args: argparse.Namespace) -> List[Tuple[str, Any]]:
 
 
 def _cmd_info(args: argparse.Namespace) -> int:
+    if args.plot:
+        check_writable(Path(args.plot), "--plot")
     cams = _all_cameras(args)
     if args.plot and len(cams) > 1:
         raise _UsageError(f"--plot draws one camera; the file has {len(cams)}: pick one with --camera")
@@ -258,6 +268,9 @@ def _cmd_convert(args: argparse.Namespace) -> int:
             raise _UsageError(f"--to {target} and --format {fmt} disagree")
         fmt = target
         target = None
+    if target is None and (args.fov_deg is not None or args.max_angle_deg is not None):
+        raise _UsageError("--fov-deg / --max-angle-deg apply when --to names a camera model")
+    check_writable(out, "-o")
     if target is not None:
         kw: Dict[str, Any] = {"samples": args.samples}
         if args.max_angle_deg is not None:
@@ -278,8 +291,6 @@ def _cmd_convert(args: argparse.Namespace) -> int:
             print(f"fitted {target} to {label} ({cam.model}) over {res.n_samples} pixels up to "
                   f"{math.degrees(res.max_angle):.1f} deg: rms {res.rms_px:.4f} px, max {res.max_px:.4f} px")
         cam = res.camera
-    elif args.fov_deg is not None or args.max_angle_deg is not None:
-        raise _UsageError("--fov-deg / --max-angle-deg apply when --to names a camera model")
     save_camera(cam, out, format=fmt)
     print(f"wrote {out} ({cam.model}, {cam.width}x{cam.height})")
     return 0
@@ -295,15 +306,35 @@ def _read_image(path: Path) -> np.ndarray:
     return img
 
 
+def _write_image(path: Path, img: np.ndarray) -> None:
+    import cv2
+
+    try:
+        ok = cv2.imwrite(str(path), img)
+    except cv2.error as exc:
+        raise CLIError(f"{path}: cannot write the image ({' '.join(str(exc).split())[-160:]})") from None
+    if not ok:
+        check_writable(path, "output image")
+        raise CLIError(f"{path}: cannot write the image (OpenCV refused the {path.suffix} format for a "
+                       f"{img.dtype} image with {1 if img.ndim == 2 else img.shape[2]} channel(s))")
+
+
 def _cmd_warp(args: argparse.Namespace) -> int:
     try:
-        import cv2
+        import cv2  # noqa: F401  (needed by _read_image / _write_image)
     except ImportError:
         raise CLIError("warp needs OpenCV (pip install opencv-contrib-python-headless)") from None
     from .erp import image_to_erp, patch_for_camera
     from .rotation import rotation_from_pitch_roll
     from .warping import warp
 
+    inp, out = Path(args.image), Path(args.output)
+    if not inp.is_dir() and out.suffix.lower() not in _IMAGE_EXT:
+        raise _UsageError(f"-o {out}: the extension must name an image format ({', '.join(_IMAGE_EXT)})")
+    if inp.is_dir():
+        check_writable(out, "-o", folder=True)
+    elif inp.exists():
+        check_writable(out, "-o")
     src_label, src = _load(args.src, args)
     pitch = math.radians(args.pitch_deg)
     roll = math.radians(args.roll_deg)
@@ -323,7 +354,9 @@ def _cmd_warp(args: argparse.Namespace) -> int:
         def run(img: np.ndarray):
             return warp(img, src, dst, R=R, interpolation=args.interpolation)
 
-    inp, out = Path(args.image), Path(args.output)
+    if dst.width * dst.height > MAX_OUTPUT_PIXELS:
+        raise CLIError(f"the output would be {dst.width} x {dst.height} pixels, more than the limit of "
+                       f"{MAX_OUTPUT_PIXELS} (lower --erp-height or give --size)")
     if inp.is_dir():
         files = sorted(p for p in inp.iterdir() if p.suffix.lower() in _IMAGE_EXT)
         if not files:
@@ -347,11 +380,9 @@ def _cmd_warp(args: argparse.Namespace) -> int:
             raise CLIError(f"{src_path}: image is {img.shape[1]}x{img.shape[0]}, but {src_label} is "
                            f"{src.width}x{src.height}")
         warped, valid = run(img)
-        if not cv2.imwrite(str(dst_path), warped):
-            raise CLIError(f"{dst_path}: cannot write the image (unknown extension?)")
+        _write_image(dst_path, warped)
         if args.mask:
-            mpath = dst_path.with_name(dst_path.stem + "_valid.png")
-            cv2.imwrite(str(mpath), valid.astype(np.uint8) * 255)
+            _write_image(dst_path.with_name(dst_path.stem + "_valid.png"), valid.astype(np.uint8) * 255)
     if not args.quiet:
         print(f"wrote {len(pairs)} image(s) of {dst.width}x{dst.height} ({dst.model}) to {out}")
     return 0
@@ -359,21 +390,24 @@ def _cmd_warp(args: argparse.Namespace) -> int:
 
 # --------------------------------------------------------------------- rays
 def _cmd_rays(args: argparse.Namespace) -> int:
+    out = Path(args.output)
+    if out.suffix.lower() not in (".npy", ".npz"):
+        raise _UsageError(f"-o must end in .npz (rays + valid) or .npy (rays; valid in *_valid.npy), got {out}")
+    check_writable(out, "-o")
     label, cam = _camera_arg(args)
+    if cam.width * cam.height > MAX_OUTPUT_PIXELS:
+        raise CLIError(f"{label}: {cam.width} x {cam.height} pixels is more than the limit of {MAX_OUTPUT_PIXELS}")
     rays, valid = cam.rays()
     rays = rays.astype(np.float32)
-    out = Path(args.output)
     try:
         if out.suffix.lower() == ".npy":
             np.save(out, rays)
             mpath = out.with_name(out.stem + "_valid.npy")
             np.save(mpath, valid)
             where = f"{out} and {mpath}"
-        elif out.suffix.lower() == ".npz":
+        else:
             np.savez_compressed(out, rays=rays, valid=valid)
             where = str(out)
-        else:
-            raise _UsageError(f"-o must end in .npz (rays + valid) or .npy (rays; valid in *_valid.npy), got {out}")
     except OSError as exc:
         raise CLIError(f"{out}: cannot write ({exc})") from None
     print(f"wrote unit rays {tuple(rays.shape)} float32 and valid mask ({100 * valid.mean():.1f}% valid) "
@@ -410,19 +444,22 @@ def _add_camera(p: argparse.ArgumentParser, positional: bool = True) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The ``argparse`` parser of the ``camgeo`` command."""
-    parser = argparse.ArgumentParser(
+    parser = ArgumentParser(
         prog="camgeo", description="Inspect, convert and use camera models and camera files.",
         epilog=_EPILOG, formatter_class=argparse.RawDescriptionHelpFormatter,
     )
     from . import __version__
 
     parser.add_argument("--version", action="version", version=f"camgeo {__version__}")
+    parser.add_argument("--debug", action="store_true", help="show the traceback of an error")
     sub = parser.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 
     def cmd(name: str, help: str, example: str) -> argparse.ArgumentParser:
-        return sub.add_parser(name, help=help, description=help, epilog=f"example:\n  {example}",
-                              formatter_class=argparse.RawDescriptionHelpFormatter)
+        p = sub.add_parser(name, help=help, description=help, epilog=f"example:\n  {example}",
+                           formatter_class=argparse.RawDescriptionHelpFormatter)
+        p.set_defaults(_parser=p)
+        return p
 
     p = cmd("info", "describe a camera: model, parameters, field of view, valid region",
             "camgeo info --example kb_fisheye_200   |   camgeo info cameras.txt --camera 1 --json")
@@ -440,10 +477,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="output format name or camera model to fit (default: format from -o's extension)")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="output camera file")
     p.add_argument("--out-format", metavar="FMT", help="output format when --to names a model")
-    p.add_argument("--max-angle-deg", type=float, help="fit only rays within this angle of the axis")
-    p.add_argument("--fov-deg", type=float, nargs="+", metavar="DEG",
+    p.add_argument("--max-angle-deg", type=positive_finite("--max-angle-deg"),
+                   help="fit only rays within this angle of the axis")
+    p.add_argument("--fov-deg", type=positive_finite("--fov-deg"), nargs="+", metavar="DEG",
                    help="with --to pinhole: FoV (horizontal [vertical]) of the undistorted camera")
-    p.add_argument("--samples", type=int, default=64, help="fit grid samples along the longer side (64)")
+    p.add_argument("--samples", type=int_in_range("--samples", 2, 4096), default=64,
+                   help="fit grid samples along the longer side (64)")
     p.set_defaults(func=_cmd_convert)
 
     p = cmd("warp", "resample an image (or a folder of images) from one camera into another or into ERP",
@@ -453,9 +492,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--to", dest="dst", required=True, metavar="CAMERA|erp",
                    help="output camera (file or example:NAME) or 'erp' for a DAC ERP patch")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="output image (or folder)")
-    p.add_argument("--pitch-deg", type=float, default=0.0, help="upward pitch of the source camera (degrees)")
-    p.add_argument("--roll-deg", type=float, default=0.0, help="roll of the source camera (degrees)")
-    p.add_argument("--erp-height", type=int, default=1400, help="height of the full ERP (DAC: 1400)")
+    p.add_argument("--pitch-deg", type=finite_float("--pitch-deg"), default=0.0,
+                   help="upward pitch of the source camera (degrees)")
+    p.add_argument("--roll-deg", type=finite_float("--roll-deg"), default=0.0,
+                   help="roll of the source camera (degrees)")
+    p.add_argument("--erp-height", type=int_in_range("--erp-height", 2, 1 << 19), default=1400,
+                   help="height of the full ERP (DAC: 1400)")
     p.add_argument("--size", metavar="HxW", help="ERP patch size (default: just covers the camera's FoV)")
     p.add_argument("--interpolation", choices=["bilinear", "nearest"], default="bilinear")
     p.add_argument("--mask", action="store_true", help="also write OUT_valid.png masks")
@@ -476,19 +518,18 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    """Run the ``camgeo`` command; returns the exit status."""
+    """Run the ``camgeo`` command; returns the exit status.
+
+    Errors are one line on stderr (exit 2: usage, 1: while running); ``--debug``
+    re-raises them with their traceback.
+    """
     from .io import CameraFileError
 
     parser = build_parser()
     args = parser.parse_args(argv)
-    try:
-        return int(args.func(args))
-    except _UsageError as exc:
-        parser.error(str(exc))  # exits with status 2
-    except (CLIError, CameraFileError, ValueError, OSError) as exc:
-        print(f"camgeo: error: {exc}", file=sys.stderr)
-        return 1
-    return 0  # pragma: no cover
+    return _run_command("camgeo", args.func, args, debug=args.debug,
+                        expected=(CLIError, CameraFileError, ValueError, TypeError, OSError),
+                        parser=getattr(args, "_parser", parser))
 
 
 if __name__ == "__main__":  # pragma: no cover

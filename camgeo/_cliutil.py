@@ -1,0 +1,202 @@
+"""What the ``camgeo`` and ``dac`` command lines share: one-line errors and exit codes.
+
+* Usage errors (bad flag, bad value, missing or conflicting arguments) print one
+  line ``PROG: error: MESSAGE (see PROG --help)`` on stderr and exit with status 2.
+* Errors while running (unreadable or invalid file, impossible request, out of
+  memory) print one line ``PROG: error: MESSAGE`` and exit with status 1.
+* Nothing prints a traceback unless ``--debug`` is given; then every error is
+  re-raised as it is.
+* Warnings become one line ``PROG: warning: MESSAGE``; NumPy floating-point
+  warnings are silenced (invalid results are masked by the library).
+
+No library module imports this one; it is for the CLI modules.
+"""
+
+from __future__ import annotations
+
+import argparse
+import os
+import sys
+import warnings
+from pathlib import Path
+from typing import Any, Callable, NoReturn, Optional, Sequence, Tuple, Type
+
+__all__ = [
+    "ArgumentParser",
+    "UsageError",
+    "run_command",
+    "one_line",
+    "check_writable",
+    "positive_finite",
+    "finite_float",
+    "int_in_range",
+    "wants_debug",
+]
+
+
+class UsageError(Exception):
+    """A usage error found after parsing (exit status 2)."""
+
+
+def one_line(exc: BaseException | str) -> str:
+    """The message of ``exc`` on one line (whitespace runs, newlines included, become one space)."""
+    text = " ".join(str(exc).split())
+    if isinstance(exc, BaseException) and not text:
+        text = type(exc).__name__
+    if isinstance(exc, KeyError) and text.startswith("'") and text.endswith("'"):
+        text = f"missing key {text}"
+    return text
+
+
+class ArgumentParser(argparse.ArgumentParser):
+    """``argparse.ArgumentParser`` whose usage errors are one line and exit status 2."""
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {one_line(message)} (see '{self.prog} --help')\n")
+
+
+def positive_finite(name: str) -> Callable[[str], float]:
+    """An ``argparse`` ``type=`` for a finite number > 0 (``nan``, ``inf``, ``-1`` are usage errors)."""
+
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        if not (v > 0 and v < float("inf")):
+            raise argparse.ArgumentTypeError(f"{name} must be a finite number > 0, got {text!r}")
+        return v
+
+    return parse
+
+
+def finite_float(name: str) -> Callable[[str], float]:
+    """An ``argparse`` ``type=`` for a finite number (``nan`` / ``inf`` are usage errors)."""
+
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
+        if v != v or v in (float("inf"), float("-inf")):
+            raise argparse.ArgumentTypeError(f"{name} must be finite, got {text!r}")
+        return v
+
+    return parse
+
+
+def int_in_range(name: str, lo: int, hi: int) -> Callable[[str], int]:
+    """An ``argparse`` ``type=`` for an integer in ``[lo, hi]``."""
+
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{name} must be an integer, got {text!r}") from None
+        if not lo <= v <= hi:
+            raise argparse.ArgumentTypeError(f"{name} must lie in [{lo}, {hi}], got {v}")
+        return v
+
+    return parse
+
+
+def check_writable(path: Path, what: str = "output", folder: bool = False) -> None:
+    """Raise ``OSError`` with a clear reason when ``path`` cannot be written.
+
+    ``folder``: ``path`` is a directory that will be created if missing.  Checked
+    before any work, so a long run does not fail at its end.
+    """
+    path = Path(path)
+    if folder:
+        if path.exists() and not path.is_dir():
+            raise OSError(f"{what} {path} exists and is not a folder")
+        probe = path if path.exists() else _existing_parent(path)
+        if not probe.is_dir():
+            raise OSError(f"{what} {path}: {probe} is not a folder")
+    else:
+        if path.is_dir():
+            raise OSError(f"{what} {path} is a folder, not a file")
+        probe = _existing_parent(path)
+        if probe != path.parent:
+            raise OSError(f"{what} {path}: the folder {path.parent} does not exist")
+        if not probe.is_dir():
+            raise OSError(f"{what} {path}: {probe} is not a folder")
+    if not os.access(probe, os.W_OK | os.X_OK):
+        raise OSError(f"{what} {path}: permission denied (cannot write in {probe})")
+
+
+def _existing_parent(path: Path) -> Path:
+    p = path.absolute().parent
+    while not p.exists() and p != p.parent:
+        p = p.parent
+    return p
+
+
+def _show_warning(prog: str) -> Callable[..., None]:
+    def show(message: Any, category: Any, filename: str, lineno: int, file: Any = None, line: Any = None) -> None:
+        print(f"{prog}: warning: {one_line(str(message))}", file=sys.stderr)
+
+    return show
+
+
+def run_command(
+    prog: str,
+    func: Callable[[Any], Any],
+    args: Any,
+    *,
+    debug: bool = False,
+    expected: Tuple[Type[BaseException], ...] = (),
+    parser: Optional[argparse.ArgumentParser] = None,
+) -> int:
+    """Run ``func(args)`` and turn every exception into one line on stderr and an exit status.
+
+    ``expected``: exception types whose message is the whole story (``ValueError``,
+    ``OSError``, file errors); anything else is reported with its type as an
+    internal error.  ``parser`` formats :class:`UsageError` (exit 2).
+    """
+    import numpy as np
+
+    with warnings.catch_warnings(), np.errstate(all="ignore"):
+        warnings.showwarning = _show_warning(prog)
+        try:
+            return int(func(args) or 0)
+        except UsageError as exc:
+            if debug:
+                raise
+            if parser is not None:
+                parser.error(str(exc))
+            print(f"{prog}: error: {one_line(exc)}", file=sys.stderr)
+            return 2
+        except KeyboardInterrupt:
+            if debug:
+                raise
+            print(f"{prog}: interrupted", file=sys.stderr)
+            return 130
+        except MemoryError as exc:
+            if debug:
+                raise
+            print(f"{prog}: error: out of memory {one_line(exc) if str(exc) else ''}".rstrip(), file=sys.stderr)
+            return 1
+        except SystemExit:
+            raise
+        except expected as exc:
+            if debug:
+                raise
+            print(f"{prog}: error: {one_line(exc)}", file=sys.stderr)
+            return 1
+        except Exception as exc:  # noqa: BLE001 - the CLI never shows a traceback without --debug
+            if debug:
+                raise
+            print(f"{prog}: error: {type(exc).__name__}: {one_line(exc)} (an internal error; "
+                  f"--debug shows the traceback)", file=sys.stderr)
+            return 1
+
+
+def wants_debug(argv: Sequence[str]) -> bool:
+    """Whether ``--debug`` appears before a ``--`` in ``argv``."""
+    for a in argv:
+        if a == "--":
+            return False
+        if a == "--debug":
+            return True
+    return False
