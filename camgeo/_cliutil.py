@@ -48,11 +48,16 @@ def one_line(exc: BaseException | str) -> str:
     return text
 
 
+def usage_line(prog: str, message: Any) -> str:
+    """The one line of a usage error: ``PROG: error: MESSAGE (see 'PROG --help')``."""
+    return f"{prog}: error: {one_line(message)} (see '{prog} --help')"
+
+
 class ArgumentParser(argparse.ArgumentParser):
     """``argparse.ArgumentParser`` whose usage errors are one line and exit status 2."""
 
     def error(self, message: str) -> NoReturn:
-        self.exit(2, f"{self.prog}: error: {one_line(message)} (see '{self.prog} --help')\n")
+        self.exit(2, usage_line(self.prog, message) + "\n")
 
 
 def positive_finite(name: str) -> Callable[[str], float]:
@@ -100,11 +105,12 @@ def int_in_range(name: str, lo: int, hi: int) -> Callable[[str], int]:
     return parse
 
 
-def check_writable(path: Path, what: str = "output", folder: bool = False) -> None:
+def check_writable(path: Path, what: str = "output", folder: bool = False, parents: bool = False) -> None:
     """Raise ``OSError`` with a clear reason when ``path`` cannot be written.
 
-    ``folder``: ``path`` is a directory that will be created if missing.  Checked
-    before any work, so a long run does not fail at its end.
+    ``folder``: ``path`` is a directory that will be created if missing.  ``parents``:
+    the writer creates missing parent folders of the file.  Checked before any work,
+    so a long run does not fail at its end.
     """
     path = Path(path)
     if folder:
@@ -117,7 +123,7 @@ def check_writable(path: Path, what: str = "output", folder: bool = False) -> No
         if path.is_dir():
             raise OSError(f"{what} {path} is a folder, not a file")
         probe = _existing_parent(path)
-        if probe != path.parent:
+        if probe != path.absolute().parent and not parents:
             raise OSError(f"{what} {path}: the folder {path.parent} does not exist")
         if not probe.is_dir():
             raise OSError(f"{what} {path}: {probe} is not a folder")
@@ -163,9 +169,8 @@ def run_command(
         except UsageError as exc:
             if debug:
                 raise
-            if parser is not None:
-                parser.error(str(exc))
-            print(f"{prog}: error: {one_line(exc)}", file=sys.stderr)
+            print(usage_line(parser.prog, exc) if parser is not None else f"{prog}: error: {one_line(exc)}",
+                  file=sys.stderr)
             return 2
         except KeyboardInterrupt:
             if debug:

@@ -50,6 +50,7 @@ __all__ = [
     "write_training_checkpoint",
     "read_train_state",
     "state_dict_tensors",
+    "check_finite_state",
 ]
 
 PathLike = Union[str, "os.PathLike[str]"]
@@ -237,6 +238,30 @@ def strip_module_prefix(state: Mapping[str, Any]) -> Dict[str, Any]:
     return {(k[len("module."):] if k.startswith("module.") else k): v for k, v in state.items()}
 
 
+def check_finite_state(state: Mapping[str, Any], where: str, model: Any = None) -> None:
+    """Refuse weights holding NaN (anywhere) or inf (in a parameter of ``model``).
+
+    A diverged or corrupted run must not load silently.  Buffers may hold inf on purpose
+    (masks); without ``model`` only NaN is refused.
+
+    Raises:
+        CheckpointError: naming the file and the first offending tensors.
+    """
+    params = {n for n, _ in model.named_parameters()} if model is not None else set()
+    bad = []
+    for k, t in state.items():
+        if not getattr(t, "is_floating_point", lambda: False)():
+            continue
+        ok = bool(t.isfinite().all()) if k in params else not bool(t.isnan().any())
+        if not ok:
+            bad.append(k)
+    if bad:
+        raise CheckpointError(
+            f"{where}: {len(bad)} tensor(s) hold NaN or inf values (e.g. {bad[:3]}) -- a diverged or corrupted "
+            "checkpoint; refusing to load it"
+        )
+
+
 def _validate_state(state: Mapping[str, Any], model: Any, weights: Path, cfg: Any) -> Dict[str, Any]:
     state = strip_module_prefix(state)
     diff = state_dict_diff(state, model.state_dict())
@@ -254,6 +279,7 @@ def _validate_state(state: Mapping[str, Any], model: Any, weights: Path, cfg: An
             f"weights {str(weights)!r} do not match model {cfg.name!r} (backbone {cfg.backbone!r}, head "
             f"{cfg.head!r}) of its config: tensors " + "; ".join(parts) + " -- wrong variant or wrong config"
         )
+    check_finite_state(state, repr(str(weights)), model)
     return state
 
 
@@ -372,7 +398,9 @@ def load_checkpoint_weights(path: PathLike, ema: bool = False) -> Dict[str, Any]
         p = p / ("ema.safetensors" if ema else "model.safetensors")
     if not p.is_file():
         raise ValueError(f"checkpoint weights not found: {str(p)!r}")
-    return load_file(str(p))
+    state = load_file(str(p))
+    check_finite_state(state, repr(str(p)))
+    return state
 
 
 def _atomic_write_text(path: Path, text: str) -> None:

@@ -13,7 +13,8 @@ Subcommands::
 
 ``CAMERA`` is a camera file in any format camgeo reads, or ``example:NAME`` for one of
 camgeo's embedded example cameras (``camgeo examples``).  Exit status: 0 on success, 2 on a
-usage error, 1 when an input, a checkpoint or a step fails (the message names it).
+usage error, 1 when an input, a checkpoint or a step fails (the message names it).  Every
+error is one line on stderr; ``dac --debug COMMAND ...`` shows the traceback.
 """
 
 from __future__ import annotations
@@ -27,6 +28,16 @@ from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
+
+from camgeo._cliutil import (
+    ArgumentParser,
+    UsageError,
+    check_writable,
+    finite_float,
+    positive_finite,
+    run_command,
+    wants_debug,
+)
 
 __all__ = ["main", "build_parser", "write_prediction", "colorize_depth", "IMAGE_EXTENSIONS"]
 
@@ -49,15 +60,39 @@ def _load_camera(spec: str) -> Any:
             return load_example(spec.split(":", 1)[1])
         except ValueError as exc:
             raise CLIError(str(exc)) from None
+    if Path(spec).is_dir():
+        raise CLIError(f"camera file {spec!r} is a folder, not a camera file")
     if not Path(spec).is_file():
         raise CLIError(f"camera file {spec!r} does not exist (or use example:NAME)")
     return camgeo.load_camera(spec)
 
 
+def check_device(spec: Optional[str], flag: str = "--device") -> Optional[str]:
+    """``spec`` if it names a usable Torch device; ``UsageError`` (not a device) or ``CLIError`` (absent)."""
+    if spec is None:
+        return None
+    import torch
+
+    try:
+        dev = torch.device(spec)
+    except (RuntimeError, ValueError, TypeError):
+        raise UsageError(f"{flag} {spec!r} is not a Torch device (e.g. cpu, cuda, cuda:1, mps)") from None
+    if dev.type == "cuda":
+        if not torch.cuda.is_available():
+            raise CLIError(f"{flag} {spec}: CUDA is not available on this machine (use --device cpu)")
+        if dev.index is not None and dev.index >= torch.cuda.device_count():
+            raise CLIError(f"{flag} {spec}: this machine has {torch.cuda.device_count()} CUDA device(s)")
+    elif dev.type == "mps" and not (getattr(torch.backends, "mps", None) and torch.backends.mps.is_available()):
+        raise CLIError(f"{flag} {spec}: MPS is not available on this machine (use --device cpu)")
+    elif dev.type not in ("cpu", "cuda", "mps"):
+        raise CLIError(f"{flag} {spec}: dac supports cpu, cuda and mps devices")
+    return spec
+
+
 def _predictor(args: argparse.Namespace) -> Any:
     from .infer import DepthAnyCamera
 
-    kw = dict(device=args.device, precision=args.precision)
+    kw = dict(device=check_device(args.device), precision=args.precision)
     if getattr(args, "resolution", None) is not None:
         kw["resolution"] = args.resolution
     if getattr(args, "random_init", None):
@@ -178,6 +213,9 @@ def write_prediction(pred: Any, image: np.ndarray, out_dir: Path, stem: str, png
 def _cmd_predict(args: argparse.Namespace) -> int:
     from .infer import load_image
 
+    out = Path(args.output)
+    check_writable(out, "-o", folder=True)
+    check_device(args.device)
     camera = _load_camera(args.camera)
     images = _expand_images(args.images)
     pitch = math.radians(args.pitch_deg)
@@ -187,7 +225,6 @@ def _cmd_predict(args: argparse.Namespace) -> int:
         print(f"dac predict: warning: {args.random_init} is randomly initialised (UNTRAINED): its depth is "
               "meaningless", file=sys.stderr)
     dac.plan(camera, pitch, roll)  # FoV / pitch errors before any file is read
-    out = Path(args.output)
     stems: Dict[str, int] = {}
     it: Any = images
     if not args.no_progress and len(images) > 1:
@@ -333,8 +370,12 @@ def _cmd_download(args: argparse.Namespace) -> int:
 
 
 def _cmd_export(args: argparse.Namespace) -> int:
-    from .infer import export_checkpoint
+    from .infer import default_weights_path, export_checkpoint
 
+    dst = Path(args.output) if args.output is not None else default_weights_path()
+    if dst.suffix != ".safetensors":
+        raise UsageError(f"-o {dst}: the weights file must end in .safetensors (its .json is written beside it)")
+    check_writable(dst, "-o", parents=True)
     p = export_checkpoint(args.checkpoint, args.output, ema=args.ema)
     print(f"dac export: wrote {p} and {p.with_suffix('.json')}")
     return 0
@@ -343,6 +384,8 @@ def _cmd_export(args: argparse.Namespace) -> int:
 def _cmd_demo(args: argparse.Namespace) -> int:
     from .demo import run_demo, run_on_image
 
+    check_writable(Path(args.output), "-o", folder=True)
+    check_device(args.device)
     if (args.image is None) != (args.camera is None):
         raise CLIError("--image and --camera go together (your image and its camera file)")
     if args.depth is not None and args.image is None:
@@ -366,7 +409,7 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     return 0
 
 
-def _passthrough(name: str, argv: Sequence[str]) -> int:
+def _passthrough(name: str, argv: Sequence[str], debug: bool = False) -> int:
     modname = _PASSTHROUGH[name]
     try:
         mod = importlib.import_module(modname)
@@ -380,7 +423,8 @@ def _passthrough(name: str, argv: Sequence[str]) -> int:
     if not callable(fn):
         print(f"dac {name}: not available: {modname} has no main(argv)", file=sys.stderr)
         return 1
-    return int(fn(list(argv)) or 0)
+    # the module's main reports its own errors; this catches what escapes it (e.g. its imports)
+    return run_command(f"dac {name}", lambda a: fn(list(a)), list(argv), debug=debug or wants_debug(argv))
 
 
 # ------------------------------------------------------------------- parser
@@ -405,7 +449,8 @@ def _add_model_args(p: argparse.ArgumentParser, random_help: str) -> None:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of ``dac`` (``eval`` and ``train`` forward their arguments)."""
-    ap = argparse.ArgumentParser(prog="dac", description="Depth Any Camera: metric depth for any camera.")
+    ap = ArgumentParser(prog="dac", description="Depth Any Camera: metric depth for any camera.")
+    ap.add_argument("--debug", action="store_true", help="show the traceback of an error")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 
@@ -415,13 +460,14 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("images", nargs="+", metavar="IMAGE", help="image files or directories of images")
     p.add_argument("--camera", required=True, help="camera file (any camgeo format) or example:NAME")
     _add_model_args(p, "use an untrained randomly initialised model (default dac_tiny) -- for testing only")
-    p.add_argument("--pitch-deg", type=float, default=0.0, help="camera pitch up, degrees")
-    p.add_argument("--roll-deg", type=float, default=0.0, help="camera roll, degrees")
+    p.add_argument("--pitch-deg", type=finite_float("--pitch-deg"), default=0.0, help="camera pitch up, degrees")
+    p.add_argument("--roll-deg", type=finite_float("--roll-deg"), default=0.0, help="camera roll, degrees")
     p.add_argument("--resolution", type=_resolution_arg, default="train", metavar="RULE",
                    help="test resolution: train (default), paper (the paper's rule), area, canonical, or a "
                         "ratio in (0, 1] (see dac_models.infer.forward_ratio)")
     p.add_argument("-o", "--output", required=True, metavar="OUT", help="output directory")
-    p.add_argument("--png-scale", type=float, default=1000.0, help="PNG units per metre (1000: millimetres)")
+    p.add_argument("--png-scale", type=positive_finite("--png-scale"), default=1000.0,
+                   help="PNG units per metre (1000: millimetres)")
     p.add_argument("--png-kind", choices=("range", "z"), default="range", help="depth stored in the PNG")
     p.add_argument("--no-ply", action="store_true", help="do not write the PLY point cloud")
     p.add_argument("--no-preview", action="store_true", help="do not write the preview PNG")
@@ -441,14 +487,14 @@ def build_parser() -> argparse.ArgumentParser:
     g = p.add_argument_group("your own image (instead of the synthetic scenes)")
     g.add_argument("--image", default=None, help="an image file")
     g.add_argument("--camera", default=None, help="its camera file (any camgeo format) or example:NAME")
-    g.add_argument("--pitch-deg", type=float, default=0.0, help="camera pitch up, degrees")
-    g.add_argument("--roll-deg", type=float, default=0.0, help="camera roll, degrees")
+    g.add_argument("--pitch-deg", type=finite_float("--pitch-deg"), default=0.0, help="camera pitch up, degrees")
+    g.add_argument("--roll-deg", type=finite_float("--roll-deg"), default=0.0, help="camera roll, degrees")
     g.add_argument("--depth", default=None, help="ground-truth depth (16-bit .png, .npy or .npz; 0 = none): "
                                                  "then the metrics are reported")
-    g.add_argument("--depth-scale", type=float, default=1000.0, help="PNG units per metre (1000: mm; KITTI: 256)")
+    g.add_argument("--depth-scale", type=positive_finite("--depth-scale"), default=1000.0, help="PNG units per metre (1000: mm; KITTI: 256)")
     g.add_argument("--depth-kind", choices=("z", "range"), default="z",
                    help="what the ground truth holds: z-depth (most sensors) or range along the ray")
-    g.add_argument("--max-depth", type=float, default=None,
+    g.add_argument("--max-depth", type=positive_finite("--max-depth"), default=None,
                    help="ignore ground truth beyond this many metres (default: the model's depth range)")
     p.set_defaults(func=_cmd_demo)
 
@@ -479,19 +525,23 @@ def build_parser() -> argparse.ArgumentParser:
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:
-    """Run ``dac``; returns the exit status (``dac`` console script)."""
-    from .infer import CheckpointError
+    """Run ``dac``; returns the exit status (``dac`` console script).
+
+    Errors are one line on stderr (exit 2: usage, 1: while running); ``dac --debug ...``
+    re-raises them with their traceback.
+    """
+    from .checkpoint import CheckpointError
 
     argv = list(sys.argv[1:] if argv is None else argv)
-    if argv and argv[0] in _PASSTHROUGH:
-        return _passthrough(argv[0], argv[1:])
+    debug = bool(argv) and argv[0] == "--debug"
+    rest = argv[1:] if debug else argv
+    if rest and rest[0] in _PASSTHROUGH:
+        return _passthrough(rest[0], ([*rest[1:], "--debug"] if debug else rest[1:]), debug=debug)
     parser = build_parser()
     args = parser.parse_args(argv)
-    try:
-        return int(args.func(args))
-    except (CLIError, CheckpointError, ValueError, OSError) as exc:
-        print(f"dac {args.command}: error: {exc}", file=sys.stderr)
-        return 1
+    sub = next(a for a in parser._actions if a.dest == "command").choices[args.command]  # type: ignore[attr-defined]
+    return run_command(f"dac {args.command}", args.func, args, debug=args.debug,
+                       expected=(CLIError, CheckpointError, ValueError, TypeError, OSError), parser=sub)
 
 
 if __name__ == "__main__":  # pragma: no cover

@@ -32,7 +32,7 @@ from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple, Union
 import torch
 
 from .backbones.timm_backbone import WeightsNotFoundError
-from .checkpoint import state_dict_diff
+from .checkpoint import CheckpointError, check_finite_state, state_dict_diff
 from .config import DACConfig
 from .hub import HOME_ENV, search_dirs  # noqa: F401 - re-exported (their old home)
 from .model import DACModel, official_to_ours_key
@@ -183,6 +183,45 @@ def resolve_file(name_or_path: PathLike, *, kind: str = "weights", download: Opt
 
 
 # -- the config JSON -------------------------------------------------------------------------------
+class OfficialConfigWarning(UserWarning):
+    """An official config holds a key that no released DAC config has (it is ignored)."""
+
+
+#: Sections of the official JSON configs (``configs/train|test/**.json`` and the released ``.json``).
+_OFFICIAL_TOP = {"model_name", "cano_sz", "data", "generic", "model", "training"}
+#: Every ``model.*`` setting of the official configs (the network); dac_models reads a subset
+#: (see :func:`config_from_official`), the rest does not change the network it builds.
+_OFFICIAL_MODEL_KEYS = {
+    "num_heads", "attn_dec", "activation", "expansion", "output_dim", "use_normals", "dummy",
+    "pixel_encoder.name", "pixel_encoder.img_size", "pixel_encoder.pretrained", "pixel_encoder.lr_dedicated",
+    "pixel_decoder.hidden_dim", "pixel_decoder.heads", "pixel_decoder.depths", "pixel_decoder.anchor_points",
+    "pixel_decoder.output_channels",
+    "afp.num_latents", "afp.latent_dim", "afp.depths", "afp.context_low_resolutions_skip", "afp.top_k_ratio",
+    "isd.num_resolutions", "isd.latent_dim", "isd.depths", "isd.output_dim", "isd.competition", "isd.baseline",
+}
+
+
+def _leaf_keys(d: Mapping[str, Any], prefix: str = "") -> List[str]:
+    out: List[str] = []
+    for k, v in d.items():
+        out += _leaf_keys(v, f"{prefix}{k}.") if isinstance(v, Mapping) else [f"{prefix}{k}"]
+    return out
+
+
+def _warn_unknown_keys(data: Mapping[str, Any], where: str) -> List[str]:
+    """Warn (:class:`OfficialConfigWarning`) about keys no official config has; returns them."""
+    import warnings
+
+    unknown = sorted(k for k in data if k not in _OFFICIAL_TOP)
+    model = data.get("model")
+    if isinstance(model, Mapping):
+        unknown += sorted(f"model.{k}" for k in _leaf_keys(model) if k not in _OFFICIAL_MODEL_KEYS)
+    if unknown:
+        warnings.warn(f"{where}: ignoring unknown key(s) {unknown} of the official config (no released DAC "
+                      "config has them; a misspelt network setting?)", OfficialConfigWarning, stacklevel=3)
+    return unknown
+
+
 def _get(d: Mapping[str, Any], path: str, where: str) -> Any:
     cur: Any = d
     for part in path.split("."):
@@ -281,6 +320,7 @@ def config_from_official(
         OfficialCheckpointError: missing keys, an unsupported model or setting.
     """
     data, where = read_official_config(config)
+    _warn_unknown_keys(data, where)
     model_name, name_source = _choose_model_name(data, where, model_name, state_dict)
     if model_name not in SUPPORTED_MODELS:
         raise OfficialCheckpointError(
@@ -600,6 +640,10 @@ def load_official(
     for k, v in mapped.items():
         ref = ours[k]
         ready[k] = v.to(ref.dtype) if v.is_floating_point() and v.dtype != ref.dtype else v
+    try:
+        check_finite_state(ready, pt, model)
+    except CheckpointError as exc:
+        raise OfficialCheckpointError(str(exc)) from None
     model.load_state_dict(ready, strict=True, assign=True)
     left = [n for n, t in [*model.named_parameters(), *model.named_buffers()] if t.is_meta]
     if left:  # pragma: no cover - every persistent tensor is in the state dict

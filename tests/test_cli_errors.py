@@ -156,3 +156,111 @@ def test_camgeo_subprocess_one_line(files: dict) -> None:
     assert_one_line(p.returncode, p.stderr, 1, "bad.json", ["info", "bad.json"])
     p = _run("camgeo", "--debug", "info", files["root"] / "missing.json")
     assert p.returncode == 1 and "Traceback" in p.stderr
+
+
+# ---------------------------------------------------------------------- dac
+@pytest.fixture(scope="module")
+def dac_files(files: dict, tmp_path_factory: pytest.TempPathFactory) -> dict:
+    torch = pytest.importorskip("torch")
+    import dac_models
+    from dac_models.checkpoint import save_model
+
+    d = tmp_path_factory.mktemp("dac_cli_errors")
+    torch.manual_seed(0)
+    model = dac_models.create_model("dac_tiny")
+    weights = save_model(model, d / "w" / "tiny.safetensors")
+    with torch.no_grad():
+        next(model.parameters()).fill_(float("nan"))
+    nan_weights = save_model(model, d / "nan" / "tiny.safetensors")
+    (d / "bad.yaml").write_text("base: tiny_cpu\ntrain: {steps: [1, 2\n")
+    (d / "not_a_mapping.yaml").write_text("- 1\n- 2\n")
+    return {**files, "weights": weights, "nan_weights": nan_weights, "bad_yaml": d / "bad.yaml",
+            "list_yaml": d / "not_a_mapping.yaml", "d": d}
+
+
+def dac_cases(f: dict) -> List[Tuple[List[object], int, str]]:
+    import torch
+
+    img, cam, w = f["img"], f["cam"], f["weights"]
+    pred = ["predict", img, "--camera", cam, "--weights", w]
+    out = f["d"] / "out"
+    train = ["train", "--config", "tiny_cpu"]
+    cases: List[Tuple[List[object], int, str]] = [
+        # usage errors: exit 2
+        ([], 2, "required"),
+        (["bogus"], 2, "invalid choice"),
+        (["predict"], 2, "required"),
+        ([*pred, "-o", out, "--png-scale", "-1"], 2, "--png-scale"),
+        ([*pred, "-o", out, "--png-scale", "nan"], 2, "--png-scale"),
+        ([*pred, "-o", out, "--pitch-deg", "inf"], 2, "--pitch-deg"),
+        ([*pred, "-o", out, "--device", "bogus"], 2, "--device 'bogus'"),
+        ([*pred, "-o", out, "--precision", "fp8"], 2, "--precision"),
+        (["demo", "--size", "huge"], 2, "--size"),
+        (["demo", "--device", "bogus", "-o", out], 2, "--device"),
+        (["demo", "--image", img, "--camera", cam, "--depth-scale", "nan", "-o", out], 2, "--depth-scale"),
+        (["demo", "--image", img, "--camera", cam, "--max-depth", "-3", "-o", out], 2, "--max-depth"),
+        (["models", "--bogus"], 2, "unrecognized"),
+        (["export"], 2, "checkpoint"),
+        (["export", w, "-o", f["d"] / "x.pt"], 2, ".safetensors"),
+        (["train"], 2, "--config"),
+        (["train", "--config", f["bad_yaml"], "--print-config"], 2, "not valid YAML"),
+        (["train", "--config", f["list_yaml"], "--print-config"], 2, "mapping"),
+        (["train", "--config", "no_such_preset"], 2, "unknown preset"),
+        ([*train, "--set", "nokey"], 2, "KEY=VALUE"),
+        ([*train, "--set", "optim.nope=1", "--print-config"], 2, "optim.nope"),
+        ([*train, "--steps", "0"], 2, "--steps"),
+        (["eval"], 2, "nothing to do"),
+        (["eval", "--bogus"], 2, "unrecognized"),
+        (["eval", "--reports", f["root"] / "missing.json"], 2, "missing.json"),  # eval: arguments naming no file
+        # errors while running: exit 1
+        (["predict", img, "--camera", f["root"] / "missing.json", "-o", out], 1, "missing.json"),
+        (["predict", img, "--camera", f["dir"], "-o", out], 1, "folder"),
+        (["predict", f["root"] / "missing.png", "--camera", cam, "--weights", w, "-o", out], 1, "missing.png"),
+        ([*pred, "-o", f["file"]], 1, "not a folder"),
+        ([*pred, "-o", f["file"] / "sub"], 1, "not a folder"),
+        (["predict", img, "--camera", cam, "--weights", f["d"] / "none.safetensors", "-o", out], 1, "none"),
+        (["predict", img, "--camera", cam, "--weights", f["nan_weights"], "-o", out], 1, "NaN"),
+        (["demo", "--random-init", "-o", f["file"]], 1, "not a folder"),
+        (["export", f["d"] / "missing_run"], 1, "missing_run"),
+        (["export", w, "-o", f["file"] / "x.safetensors"], 1, "not a folder"),
+        (["export", f["nan_weights"], "-o", f["d"] / "e" / "x.safetensors"], 1, "NaN"),
+        ([*train, "--out-dir", f["file"]], 1, "not a folder"),
+        ([*train, "--out-dir", f["file"] / "run"], 1, "not a folder"),
+    ]
+    if not torch.cuda.is_available():
+        cases += [
+            ([*pred, "-o", out, "--device", "cuda"], 1, "CUDA is not available"),
+            ([*train, "--set", "train.device=cuda", "--out-dir", f["d"] / "run"], 1, "CUDA is not available"),
+        ]
+    return cases
+
+
+def test_dac_every_subcommand_bad_arguments(dac_files: dict, capsys: pytest.CaptureFixture) -> None:
+    from dac_models.cli import build_parser, main
+
+    cases = dac_cases(dac_files)
+    commands = {c for argv, _, _ in cases for c in argv[:1] if isinstance(c, str)}
+    subparsers = next(a for a in build_parser()._actions if a.dest == "command")
+    assert set(subparsers.choices) <= commands, "every subcommand needs a bad-argument case"
+    for argv, want_rc, want in cases:
+        rc, err = call(main, argv, capsys)
+        assert_one_line(rc, err, want_rc, want, argv)
+    assert not (dac_files["d"] / "out").exists(), "nothing is written when the arguments are bad"
+
+
+def test_dac_debug_shows_the_traceback(dac_files: dict) -> None:
+    from dac_models.cli import CLIError, main
+
+    with pytest.raises(CLIError, match="missing.json"):
+        main(["--debug", "predict", str(dac_files["img"]), "--camera", str(dac_files["root"] / "missing.json"),
+              "-o", str(dac_files["d"] / "o")])
+    with pytest.raises(Exception, match="not valid YAML"):  # the UsageError, its cause chained
+        main(["--debug", "train", "--config", str(dac_files["bad_yaml"])])
+
+
+def test_dac_subprocess_one_line(dac_files: dict) -> None:
+    p = _run("dac_models.cli", "predict", dac_files["img"], "--camera", dac_files["cam"], "--weights",
+             dac_files["weights"], "-o", dac_files["d"] / "o", "--device", "bogus")
+    assert_one_line(p.returncode, p.stderr, 2, "--device", ["predict", "--device", "bogus"])
+    p = _run("dac_models.cli", "train", "--config", dac_files["bad_yaml"])
+    assert_one_line(p.returncode, p.stderr, 2, "not valid YAML", ["train", "bad.yaml"])

@@ -18,6 +18,8 @@ import argparse
 import sys
 from typing import Any, List, Optional, Sequence, Tuple, Union
 
+from camgeo._cliutil import ArgumentParser, run_command
+
 from ..metrics import MIN_DEPTH
 from .paper import PAPER_METRICS, evaluate_paper
 from .paper_input import PAPER_TEST_SETS
@@ -32,7 +34,7 @@ _PROTOCOLS = ("auto", "dac", "camgeo")
 
 
 def _build_parser() -> argparse.ArgumentParser:
-    ap = argparse.ArgumentParser(
+    ap = ArgumentParser(
         prog="dac eval",
         description="Evaluate a depth model on DAC's test sets (the paper's protocol or ours) and write a "
                     "paper-style table (Markdown, CSV, JSON).",
@@ -80,6 +82,7 @@ def _build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--formats", default="md,csv,json")
     ap.add_argument("--out", default="eval_results", help="output directory or file stem")
     ap.add_argument("--progress", action="store_true")
+    ap.add_argument("--debug", action="store_true", help="show the traceback of an error")
     return ap
 
 
@@ -199,6 +202,11 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     """
     ap = _build_parser()
     args = ap.parse_args(list(argv) if argv is not None else None)
+    # one line on stderr, never a traceback (unless --debug); exit 2 for what the arguments ask
+    return run_command("dac eval", _main, args, debug=args.debug, parser=ap)
+
+
+def _main(args: argparse.Namespace) -> int:
     try:
         datasets = _pairs(args.dataset, "--dataset")
         splits = dict(_pairs(args.split, "--split"))
@@ -218,6 +226,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         for f, p in written.items():
             print(f"wrote {f}: {p}")
     except (ValueError, TypeError, OSError) as exc:  # CheckpointError / ModelNotFoundError included
-        print(f"dac eval: error: {exc}", file=sys.stderr)
+        if args.debug:
+            raise
+        print(f"dac eval: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
     return 0
