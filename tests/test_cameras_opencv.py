@@ -171,11 +171,20 @@ def test_many_valid_pixels(rng: np.random.Generator) -> None:
     uv = np.stack([rng.uniform(-0.5, 1279.5, 5000), rng.uniform(-0.5, 959.5, 5000)], -1)
     _, ok = cam.unproject(uv)
     # this lens folds at r_max = 1.465 (distorted radius 0.855, smaller than the image
-    # corners): everything well inside that radius must be valid, the corners are not
-    g, _, _ = cam._radial(cam.r_max**2)
+    # corners): everything well inside that radius must be valid, the corners are not.
+    # The fold is found here from OpenCV's radial formula by dense sampling, not from the
+    # model's own r_max / _radial (which the assertions would otherwise just repeat).
+    k = FULL
+    r = np.linspace(0.0, 3.0, 300001)
+    s = r * r
+    f = r * (1 + s * (k["k1"] + s * (k["k2"] + s * k["k3"]))) / (1 + s * (k["k4"] + s * (k["k5"] + s * k["k6"])))
+    i = int(np.argmax(np.diff(f) <= 0))
+    r_fold, peak = r[i], f[i]
+    assert abs(r_fold - 1.465) < 1e-3 and abs(peak - 0.855) < 1e-3
+    assert abs(cam.r_max - r_fold) < 2e-5
     rho = np.hypot((uv[:, 0] - cam.cx) / cam.fx, (uv[:, 1] - cam.cy) / cam.fy)
-    assert ok[rho < 0.95 * cam.r_max * g].all()
-    assert not ok[rho > 1.05 * cam.r_max * g].any()
+    assert ok[rho < 0.95 * peak].all()
+    assert not ok[rho > 1.05 * peak].any()
     check_round_trip_pixels(cam, uv)
     check_round_trip_rays(cam, directions(rng, 3000, 60.0))
 

@@ -74,3 +74,32 @@ def test_sampler_partitions_the_global_batch():
             for mb in T.StepBatchSampler(2, 3, 8, accum=accum, rank=r, world=world):
                 ids += mb
         assert sorted(ids) == list(range(16, 24))
+
+
+_REDUCE = """
+import sys, torch, torch.distributed as dist
+from dac_models.distributed import all_reduce_mean
+rank, init, out = int(sys.argv[1]), sys.argv[2], sys.argv[3]
+dist.init_process_group("gloo", init_method=init, rank=rank, world_size=2)
+v = torch.tensor([rank + 1.0, 10.0 * (rank + 1)])
+torch.save({"mean": all_reduce_mean(v), "input_after": v}, f"{out}.{rank}")
+dist.destroy_process_group()
+"""
+
+
+def test_all_reduce_mean_is_the_mean_over_two_ranks(tmp_path):
+    """Two gloo ranks holding [1, 10] and [2, 20] both get [1.5, 15] (not the sum), inputs untouched."""
+    from dac_models.distributed import all_reduce_mean
+
+    v = torch.tensor([3.0])
+    assert all_reduce_mean(v) is v  # not distributed: the value itself
+    out, init = tmp_path / "r", f"file://{tmp_path / 'store'}"
+    env = {**os.environ, "OMP_NUM_THREADS": "1"}
+    procs = [subprocess.Popen([sys.executable, "-c", _REDUCE, str(r), init, str(out)], env=env,
+                              stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True) for r in (0, 1)]
+    logs = [p.communicate(timeout=240)[0] for p in procs]
+    assert all(p.returncode == 0 for p in procs), logs
+    for rank in (0, 1):
+        got = torch.load(f"{out}.{rank}", weights_only=True)
+        torch.testing.assert_close(got["mean"], torch.tensor([1.5, 15.0]))
+        torch.testing.assert_close(got["input_after"], torch.tensor([rank + 1.0, 10.0 * (rank + 1)]))

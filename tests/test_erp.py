@@ -215,8 +215,10 @@ def test_patch_for_camera_geometry():
     assert uv[..., 1].min() < 2 or uv[..., 1].max() > p.height - 3
     # level camera: width ~ horizontal FoV at 1400 / pi px per radian (cx is off-centre)
     p0 = patch_for_camera(NYU, 1400)
-    fov = NYU.fov()
-    lo = fov.horizontal * 1400 / math.pi
+    # the pinhole's horizontal FoV in closed form (not NYU.fov(), the library's own estimate)
+    hfov = math.atan((NYU.cx + 0.5) / NYU.fx) + math.atan((NYU.width - 0.5 - NYU.cx) / NYU.fx)
+    assert NYU.fov().horizontal == pytest.approx(hfov, abs=1e-3)
+    lo = hfov * 1400 / math.pi
     assert lo <= p0.width <= lo + 2 * 6.1 / 518.9 * 1400 / math.pi + 2
     # a camera seeing the zenith gets all longitudes and the pole row
     p2 = patch_for_camera(KB200, 200, pitch=D(60))

@@ -44,6 +44,35 @@ def test_exr_round_trip(tmp_path, compression):
     np.testing.assert_array_equal(read_exr(tmp_path / "d.exr"), a)
 
 
+def test_exr_rle_runs_from_the_spec():
+    """OpenEXR RLE: a count byte c >= 0 repeats the next byte c + 1 times, c < 0 copies -c bytes."""
+    from dac_models.data.exr import _exr_rle_decode
+
+    p = Path("x.exr")
+    assert _exr_rle_decode(bytes([2, 0x41]), p) == b"AAA"
+    assert _exr_rle_decode(bytes([0, 0x42]), p) == b"B"
+    assert _exr_rle_decode(bytes([127, 7]), p) == bytes([7]) * 128  # the longest run
+    assert _exr_rle_decode(bytes([0xFD, 1, 2, 3, 1, 9]), p) == bytes([1, 2, 3, 9, 9])  # -3: 3 literals
+    with pytest.raises(Exception, match="truncated"):
+        _exr_rle_decode(bytes([5]), p)
+
+
+def test_exr_rle_file_with_long_runs(tmp_path):
+    """An RLE file full of runs (constant rows, plateaus): every run length must decode exactly."""
+    OpenEXR = pytest.importorskip("OpenEXR")
+    h, w = 23, 301
+    a = np.zeros((h, w), np.float32)
+    a[1] = 3.5  # one long run per byte plane
+    a[2, :150] = 1.0
+    a[2, 150:] = 2.0
+    a[3] = np.repeat(np.arange(w // 7 + 1, dtype=np.float32), 7)[:w]  # short plateaus
+    a[4:] = np.random.default_rng(3).uniform(0, 9, (h - 4, w)).astype(np.float32)
+    a[5, 10:200] = 4.0  # a run inside noise
+    OpenEXR.File({"compression": OpenEXR.RLE_COMPRESSION, "type": OpenEXR.scanlineimage}, {"Z": a}).write(
+        str(tmp_path / "rle.exr"))
+    np.testing.assert_array_equal(read_exr(tmp_path / "rle.exr"), a)
+
+
 def test_exr_against_openexr(tmp_path):
     OpenEXR = pytest.importorskip("OpenEXR")
     a = np.random.default_rng(2).uniform(0, 9, (19, 33)).astype(np.float32)

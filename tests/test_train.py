@@ -143,24 +143,80 @@ def test_killed_run_resumes_to_the_same_weights(tmp_path):
     assert abs(float(rows[-1]["loss"]) - float(full_rows[-1]["loss"])) < 1e-5
 
 
+def test_resume_restores_the_ema_and_the_torch_rng(tmp_path):
+    """A killed run resumed from its step-2 checkpoint ends with the same EMA weights as an
+    uninterrupted run, and continues the same torch RNG stream."""
+    ema = {"train.ema": {"enabled": True, "decay": 0.75, "every": 1, "eval": False}}
+    draws = {}
+
+    def draw(name):
+        def cb(trainer, step, logs):
+            if step == 2:  # right after the step-2 checkpoint: the state a resume restores
+                draws[name] = torch.rand(4)
+        return cb
+
+    T.train(tiny(tmp_path, "full", **ema), callbacks=[draw("full")])
+
+    def kill(trainer, step, logs):
+        if step == 3:
+            raise KeyboardInterrupt
+
+    cfg = tiny(tmp_path, "killed", **ema)
+    with pytest.raises(KeyboardInterrupt):
+        T.train(cfg, callbacks=[kill])
+    tr = T.Trainer(cfg)
+    tr.load_checkpoint(T.latest_checkpoint(tmp_path / "killed"))
+    # the RNG is where the uninterrupted run had it when it wrote that checkpoint
+    torch.testing.assert_close(torch.rand(4), draws["full"], rtol=0, atol=0)
+    res = T.train(cfg)
+    assert res["step"] == 4
+    a = T.load_checkpoint_weights(T.latest_checkpoint(tmp_path / "full"), ema=True)
+    b = T.load_checkpoint_weights(T.latest_checkpoint(tmp_path / "killed"), ema=True)
+    for k in a:
+        torch.testing.assert_close(a[k], b[k], rtol=0, atol=1e-6, msg=k)
+
+
+def test_training_does_not_draw_from_the_torch_rng(tmp_path):
+    """Why resuming the torch RNG cannot change the weights today: the data order and the
+    augmentations are functions of (seed, step) and the tiny model has no dropout, so a run
+    whose global torch RNG is scrambled after every step ends bit-identical.  (The RNG is still
+    restored, see test_resume_restores_the_ema_and_the_torch_rng, for models that use it.)"""
+    T.train(tiny(tmp_path, "plain", **{"log.val_every": 0}))
+
+    def scramble(trainer, step, logs):
+        torch.manual_seed(1000 + step)
+
+    T.train(tiny(tmp_path, "scrambled", **{"log.val_every": 0}), callbacks=[scramble])
+    a, b = weights(tmp_path / "plain"), weights(tmp_path / "scrambled")
+    for k in a:
+        torch.testing.assert_close(a[k], b[k], rtol=0, atol=0, msg=k)
+
+
 def test_ema_bf16_and_accumulation(tmp_path):
     seen = []
 
     def grab(trainer, step, logs):
         seen.append({k: v.detach().clone() for k, v in trainer.raw_model.named_parameters()})
 
-    cfg = tiny(tmp_path, "ema", **{"train.ema": {"enabled": True, "decay": 0.5, "every": 1, "eval": True},
+    d = 0.75  # not 0.5, where decay and 1 - decay coincide
+    cfg = tiny(tmp_path, "ema", **{"train.ema": {"enabled": True, "decay": d, "every": 1, "eval": True},
                                    "train.steps": 2, "train.precision": "bf16", "train.accum_steps": 2,
                                    "log.val_every": 0})
     tr = T.Trainer(cfg, callbacks=[grab])
     init = {k: v.detach().clone() for k, v in tr.raw_model.named_parameters()}
+    init_buffers = {k: v.detach().clone() for k, v in tr.raw_model.named_buffers()}
     tr.fit()
     ema = dict(tr.ema.model.named_parameters())
     for k, p0 in init.items():
-        expect = 0.5 * (0.5 * p0 + 0.5 * seen[0][k]) + 0.5 * seen[1][k]
+        expect = d * (d * p0 + (1 - d) * seen[0][k]) + (1 - d) * seen[1][k]
         torch.testing.assert_close(ema[k], expect, rtol=1e-6, atol=1e-7)
         assert torch.isfinite(seen[1][k]).all()
     assert any(not torch.equal(init[k], seen[1][k]) for k in init)
+    # buffers (BatchNorm running statistics) are copied, not averaged and not left at their start
+    stats = [k for k in init_buffers if k.endswith("running_mean")]
+    assert stats and all(not torch.equal(init_buffers[k], dict(tr.raw_model.named_buffers())[k]) for k in stats)
+    for k, b in tr.raw_model.named_buffers():
+        torch.testing.assert_close(dict(tr.ema.model.named_buffers())[k], b, rtol=0, atol=0, msg=k)
     assert (T.latest_checkpoint(tmp_path / "ema") / "ema.safetensors").is_file()
     with pytest.raises(ValueError, match="fp16"):
         T.Trainer(tiny(tmp_path, "f16", **{"train.precision": "fp16", "train.device": "cpu"}))
