@@ -35,11 +35,12 @@ def call(main: Callable[[List[str]], int], argv: Sequence[str], capsys: pytest.C
 
 
 def assert_one_line(rc: int, err: str, want_rc: int, want: str, argv: Sequence[str]) -> None:
+    """Exactly one non-empty stderr line holding ``want`` (or one of its ``|``-separated parts)."""
     lines = err.strip("\n").split("\n")
     assert rc == want_rc, f"{list(map(str, argv))}: exit {rc}, wanted {want_rc}; stderr: {err!r}"
     assert "Traceback" not in err, f"{argv}: traceback on stderr: {err}"
     assert len(lines) == 1 and lines[0], f"{list(map(str, argv))}: stderr is not one line: {err!r}"
-    assert want.lower() in err.lower(), f"{list(map(str, argv))}: {want!r} not in {err!r}"
+    assert any(w.lower() in err.lower() for w in want.split("|")), f"{list(map(str, argv))}: {want!r} not in {err!r}"
 
 
 # ------------------------------------------------------------------- camgeo
@@ -200,6 +201,7 @@ def dac_cases(f: dict) -> List[Tuple[List[object], int, str]]:
         (["demo", "--image", img, "--camera", cam, "--depth-scale", "nan", "-o", out], 2, "--depth-scale"),
         (["demo", "--image", img, "--camera", cam, "--max-depth", "-3", "-o", out], 2, "--max-depth"),
         (["models", "--bogus"], 2, "unrecognized"),
+        (["download"], 2, "NAME"),
         (["export"], 2, "checkpoint"),
         (["export", w, "-o", f["d"] / "x.pt"], 2, ".safetensors"),
         (["train"], 2, "--config"),
@@ -221,6 +223,8 @@ def dac_cases(f: dict) -> List[Tuple[List[object], int, str]]:
         (["predict", img, "--camera", cam, "--weights", f["d"] / "none.safetensors", "-o", out], 1, "none"),
         (["predict", img, "--camera", cam, "--weights", f["nan_weights"], "-o", out], 1, "NaN"),
         (["demo", "--random-init", "-o", f["file"]], 1, "not a folder"),
+        # refused before any network access (the test environment may set HF_HUB_OFFLINE)
+        (["download", "no_such_model"], 1, "no_such_model|HF_HUB_OFFLINE"),
         (["export", f["d"] / "missing_run"], 1, "missing_run"),
         (["export", w, "-o", f["file"] / "x.safetensors"], 1, "not a folder"),
         (["export", f["nan_weights"], "-o", f["d"] / "e" / "x.safetensors"], 1, "NaN"),
