@@ -98,7 +98,7 @@ def test_prediction_is_metric_and_finite(default: dac_models.DepthAnyCamera) -> 
     r = np.asarray(pred.range)[np.asarray(pred.valid)]
     assert r.size > 0.9 * cam.width * cam.height
     assert np.isfinite(r).all() and (r > 0).all()
-    # indoor rooms of a few metres: the median prediction is within a factor 1.75 of the truth
-    # (dac_small_synthetic gave 0.67 here; a 3x metric-scale error fails in both directions)
+    # indoor rooms of a few metres: the median prediction is within a factor 1.5 of the truth
+    # (dac_r18_synthetic gives 0.85 here; a 2x or 3x metric-scale error fails either way)
     gt = np.asarray(sample.depth)[np.asarray(sample.valid)]
-    assert 1 / 1.75 < np.median(r) / np.median(gt) < 1.75
+    assert 1 / 1.5 < np.median(r) / np.median(gt) < 1.5
