@@ -31,7 +31,7 @@ from typing import Any, Tuple
 import numpy as np
 
 from ._cache import LRUCache
-from .backend import is_torch
+from .backend import is_torch, real_scalar
 from .cameras.base import CameraModel
 
 __all__ = [
@@ -201,15 +201,8 @@ def points_from_depth(
 
 
 def _positive(value: Any, name: str) -> float:
-    if is_torch(value):
-        value = value.item()
-    if isinstance(value, bool):
-        raise TypeError(f"{name} must be a positive number, got {value!r}")
-    try:
-        v = float(value)
-    except (TypeError, ValueError) as exc:
-        raise TypeError(f"{name} must be a positive number, got {value!r}") from exc
-    if not (math.isfinite(v) and v > 0):
+    v = real_scalar(value, name, "a positive number")
+    if not v > 0:
         raise ValueError(f"{name} must be finite and > 0, got {value!r}")
     return v
 

@@ -18,13 +18,7 @@ from dac_models.registry import get_registry  # noqa: E402
 SIZES = [(45, 63), (64, 90)]  # non-square, not multiples of 14/32
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    """Tiny tensors: one intra-op thread is fastest (and avoids oversubscribed CI cores)."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")  # tiny networks: one Torch thread
 
 
 def _check_features(bb, x):

@@ -27,13 +27,7 @@ SIZES_BATCHES = [((45, 63), 2), ((64, 90), 1)]  # two non-square sizes, two batc
 _BACKBONE_CACHE: dict = {}
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    """Tiny tensors: one intra-op thread is fastest (and avoids oversubscribed CI cores)."""
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")  # tiny networks: one Torch thread
 
 
 def _tiny_backbone(name):

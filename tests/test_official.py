@@ -38,12 +38,7 @@ FIXTURES = pathlib.Path(__file__).parent / "fixtures" / "official_keys"
 NAMES = ["dac_resnet101.indoor", "dac_swinl.indoor", "dac_resnet101.outdoor", "dac_swinl.outdoor"]
 
 
-@pytest.fixture(autouse=True, scope="module")
-def _one_thread():
-    n = torch.get_num_threads()
-    torch.set_num_threads(1)
-    yield
-    torch.set_num_threads(n)
+pytestmark = pytest.mark.usefixtures("one_torch_thread")  # tiny networks: one Torch thread
 
 
 def _fixture(name):

@@ -44,6 +44,16 @@ __all__ = [
 DEPTH_KINDS = ("range", "z")
 
 
+def _check_plane(name: str, a: Any, dtype: Any, what: str, shape: Tuple[int, int]) -> None:
+    """``Sample.<name>`` is a NumPy array of ``dtype`` and the image's ``(H, W)``."""
+    if not isinstance(a, np.ndarray):
+        raise TypeError(f"Sample.{name} must be a NumPy array, got {type(a).__name__}")
+    if a.dtype != dtype:
+        raise TypeError(f"Sample.{name} must be {what}, got dtype {a.dtype}")
+    if a.shape != shape:
+        raise ValueError(f"Sample.{name} must have shape {shape} like the image, got {a.shape}")
+
+
 @dataclasses.dataclass(frozen=True, eq=False)
 class Sample:
     """One RGB-D view in any camera.
@@ -89,20 +99,9 @@ class Sample:
         if img.dtype not in (np.uint8, np.float32):
             raise TypeError(f"Sample.image must be uint8 or float32, got dtype {img.dtype}")
         h, w = img.shape[:2]
-        d = self.depth
-        if not isinstance(d, np.ndarray):
-            raise TypeError(f"Sample.depth must be a NumPy array, got {type(d).__name__}")
-        if d.dtype != np.float32:
-            raise TypeError(f"Sample.depth must be float32 metres, got dtype {d.dtype}")
-        if d.shape != (h, w):
-            raise ValueError(f"Sample.depth must have shape {(h, w)} like the image, got {d.shape}")
-        v = self.valid
-        if not isinstance(v, np.ndarray):
-            raise TypeError(f"Sample.valid must be a NumPy array, got {type(v).__name__}")
-        if v.dtype != np.bool_:
-            raise TypeError(f"Sample.valid must be a bool array, got dtype {v.dtype}")
-        if v.shape != (h, w):
-            raise ValueError(f"Sample.valid must have shape {(h, w)} like the image, got {v.shape}")
+        d, v = self.depth, self.valid
+        _check_plane("depth", d, np.float32, "float32 metres", (h, w))
+        _check_plane("valid", v, np.bool_, "a bool array", (h, w))
         if self.depth_kind not in DEPTH_KINDS:
             raise ValueError(f"Sample.depth_kind must be one of {DEPTH_KINDS}, got {self.depth_kind!r}")
         if not isinstance(self.camera, CameraModel):
