@@ -73,6 +73,44 @@ def _cstr(data: bytes, pos: int, path: Path) -> Tuple[str, int]:
     return data[pos:end].decode("latin-1"), end + 1
 
 
+def _exr_header(data: bytes, p: Path) -> Tuple[Dict[str, Tuple[str, bytes]], int]:
+    """The header attributes ``{name: (type, bytes)}`` and the offset just after the header."""
+    pos = 8
+    header: Dict[str, Tuple[str, bytes]] = {}
+    while True:
+        if pos >= len(data):
+            raise DatasetFormatError(f"EXR file {str(p)!r}: truncated header")
+        if data[pos] == 0:
+            pos += 1
+            break
+        name, pos = _cstr(data, pos, p)
+        typ, pos = _cstr(data, pos, p)
+        size = struct.unpack_from("<i", data, pos)[0]
+        pos += 4
+        header[name] = (typ, data[pos : pos + size])
+        pos += size
+    for key in ("channels", "compression", "dataWindow"):
+        if key not in header:
+            raise DatasetFormatError(f"EXR file {str(p)!r}: header has no {key!r} attribute")
+    return header, pos
+
+
+def _exr_channels(chl: bytes, p: Path) -> List[Tuple[str, int]]:
+    """``[(name, pixel type)]`` of the ``channels`` attribute (full-resolution channels only)."""
+    channels: List[Tuple[str, int]] = []
+    cpos = 0
+    while cpos < len(chl) and chl[cpos] != 0:
+        cname, cpos = _cstr(chl, cpos, p)
+        ptype, _lin, xs, ys = struct.unpack_from("<iB3xii", chl, cpos)
+        cpos += 16
+        if ptype not in _EXR_TYPES or xs != 1 or ys != 1:
+            raise DatasetFormatError(f"EXR file {str(p)!r}: channel {cname!r} has an unsupported type/sampling")
+        channels.append((cname, ptype))
+    if not channels:
+        raise DatasetFormatError(f"EXR file {str(p)!r} has no channel")
+    return channels
+
+
 def read_exr(path: Any, channel: Optional[str] = None) -> np.ndarray:
     """One channel of a scanline OpenEXR file as ``(H, W)`` float32.
 
@@ -95,35 +133,8 @@ def read_exr(path: Any, channel: Optional[str] = None) -> np.ndarray:
     version = struct.unpack_from("<i", data, 4)[0]
     if version & 0x200 or version & 0x800 or version & 0x1000:
         raise DatasetFormatError(f"EXR file {str(p)!r}: tiled, deep or multi-part files are not supported")
-    pos = 8
-    header: Dict[str, Tuple[str, bytes]] = {}
-    while True:
-        if pos >= len(data):
-            raise DatasetFormatError(f"EXR file {str(p)!r}: truncated header")
-        if data[pos] == 0:
-            pos += 1
-            break
-        name, pos = _cstr(data, pos, p)
-        typ, pos = _cstr(data, pos, p)
-        size = struct.unpack_from("<i", data, pos)[0]
-        pos += 4
-        header[name] = (typ, data[pos : pos + size])
-        pos += size
-    for key in ("channels", "compression", "dataWindow"):
-        if key not in header:
-            raise DatasetFormatError(f"EXR file {str(p)!r}: header has no {key!r} attribute")
-    chl = header["channels"][1]
-    channels: List[Tuple[str, int]] = []
-    cpos = 0
-    while cpos < len(chl) and chl[cpos] != 0:
-        cname, cpos = _cstr(chl, cpos, p)
-        ptype, _lin, xs, ys = struct.unpack_from("<iB3xii", chl, cpos)
-        cpos += 16
-        if ptype not in _EXR_TYPES or xs != 1 or ys != 1:
-            raise DatasetFormatError(f"EXR file {str(p)!r}: channel {cname!r} has an unsupported type/sampling")
-        channels.append((cname, ptype))
-    if not channels:
-        raise DatasetFormatError(f"EXR file {str(p)!r} has no channel")
+    header, pos = _exr_header(data, p)
+    channels = _exr_channels(header["channels"][1], p)
     comp = header["compression"][1][0]
     if comp not in _EXR_LINES:
         raise DatasetFormatError(
