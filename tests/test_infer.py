@@ -133,23 +133,63 @@ def test_z_points_and_rays(preds, name):
         assert np.any(p.valid & ~p.z_valid)
 
 
+def _valid_bilinear_reference(erp, support, uv, ok, quantum=None):
+    """camgeo's valid-bilinear rule in float64: the bilinear average over the neighbours in ``support``.
+
+    ``quantum=1/32`` first clamps the coordinates to the outer pixel centres and rounds them to
+    1/32 pixel -- what ``cv2.remap`` does with fixed-point maps (it is the same average: the
+    clamped part of the edge pixel has no valid neighbour beyond it).
+    """
+    h, w = erp.shape
+    u, v = uv[..., 0].astype(np.float64), uv[..., 1].astype(np.float64)
+    if quantum is not None:
+        u = np.round(np.clip(u, 0, w - 1) / quantum) * quantum
+        v = np.round(np.clip(v, 0, h - 1) / quantum) * quantum
+    x0, y0 = np.floor(u).astype(int), np.floor(v).astype(int)
+    ax, ay = u - x0, v - y0
+    num = np.zeros(u.shape)
+    den = np.zeros(u.shape)
+    for dy, wy in ((0, 1 - ay), (1, ay)):
+        for dx, wx in ((0, 1 - ax), (1, ax)):
+            xi, yi = x0 + dx, y0 + dy
+            inside = (xi >= 0) & (xi < w) & (yi >= 0) & (yi < h)
+            xc, yc = np.clip(xi, 0, w - 1), np.clip(yi, 0, h - 1)
+            good = ok & inside & support[yc, xc]
+            num += np.where(good, wx * wy * erp[yc, xc], 0.0)
+            den += np.where(good, wx * wy, 0.0)
+    return num / np.where(den > 0, den, 1.0)
+
+
 @pytest.mark.parametrize("name,pitch,roll", [("pinhole", 0.25, -0.1), ("kb200", 0.0, 0.0), ("mei", -0.2, 0.05),
                                              ("erp", 0.1, 0.0)])
-def test_erp_output_maps_back_to_the_image(dac, views, name, pitch, roll):
+def test_erp_output_maps_back_to_the_image(net, dac, views, name, pitch, roll):
     cam = CAMS[name]
     p = dac.predict(views[name].image, cam, pitch=pitch, roll=roll)
     assert (p.pitch, p.roll) == (pitch, roll)
-    # the same warp in Torch (the predictor's own path) reproduces pred.range exactly
+    # validity: camgeo's own warp of the prediction (Torch) gives the same mask
     back, ok = camgeo.erp_depth_to_image(torch.from_numpy(p.erp_range), p.patch, cam, pitch, roll,
                                          mode="valid_bilinear", mask=torch.from_numpy(p.erp_support))
     assert np.array_equal(ok.numpy(), p.valid)
-    np.testing.assert_array_equal(back.numpy()[p.valid], p.range[p.valid])
+    # values: the CPU path is cv2.remap, i.e. the valid-bilinear rule at 1/32-pixel positions
+    R = camgeo.rotation_from_pitch_roll(pitch, roll)
+    uv, map_ok = camgeo.sampling_map(p.patch, cam, R=R.T, dtype=np.float32)
+    q = _valid_bilinear_reference(p.erp_range, p.erp_support, uv, map_ok, quantum=1 / 32)
+    np.testing.assert_allclose(p.range[p.valid], q[p.valid], rtol=2e-6)
+    # the grid_sample path has exact weights: it matches camgeo's Torch warp and the float64 rule
+    t = DepthAnyCamera(net, device="cpu", sampler="torch", precision=dac.precision).predict(
+        views[name].image, cam, pitch=pitch, roll=roll)
+    assert np.array_equal(t.valid, p.valid)
+    back, _ = camgeo.erp_depth_to_image(torch.from_numpy(t.erp_range), t.patch, cam, pitch, roll,
+                                        mode="valid_bilinear", mask=torch.from_numpy(t.erp_support))
+    np.testing.assert_allclose(t.range[t.valid], back.numpy()[t.valid], rtol=2e-6)
+    exact = _valid_bilinear_reference(t.erp_range, t.erp_support, uv, map_ok)
+    np.testing.assert_allclose(t.range[t.valid], exact[t.valid], rtol=2e-6)
     # and NumPy (float64 maps) agrees to float32 precision where both are valid
-    back_np, ok_np = camgeo.erp_depth_to_image(p.erp_range.astype(np.float64), p.patch, cam, pitch, roll,
-                                               mode="valid_bilinear", mask=p.erp_support)
-    both = ok_np & p.valid
-    assert both.sum() >= 0.99 * p.valid.sum()
-    np.testing.assert_allclose(back_np[both], p.range[both], rtol=1e-4)
+    back_np, ok_np = camgeo.erp_depth_to_image(t.erp_range.astype(np.float64), t.patch, cam, pitch, roll,
+                                               mode="valid_bilinear", mask=t.erp_support)
+    both = ok_np & t.valid
+    assert both.sum() >= 0.99 * t.valid.sum()
+    np.testing.assert_allclose(back_np[both], t.range[both], rtol=1e-4)
     # erp_valid is where the image lands in the patch; the support adds one pixel around it
     _, fwd_ok = camgeo.image_to_erp(np.ones((cam.height, cam.width), np.float32), cam, p.patch, pitch, roll)
     assert np.array_equal(fwd_ok, p.erp_valid)
@@ -248,7 +288,7 @@ def test_batch_equals_single(dac, views):
 
 def test_bf16_autocast_close_to_fp32(net, views):
     cam, img = CAMS["pinhole"], views["pinhole"].image
-    a = DepthAnyCamera(net, device="cpu").predict(img, cam)
+    a = DepthAnyCamera(net, device="cpu", precision="fp32").predict(img, cam)
     b = DepthAnyCamera(net, device="cpu", precision="bf16").predict(img, cam)
     assert b.range.dtype == np.float32 and np.array_equal(a.valid, b.valid)
     rel = np.abs(b.range[a.valid] - a.range[a.valid]) / a.range[a.valid]

@@ -30,8 +30,15 @@ Checkpoints: a directory holding ``model.safetensors`` (or ``ema.safetensors``) 
 sibling ``NAME.json`` (or ``config.json``); reading, writing and validating them is
 :mod:`dac_models.checkpoint` (its names are re-exported here).
 
+Plans: everything geometric about one camera, pitch, roll and mask -- both sampling maps, the
+masks, rays and range -> z factors -- is an :class:`InferencePlan`, built once and kept in a
+bounded LRU cache (:class:`PlanCache`, ``DepthAnyCamera(..., plan_cache_size=4)``); a warm
+prediction costs the network plus a few remaps.  Video and frame sequences:
+:meth:`DepthAnyCamera.predict_video` (:mod:`.video`).
+
 Layout: :mod:`.predictor` (:class:`DepthAnyCamera`, :class:`DepthPrediction`),
-:mod:`.plan` (:func:`forward_ratio`, :class:`InferencePlan`), :mod:`.images` (image and camera inputs).
+:mod:`.plan` (:func:`forward_ratio`, :class:`InferencePlan`, :class:`PlanCache`), :mod:`.images`
+(image and camera inputs), :mod:`.video` (frame sources and :func:`~.video.predict_video`).
 """
 
 from __future__ import annotations
@@ -49,13 +56,15 @@ from ..checkpoint import (
     training_command,
 )
 from .images import load_image
-from .plan import InferencePlan, forward_ratio
-from .predictor import DepthAnyCamera, DepthPrediction
+from .plan import InferencePlan, PlanCache, forward_ratio
+from .predictor import DepthAnyCamera, DepthPrediction, default_precision
 
 __all__ = [
     "DepthAnyCamera",
     "DepthPrediction",
     "InferencePlan",
+    "PlanCache",
+    "default_precision",
     "CheckpointError",
     "DefaultWeightsMissingError",
     "DEFAULT_MODEL_NAME",

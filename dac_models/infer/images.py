@@ -12,7 +12,7 @@ from typing import Any, Mapping, Union
 
 import numpy as np
 
-__all__ = ["load_image", "image_tensor", "as_camera"]
+__all__ = ["load_image", "image_array", "image_tensor", "as_camera"]
 
 PathLike = Union[str, "os.PathLike[str]"]
 
@@ -33,32 +33,16 @@ def load_image(path: PathLike) -> np.ndarray:
     return read_rgb(p)
 
 
-def image_tensor(image: Any, camera: Any, index: str = "") -> Any:
-    """Image (path, HW/HWC NumPy, CHW Torch) -> float32 (3, H, W) tensor in [0, 1] (CPU)."""
+def image_array(image: Any, camera: Any, index: str = "") -> np.ndarray:
+    """Image (path, HW/HWC NumPy, CHW Torch) -> float32 ``(H, W, 3)`` NumPy array in [0, 1].
+
+    uint8 and uint16 are divided by 255 / 65535; floats must lie in ``[0, 1]``; errors name the item.
+    """
     torch = _torch()
     where = f" (item {index})" if index else ""
     if isinstance(image, (str, os.PathLike)):
         image = load_image(image)
-    if isinstance(image, np.ndarray):
-        a = image
-        if a.ndim == 2:
-            a = a[..., None]
-        if a.ndim != 3 or a.shape[2] not in (1, 3, 4):
-            raise ValueError(f"image{where} must be HW or HWC with 1, 3 or 4 channels, got shape {image.shape}")
-        h, w = a.shape[:2]
-        if a.shape[2] == 4:
-            a = a[..., :3]
-        if a.dtype == np.uint8:
-            f = a.astype(np.float32) / 255.0
-        elif a.dtype == np.uint16:
-            f = a.astype(np.float32) / 65535.0
-        elif a.dtype in (np.float32, np.float64, np.float16):
-            f = a.astype(np.float32)
-            _check_unit_range(f, where)
-        else:
-            raise TypeError(f"image{where} dtype must be uint8, uint16 or float in [0, 1], got {a.dtype}")
-        t = torch.from_numpy(np.ascontiguousarray(f.transpose(2, 0, 1)))
-    elif isinstance(image, torch.Tensor):
+    if isinstance(image, torch.Tensor):
         t = image.detach()
         if t.ndim == 4 and t.shape[0] == 1:
             t = t[0]
@@ -66,26 +50,47 @@ def image_tensor(image: Any, camera: Any, index: str = "") -> Any:
             t = t[None]
         if t.ndim != 3 or t.shape[0] not in (1, 3, 4):
             raise ValueError(f"image tensor{where} must be CHW with 1, 3 or 4 channels, got {tuple(image.shape)}")
-        h, w = int(t.shape[1]), int(t.shape[2])
-        t = t[:3]
-        if t.dtype == torch.uint8:
-            t = t.float() / 255.0
-        elif t.is_floating_point():
-            t = t.float()
-            _check_unit_range(t.cpu().numpy(), where)
-        else:
+        if not (t.dtype == torch.uint8 or t.is_floating_point()):
             raise TypeError(f"image tensor{where} dtype must be uint8 or float in [0, 1], got {t.dtype}")
-        t = t.cpu()
+        a = t[:3].cpu().permute(1, 2, 0).numpy()
+        if a.dtype not in (np.uint8, np.float32, np.float64, np.float16):
+            a = a.astype(np.float32)  # bfloat16 and friends
+    elif isinstance(image, np.ndarray):
+        a = image
+        if a.ndim == 2:
+            a = a[..., None]
+        if a.ndim != 3 or a.shape[2] not in (1, 3, 4):
+            raise ValueError(f"image{where} must be HW or HWC with 1, 3 or 4 channels, got shape {image.shape}")
+        a = a[..., :3]
     else:
         raise TypeError(f"image{where} must be a file path, a NumPy array or a Torch tensor, got {type(image).__name__}")
-    if t.shape[0] == 1:
-        t = t.expand(3, -1, -1)
+    h, w = a.shape[:2]
     if (w, h) != (camera.width, camera.height):
         raise ValueError(
             f"image{where} is {w}x{h} (WxH) but the camera is {camera.width}x{camera.height}; the camera must "
             "describe this image (after resizing an image use camera.scaled(...))"
         )
-    return t.contiguous()
+    if a.dtype == np.uint8:
+        f = np.divide(a, np.float32(255.0), dtype=np.float32)
+    elif a.dtype == np.uint16:
+        f = np.divide(a, np.float32(65535.0), dtype=np.float32)
+    elif a.dtype in (np.float32, np.float64, np.float16):
+        f = a.astype(np.float32)
+        _check_unit_range(f, where)
+    else:
+        raise TypeError(f"image{where} dtype must be uint8, uint16 or float in [0, 1], got {a.dtype}")
+    if f.shape[2] == 1:
+        f = np.repeat(f, 3, axis=2)
+    return np.ascontiguousarray(f)
+
+
+def image_tensor(image: Any, camera: Any, index: str = "") -> Any:
+    """Image (path, HW/HWC NumPy, CHW Torch) -> float32 ``(3, H, W)`` tensor in [0, 1] (CPU).
+
+    The same values as :func:`image_array`, in CHW layout.
+    """
+    torch = _torch()
+    return torch.from_numpy(image_array(image, camera, index).transpose(2, 0, 1).copy())
 
 
 def _check_unit_range(a: np.ndarray, where: str) -> None:

@@ -3,21 +3,21 @@
 from __future__ import annotations
 
 import dataclasses
+import functools
 import math
 import os
 import warnings
-from collections import OrderedDict
-from typing import Any, Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import Any, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
 from ..checkpoint import PathLike
-from .images import as_camera, image_tensor
-from .plan import InferencePlan, forward_ratio
+from .images import as_camera, image_array
+from .plan import InferencePlan, PlanCache, forward_ratio, mask_digest, resolve_sampler
 
 __all__ = ["DepthAnyCamera", "DepthPrediction"]
 
-_PRECISIONS = ("fp32", "bf16", "fp16")
+_PRECISIONS = ("auto", "fp32", "bf16", "fp16")
 _RESAMPLE = {"bilinear": "valid_bilinear", "nearest": "nearest"}
 
 
@@ -40,7 +40,6 @@ class DepthPrediction:
             any) and maps onto the predicted part of the patch.
         z_valid: ``valid & (ray_z > 0)`` (z is undefined for rays at or beyond 90 degrees).
         rays: ``(H, W, 3)`` unit rays of the camera (camera frame, zeros where invalid).
-        points: ``(H, W, 3)`` 3-D points ``rays * range`` in the camera frame.
         erp_range: ``(h, w)`` metric range in the patch (the scaled network output on
             ``erp_support``, 0 elsewhere).
         erp_valid: ``(h, w)`` bool: patch pixels that show image content.
@@ -55,6 +54,11 @@ class DepthPrediction:
         canonical_hw: size of the covering patch at the canonical ERP height.
         resample: ``"bilinear"`` or ``"nearest"``: the back-mapping mode
             (:func:`camgeo.erp_depth_to_image` with ``mode="valid_bilinear"`` / ``"nearest"``).
+        frame: the :class:`~dac_models.infer.video.Frame` (index, name, RGB image) this
+            prediction was made from, for :meth:`DepthAnyCamera.predict_video`; else ``None``.
+
+    ``rays`` is the plan's cached array, shared by every prediction of that camera (read-only).
+    :attr:`points` is computed on first access (most video uses never need it).
     """
 
     range: np.ndarray
@@ -62,7 +66,6 @@ class DepthPrediction:
     valid: np.ndarray
     z_valid: np.ndarray
     rays: np.ndarray
-    points: np.ndarray
     erp_range: np.ndarray
     erp_valid: np.ndarray
     erp_support: np.ndarray
@@ -73,6 +76,12 @@ class DepthPrediction:
     scale_factor: float
     canonical_hw: Tuple[int, int]
     resample: str = "bilinear"
+    frame: Any = None
+
+    @functools.cached_property
+    def points(self) -> np.ndarray:
+        """``(H, W, 3)`` float32 3-D points ``rays * range`` in the camera frame (0 where invalid)."""
+        return np.where(self.valid[..., None], self.rays * self.range[..., None], np.float32(0)).astype(np.float32)
 
     @property
     def depth(self) -> np.ndarray:
@@ -85,6 +94,23 @@ class DepthPrediction:
         import camgeo
 
         return np.asarray(camgeo.rotation_from_pitch_roll(self.pitch, self.roll))
+
+
+def default_precision(device: Any) -> str:
+    """What ``precision="auto"`` picks: ``"bf16"`` on a CPU with native bfloat16 (AVX512-BF16 / AMX), else ``"fp32"``.
+
+    bf16 autocast on such CPUs runs the released ResNet-101 model about 1.5x faster with a depth
+    difference far below the model's error (``docs/benchmarks.md``); without native support it is
+    emulated and slower, and GPUs keep fp32 (pass ``precision="bf16"`` to choose it there).
+    """
+    torch = _torch()
+    if torch.device(device).type != "cpu":
+        return "fp32"
+    try:
+        native = bool(torch.ops.mkldnn._is_mkldnn_bf16_supported())
+    except (AttributeError, RuntimeError):  # pragma: no cover - builds without oneDNN
+        native = False
+    return "bf16" if native else "fp32"
 
 
 def _finite_angle(x: Any, name: str) -> float:
@@ -114,13 +140,20 @@ class DepthAnyCamera:
             downloaded on first use), a checkpoint directory or file, an official ``.pt``.
         config: the :class:`~dac_models.DACConfig` of a model that has none.
         device: Torch device (default: CUDA when available, else CPU).
-        precision: ``"fp32"``, ``"bf16"`` or ``"fp16"`` (autocast around the network only).
+        precision: ``"auto"`` (default: :func:`default_precision` -- bf16 on CPUs with native
+            bfloat16, else fp32), ``"fp32"``, ``"bf16"`` or ``"fp16"`` (autocast around the network
+            only; the geometry is always float32).
         resolution: test-resolution rule, see :func:`forward_ratio`.
         resample: back-mapping of the ERP prediction: ``"bilinear"`` (valid-only bilinear) or
             ``"nearest"``.
         min_patch: smallest allowed side of the forward patch (default: the backbone's
             coarsest stride, 32 for most); a narrower FoV raises ``ValueError``.
         ema: load the EMA weights of a training checkpoint.
+        plan_cache_size: how many :class:`InferencePlan` objects (one per camera, pitch, roll and
+            mask) are kept, least recently used first out (default 4; 0 rebuilds every call).  A
+            plan holds about 60 bytes per image pixel (120 MB for a 2 MP camera).
+        sampler: ``"auto"`` (``cv2.remap`` on the CPU, ``grid_sample`` on a GPU), ``"cv2"`` or
+            ``"torch"`` (``grid_sample`` with exact bilinear weights, also on the CPU).
 
     The model's call contract: ``model(image (B,3,h,w), lonlat (B,2,h,w), mask=(B,1,h,w))``
     returning ``{"depth": (B,1,h,w)}`` or a tensor (range at canonical scale).
@@ -142,11 +175,13 @@ class DepthAnyCamera:
         *,
         config: Any = None,
         device: Any = None,
-        precision: str = "fp32",
+        precision: str = "auto",
         resolution: Any = "train",
         resample: str = "bilinear",
         min_patch: Optional[int] = None,
         ema: bool = False,
+        plan_cache_size: int = 4,
+        sampler: str = "auto",
     ) -> None:
         torch = _torch()
         from ..config import DACConfig
@@ -178,7 +213,8 @@ class DepthAnyCamera:
         forward_ratio((1, 1), (1, 1), resolution)  # validate the rule early
         self.config = cfg
         self.model = model.to(self.device).eval()
-        self.precision = precision
+        self.precision = default_precision(self.device) if precision == "auto" else precision
+        self.sampler = resolve_sampler(sampler, self.device)
         self.resolution = resolution
         self.resample = resample
         if min_patch is None:
@@ -187,8 +223,10 @@ class DepthAnyCamera:
             min_patch = int(max(strides)) if strides else 8
         self.min_patch = int(min_patch)
         self.name = getattr(cfg, "name", "dac")
-        self._plans: OrderedDict[Any, InferencePlan] = OrderedDict()
-        self._rays: OrderedDict[Any, Tuple[np.ndarray, np.ndarray]] = OrderedDict()
+        self.plans = PlanCache(plan_cache_size)
+        self._norm_np = (np.asarray(cfg.image_mean, np.float32).reshape(3, 1, 1),
+                         np.asarray(cfg.image_std, np.float32).reshape(3, 1, 1))
+        self._norm = tuple(torch.from_numpy(a[None]).to(self.device) for a in self._norm_np)
 
     @classmethod
     def default(cls, **kwargs: Any) -> DepthAnyCamera:
@@ -206,54 +244,25 @@ class DepthAnyCamera:
         return cls(os.fspath(path), **kwargs)
 
     # -------------------------------------------------------------- planning
-    def plan(self, camera: Any, pitch: float = 0.0, roll: float = 0.0) -> InferencePlan:
-        """The forward patch, resolution and metric factor for ``camera`` (cached).
+    def plan(self, camera: Any, pitch: float = 0.0, roll: float = 0.0, mask: Any = None) -> InferencePlan:
+        """The :class:`InferencePlan` of ``camera`` (patch, resolution, metric factor and every map), cached.
+
+        Plans are kept in :attr:`plans` (a :class:`PlanCache` of ``plan_cache_size`` entries),
+        keyed by camera, pitch, roll, the mask's content, device, sampler and resampling.
 
         Raises:
-            ValueError: the camera has no valid pixel, or its FoV is too narrow for the model.
+            ValueError: the camera has no valid pixel, its FoV is too narrow for the model, or
+                the mask does not have the camera's size.
         """
-        from camgeo.erp import patch_for_camera
-
         camera = as_camera(camera)
         pitch = _finite_angle(pitch, "pitch")
         roll = _finite_angle(roll, "roll")
-        key = (camera, pitch, roll)
-        hit = self._plans.get(key)
-        if hit is not None:
-            self._plans.move_to_end(key)
-            return hit
-        hc_erp = int(self.config.erp_height)
-        try:
-            canon = patch_for_camera(camera, erp_height=hc_erp, pitch=pitch, roll=roll)
-        except ValueError as exc:
-            raise ValueError(f"cannot build an ERP patch for {camera!r}: {exc}") from exc
-        r = forward_ratio((canon.height, canon.width), self.config.patch_size, self.resolution,
-                          image_hw=(camera.height, camera.width))
-        hf_erp = max(1, int(round(r * hc_erp)))
-        patch = patch_for_camera(camera, erp_height=hf_erp, pitch=pitch, roll=roll)
-        if min(patch.height, patch.width) < self.min_patch:
-            raise ValueError(
-                f"the camera's field of view is too narrow for this model: it covers only {canon.height}x"
-                f"{canon.width} px of the model's canonical ERP (height {hc_erp}, "
-                f"{math.degrees(math.pi / hc_erp):.3g} deg/px), but the network needs at least "
-                f"{self.min_patch} px per side; running it would need upsampling beyond the resolution it was "
-                "trained for"
-            )
-        plan = InferencePlan(patch, (canon.height, canon.width), hc_erp, hf_erp, hf_erp / hc_erp, pitch, roll)
-        self._plans[key] = plan
-        if len(self._plans) > 64:
-            self._plans.popitem(last=False)
-        return plan
-
-    def _camera_rays(self, camera: Any) -> Tuple[np.ndarray, np.ndarray]:
-        hit = self._rays.get(camera)
-        if hit is None:
-            rays, ok = camera.rays()
-            hit = (np.asarray(rays, dtype=np.float32), np.asarray(ok, dtype=bool))
-            self._rays[camera] = hit
-            if len(self._rays) > 16:
-                self._rays.popitem(last=False)
-        return hit
+        m = self._mask(mask, camera)
+        key = (camera, pitch, roll, mask_digest(m), str(self.device), self.sampler, self.resample)
+        return self.plans.get(key, lambda: InferencePlan.create(
+            camera, erp_height=int(self.config.erp_height), patch_size=self.config.patch_size,
+            resolution=self.resolution, pitch=pitch, roll=roll, min_patch=self.min_patch, mask=m,
+            device=self.device, sampler=self.sampler, resample=self.resample))
 
     # ------------------------------------------------------------ prediction
     def predict(
@@ -306,7 +315,6 @@ class DepthAnyCamera:
         Returns:
             One :class:`DepthPrediction` per image, in order.
         """
-        torch = _torch()
         n = len(images)
         if n == 0:
             return []
@@ -318,18 +326,9 @@ class DepthAnyCamera:
         mlist = masks if isinstance(masks, (list, tuple)) else [masks] * n
         if len(mlist) != n:
             raise ValueError(f"masks has {len(mlist)} entries but there are {n} images")
-        plans = [self.plan(c, p, r) for c, p, r in zip(cams, pitches, rolls)]
-        tensors = [image_tensor(img, c, str(i) if n > 1 else "") for i, (img, c) in enumerate(zip(images, cams))]
-        mks = [self._mask(m, c, i) for i, (m, c) in enumerate(zip(mlist, cams))]
-        # warp every image into its forward patch
-        erps, valids = [], []
-        from camgeo.erp import image_to_erp
-
-        with torch.no_grad():
-            for t, c, pl, m in zip(tensors, cams, plans, mks):
-                erp, v = image_to_erp(t.to(self.device), c, pl.patch, pl.pitch, pl.roll, mask=m)
-                erps.append(erp)
-                valids.append(v.to(self.device))
+        plans = [self.plan(c, p, r, m) for c, p, r, m in zip(cams, pitches, rolls, mlist)]
+        erps = [self._network_input(pl, img, c, str(i) if n > 1 else "")
+                for i, (img, c, pl) in enumerate(zip(images, cams, plans))]
         groups: Dict[Tuple[int, int], List[int]] = {}
         for i, pl in enumerate(plans):
             groups.setdefault((pl.patch.height, pl.patch.width), []).append(i)
@@ -337,31 +336,53 @@ class DepthAnyCamera:
         for idx in groups.values():
             for s in range(0, len(idx), batch_size):
                 chunk = idx[s:s + batch_size]
-                out = self._forward([erps[i] for i in chunk], [valids[i] for i in chunk],
-                                    [plans[i].patch for i in chunk])
+                out = self._forward([erps[i] for i in chunk], [plans[i] for i in chunk])
                 for j, i in enumerate(chunk):
                     raw[i] = out[j]
-        return [self._finish(raw[i], valids[i], plans[i], cams[i], mks[i]) for i in range(n)]
+        return [self._finish(raw[i], plans[i]) for i in range(n)]
 
-    def _mask(self, m: Any, camera: Any, i: int) -> Any:
+    def predict_video(self, source: Any, camera: Any, pitch: Any = 0.0, roll: Any = 0.0, mask: Any = None,
+                      **kwargs: Any) -> Iterator[DepthPrediction]:
+        """Predict every frame of a video, a folder, a glob or an iterable of images, one camera.
+
+        The plan is built once and reused; see :func:`dac_models.infer.video.predict_video` for
+        the sources and the keyword arguments (``batch_size``, ``shard``, ``progress``, ...).
+
+        Yields:
+            :class:`DepthPrediction` per frame, in order, with :attr:`DepthPrediction.frame` set.
+        """
+        from .video import predict_video
+
+        return predict_video(self, source, camera, pitch=pitch, roll=roll, mask=mask, **kwargs)
+
+    def _mask(self, m: Any, camera: Any) -> Optional[np.ndarray]:
         if m is None:
             return None
         torch = _torch()
         a = m.detach().cpu().numpy() if isinstance(m, torch.Tensor) else np.asarray(m)
         if a.shape != (camera.height, camera.width):
-            raise ValueError(f"mask {i} has shape {a.shape} but the camera is {camera.height}x{camera.width} (HxW)")
-        return torch.as_tensor(a.astype(bool), device=self.device)
+            raise ValueError(f"mask has shape {a.shape} but the camera is {camera.height}x{camera.width} (HxW)")
+        return a.astype(bool)
 
-    def _forward(self, erps: List[Any], valids: List[Any], patches: List[Any]) -> Any:
+    def _network_input(self, plan: InferencePlan, image: Any, camera: Any, where: str) -> Any:
+        """The normalised, masked ``(3, h, w)`` patch (NumPy for a cv2 plan, a device tensor otherwise)."""
+        x = plan.warp_image(image_array(image, camera, where))
+        if isinstance(x, np.ndarray):
+            mean, std = self._norm_np
+            return ((x - mean) / std) * plan.erp_valid
+        mean, std = self._norm
+        return ((x - mean[0]) / std[0]) * plan.erp_valid_t
+
+    def _forward(self, erps: List[Any], plans: List[InferencePlan]) -> Any:
         torch = _torch()
-        cfg = self.config
-        x = torch.stack(erps).float()
-        m = torch.stack(valids)[:, None]
-        mean = torch.tensor(cfg.image_mean, dtype=torch.float32, device=self.device).view(1, 3, 1, 1)
-        std = torch.tensor(cfg.image_std, dtype=torch.float32, device=self.device).view(1, 3, 1, 1)
-        x = ((x - mean) / std) * m.float()
-        like = torch.zeros((), dtype=torch.float32, device=self.device)
-        lonlat = torch.stack([torch.stack(p.lonlat_grid(like)) for p in patches]).float()
+
+        def batch(items: List[Any]) -> Any:
+            ts = [torch.from_numpy(a) if isinstance(a, np.ndarray) else a for a in items]
+            return (ts[0][None] if len(ts) == 1 else torch.stack(ts)).to(self.device)
+
+        x = batch(erps).float()
+        m = batch([p.erp_valid_t for p in plans])[:, None]
+        lonlat = batch([p.lonlat for p in plans])
         dtype = {"bf16": torch.bfloat16, "fp16": torch.float16}.get(self.precision)
         with torch.no_grad():
             if dtype is not None:
@@ -381,39 +402,29 @@ class DepthAnyCamera:
                              f"expected {(b, 1, h, w)}")
         return depth
 
-    def _finish(self, depth: Any, valid: Any, plan: InferencePlan, camera: Any, mask: Any) -> DepthPrediction:
-        torch = _torch()
-        import torch.nn.functional as F
+    def _finish(self, depth: Any, plan: InferencePlan) -> DepthPrediction:
+        from camgeo.backend import namespace
 
-        from camgeo.erp import erp_depth_to_image
-
-        ok = torch.isfinite(depth) & (depth > 0)
-        bad = int((valid & ~ok).sum())
+        d = depth.detach().cpu().numpy() if plan.sampler == "cv2" else depth
+        xp = namespace(d)
+        numpy = isinstance(d, np.ndarray)
+        valid, support = (plan.erp_valid, plan.erp_support) if numpy else (plan.erp_valid_t, plan.erp_support_t)
+        ok = xp.isfinite(d) & (d > 0)
+        bad = int(xp.sum(valid & ~ok))
         if bad:
             warnings.warn(f"the model predicted {bad} non-finite or non-positive depths inside the image; "
                           "those pixels are reported invalid", RuntimeWarning, stacklevel=3)
-        support = F.max_pool2d(valid[None, None].float(), 3, stride=1, padding=1)[0, 0] > 0
-        support = support & ok
-        erp = torch.where(support, depth * plan.scale, torch.zeros_like(depth))
-        rng, v = erp_depth_to_image(erp, plan.patch, camera, plan.pitch, plan.roll,
-                                    mode=_RESAMPLE[self.resample], mask=support)
-        if mask is not None:
-            v = v & mask
-        rng = torch.where(v, rng, torch.zeros_like(rng))
-        rng_np = rng.detach().cpu().numpy().astype(np.float32)
-        v_np = v.detach().cpu().numpy().astype(bool)
-        rays, ray_ok = self._camera_rays(camera)
-        v_np &= ray_ok
-        rng_np = np.where(v_np, rng_np, np.float32(0))
-        z_valid = v_np & (rays[..., 2] > 0)
-        z = np.where(z_valid, rng_np * rays[..., 2], np.float32(0)).astype(np.float32)
-        points = np.where(v_np[..., None], rays * rng_np[..., None], np.float32(0)).astype(np.float32)
+        if bool(xp.any(support & ~ok)):
+            support = support & ok
+        erp = xp.where(support, d * plan.scale, xp.zeros_like(d))
+        rng, v = plan.to_image(erp, support)
+        erp_np = erp if numpy else erp.detach().cpu().numpy()
         return DepthPrediction(
-            range=rng_np, z=z, valid=v_np, z_valid=z_valid, rays=rays, points=points,
-            erp_range=erp.detach().cpu().numpy().astype(np.float32),
-            erp_valid=valid.detach().cpu().numpy().astype(bool),
-            erp_support=support.detach().cpu().numpy().astype(bool),
-            patch=plan.patch, camera=camera, pitch=plan.pitch, roll=plan.roll, scale_factor=plan.scale,
+            range=rng, z=rng * plan.z_factor, valid=v, z_valid=v & plan.z_valid, rays=plan.rays,
+            erp_range=erp_np.astype(np.float32, copy=False),
+            erp_valid=plan.erp_valid.copy(),
+            erp_support=np.array(support if numpy else support.detach().cpu().numpy(), dtype=bool),
+            patch=plan.patch, camera=plan.camera, pitch=plan.pitch, roll=plan.roll, scale_factor=plan.scale,
             canonical_hw=plan.canonical_hw, resample=self.resample,
         )
 
