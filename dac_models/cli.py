@@ -2,7 +2,8 @@
 
 Subcommands::
 
-    dac predict IMAGE... --camera CAMERA [--weights W] [--pitch-deg P --roll-deg R] -o OUT/
+    dac predict INPUT... --camera CAMERA [--weights W] [--pitch-deg P --roll-deg R] -o OUT/
+                        (INPUT: images, folders, globs, videos; torchrun -m dac_models predict shards them)
     dac demo [--weights W | --random-init] [--size small|medium|large] [-o OUT/]
     dac demo --weights W --image IMG --camera CAMERA [--depth GT --depth-scale S] [-o OUT/]
     dac models [--json] [--pretrained]
@@ -39,9 +40,11 @@ from camgeo._cliutil import (
     wants_debug,
 )
 
+from .infer.writers import colorize_depth, quantize_depth
+
 __all__ = ["main", "build_parser", "write_prediction", "colorize_depth", "IMAGE_EXTENSIONS"]
 
-IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
+IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")  # = infer.video.IMAGE_EXTENSIONS
 _PASSTHROUGH = {"eval": "dac_models.evaluate", "train": "dac_models.train"}
 
 
@@ -121,40 +124,6 @@ def _expand_images(paths: Sequence[str]) -> List[Path]:
     return out
 
 
-def colorize_depth(depth: np.ndarray, valid: np.ndarray, lo: Optional[float] = None,
-                   hi: Optional[float] = None, cmap: str = "turbo_r") -> np.ndarray:
-    """Colour-map depth to ``(H, W, 3)`` uint8 (near = red, far = blue; invalid black).
-
-    Args:
-        depth: ``(H, W)`` depth.
-        valid: ``(H, W)`` bool.
-        lo: value of the first colour (default: 2nd percentile of valid depth).
-        hi: value of the last colour (default: 98th percentile).
-        cmap: a matplotlib colormap name.
-    """
-    import matplotlib
-
-    d = np.asarray(depth, dtype=np.float64)
-    v = np.asarray(valid, dtype=bool) & np.isfinite(d)
-    if v.any():
-        lo = float(np.percentile(d[v], 2)) if lo is None else lo
-        hi = float(np.percentile(d[v], 98)) if hi is None else hi
-    lo = 0.0 if lo is None else lo
-    hi = lo + 1.0 if hi is None or hi <= lo else hi
-    t = np.clip((np.where(v, d, lo) - lo) / (hi - lo), 0, 1)
-    rgb = (matplotlib.colormaps[cmap](t)[..., :3] * 255 + 0.5).astype(np.uint8)
-    rgb[~v] = 0
-    return rgb
-
-
-def _png16(rng: np.ndarray, valid: np.ndarray, scale: float) -> Tuple[np.ndarray, int]:
-    q = np.rint(np.where(valid, rng, 0.0) * scale)
-    over = int(np.count_nonzero(valid & (q > 65535)))
-    q = np.clip(q, 0, 65535).astype(np.uint16)
-    q[valid & (q == 0)] = 1  # a valid pixel never reads as "no depth"
-    return q, over
-
-
 def write_prediction(pred: Any, image: np.ndarray, out_dir: Path, stem: str, png_scale: float = 1000.0,
                      png_kind: str = "range", ply: bool = True, preview: bool = True,
                      extra: Optional[Dict[str, Any]] = None) -> Dict[str, str]:
@@ -176,7 +145,7 @@ def write_prediction(pred: Any, image: np.ndarray, out_dir: Path, stem: str, png
     files: Dict[str, str] = {}
     depth = pred.range if png_kind == "range" else pred.z
     dvalid = pred.valid if png_kind == "range" else pred.z_valid
-    q, over = _png16(depth, dvalid, png_scale)
+    q, over = quantize_depth(depth, dvalid, png_scale)
     if over:
         print(f"dac predict: warning: {stem}: {over} pixels exceed {65535 / png_scale:g} m and are saturated "
               f"in the 16-bit PNG (the .npy files hold the exact values; use --png-scale)", file=sys.stderr)
@@ -210,46 +179,141 @@ def write_prediction(pred: Any, image: np.ndarray, out_dir: Path, stem: str, png
 
 
 # ----------------------------------------------------------------- commands
+def _split_inputs(specs: Sequence[str], sequence: bool) -> Tuple[List[Path], List[Any]]:
+    """``(images, sequences)``: video files are sequences; folders and globs too with ``--sequence``."""
+    import glob as _glob
+
+    from .infer.video import is_video_path
+
+    images: List[Path] = []
+    seqs: List[Any] = []
+    loose: List[Path] = []
+    for s in specs:
+        p = Path(s)
+        if p.is_file() and is_video_path(p):
+            seqs.append(s)
+        elif sequence and (p.is_dir() or (not p.exists() and any(c in s for c in "*?["))):
+            seqs.append(s)
+        elif not p.exists() and any(c in s for c in "*?["):
+            found = sorted(Path(q) for q in _glob.glob(s) if Path(q).suffix.lower() in IMAGE_EXTENSIONS)
+            if not found:
+                raise CLIError(f"the pattern {s!r} matches no image files")
+            images += found
+        else:
+            (loose if sequence and p.is_file() else images).extend(_expand_images([s]))
+    if loose:
+        seqs.append(loose)
+    return images, seqs
+
+
 def _cmd_predict(args: argparse.Namespace) -> int:
-    from .infer import load_image
+    from .distributed import barrier, cleanup, init_distributed
 
     out = Path(args.output)
     check_writable(out, "-o", folder=True)
     check_device(args.device)
     camera = _load_camera(args.camera)
-    images = _expand_images(args.images)
+    images, seqs = _split_inputs(args.images, args.sequence)
     pitch = math.radians(args.pitch_deg)
     roll = math.radians(args.roll_deg)
-    dac, untrained = _predictor(args)
-    if untrained:
-        print(f"dac predict: warning: {args.random_init} is randomly initialised (UNTRAINED): its depth is "
-              "meaningless", file=sys.stderr)
-    dac.plan(camera, pitch, roll)  # FoV / pitch errors before any file is read
-    stems: Dict[str, int] = {}
-    it: Any = images
-    if not args.no_progress and len(images) > 1:
-        from tqdm import tqdm
+    info = init_distributed("cuda" if _wants_cuda(args.device) else "cpu")
+    if info.distributed and _wants_cuda(args.device):
+        args.device = f"cuda:{info.local_rank}"
+    try:
+        dac, untrained = _predictor(args)
+        if untrained and info.is_main:
+            print(f"dac predict: warning: {args.random_init} is randomly initialised (UNTRAINED): its depth is "
+                  "meaningless", file=sys.stderr)
+        dac.plan(camera, pitch, roll)  # FoV / pitch errors before any file is read
+        n_img = _predict_images(args, dac, camera, images, out, info, untrained)
+        for k, seq in enumerate(seqs):
+            _predict_sequence(args, dac, camera, seq, out, k, info, untrained)
+        barrier()
+    finally:
+        cleanup()
+    if info.is_main:
+        what = [f"{n_img} prediction(s)"] if images else []
+        what += [f"{len(seqs)} sequence(s)"] if seqs else []
+        procs = f" with {info.world_size} processes" if info.distributed else ""
+        print(f"dac predict: wrote {' and '.join(what)} to {out}/{procs} (16-bit PNG: {args.png_kind} x "
+              f"{args.png_scale:g}, i.e. {'mm' if args.png_scale == 1000 else 'units'})")
+    return 0
 
-        it = tqdm(images, desc="dac predict", unit="img")
-    for path in it:
-        image = load_image(path)
-        try:
-            pred = dac.predict(image, camera, pitch=pitch, roll=roll)
-        except ValueError as exc:
-            raise CLIError(f"{path}: {exc}") from None
+
+def _wants_cuda(device: Optional[str]) -> bool:
+    if device is not None:
+        return str(device).startswith("cuda")
+    import torch
+
+    return bool(torch.cuda.is_available())
+
+
+def _predict_images(args: argparse.Namespace, dac: Any, camera: Any, images: List[Path], out: Path, info: Any,
+                    untrained: bool) -> int:
+    """Per-image files (``write_prediction``); image ``i`` is written by rank ``i % world_size``."""
+    from .distributed import shard_indices
+    from .infer import load_image
+
+    stems: Dict[str, int] = {}
+    names: List[str] = []
+    for path in images:  # output names over the whole list, so that every rank agrees
         stem = path.stem
         if stem in stems:
             stems[stem] += 1
             stem = f"{stem}_{stems[stem]}"
         else:
             stems[stem] = 0
-        write_prediction(pred, image, out, stem, png_scale=args.png_scale, png_kind=args.png_kind,
+        names.append(stem)
+    mine = list(shard_indices(len(images), info))
+    it: Any = mine
+    if not args.no_progress and len(mine) > 1 and info.is_main:
+        from tqdm import tqdm
+
+        it = tqdm(mine, desc="dac predict", unit="img")
+    for i in it:
+        path = images[i]
+        image = load_image(path)
+        try:
+            pred = dac.predict(image, camera, pitch=math.radians(args.pitch_deg), roll=math.radians(args.roll_deg))
+        except ValueError as exc:
+            raise CLIError(f"{path}: {exc}") from None
+        write_prediction(pred, image, out, names[i], png_scale=args.png_scale, png_kind=args.png_kind,
                          ply=not args.no_ply, preview=not args.no_preview,
                          extra={"image": str(path), "model": dac.name, "weights": dac.source, "untrained": untrained,
-                                "weights_info": dac.load_info.to_dict() if dac.load_info is not None else None})
-    print(f"dac predict: wrote {len(images)} prediction(s) to {out}/ (16-bit PNG: "
-          f"{args.png_kind} x {args.png_scale:g}, i.e. {'mm' if args.png_scale == 1000 else 'units'})")
-    return 0
+                                "weights_info": _weights_info(dac)})
+    return len(images)
+
+
+def _predict_sequence(args: argparse.Namespace, dac: Any, camera: Any, seq: Any, out: Path, k: int, info: Any,
+                      untrained: bool) -> None:
+    """One video / folder / glob: a depth PNG sequence, a preview video, PLYs every N frames, meta.json."""
+    from .infer.video import FrameSource, write_sequence
+    from .infer.writers import SequenceWriter
+
+    src = FrameSource(seq)
+    name = src.name if k == 0 or not (out / src.name).exists() else f"{src.name}_{k}"
+    writer = SequenceWriter(
+        out / name, png=not args.no_png, png_scale=args.png_scale, png_kind=args.png_kind,
+        preview=not args.no_preview, preview_range=args.preview_range,
+        fps=args.fps or src.fps, ply_every=args.ply_every,
+        meta={"source": str(seq) if not isinstance(seq, list) else [str(p) for p in seq], "model": dac.name,
+              "weights": dac.source, "weights_info": _weights_info(dac), "untrained": untrained,
+              "precision": dac.precision,
+              "processes": info.world_size})
+    try:
+        write_sequence(dac, src, camera, writer, pitch=math.radians(args.pitch_deg), roll=math.radians(args.roll_deg),
+                       batch_size=args.batch_size, progress=False if args.no_progress else f"dac predict {name}",
+                       dist=info)
+    except ValueError as exc:
+        raise CLIError(f"{seq}: {exc}") from None
+    if writer.saturated and info.is_main:
+        print(f"dac predict: warning: {name}: {writer.saturated} pixels exceed {65535 / args.png_scale:g} m and are "
+              "saturated in the 16-bit PNGs (use --png-scale)", file=sys.stderr)
+
+
+def _weights_info(dac: Any) -> Any:
+    info = getattr(dac, "load_info", None)
+    return info.to_dict() if info is not None else None
 
 
 def _pretrained_rows() -> List[Dict[str, Any]]:
@@ -444,7 +508,8 @@ def _add_model_args(p: argparse.ArgumentParser, random_help: str) -> None:
     p.add_argument("--random-init", nargs="?", const="dac_tiny", default=None, metavar="MODEL",
                    help=random_help)
     p.add_argument("--device", default=None, help="torch device (default: cuda if available, else cpu)")
-    p.add_argument("--precision", choices=("fp32", "bf16", "fp16"), default="fp32")
+    p.add_argument("--precision", choices=("auto", "fp32", "bf16", "fp16"), default="auto",
+                   help="auto (default): bf16 on CPUs with native bfloat16, else fp32")
 
 
 def build_parser() -> argparse.ArgumentParser:
@@ -454,10 +519,15 @@ def build_parser() -> argparse.ArgumentParser:
     sub = ap.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
 
-    p = sub.add_parser("predict", help="predict metric depth for images of one camera",
-                       description="Predict metric depth; writes a 16-bit depth PNG (mm of range by default), "
-                                   "range/z .npy files, a colour preview, a PLY point cloud and a JSON sidecar.")
-    p.add_argument("images", nargs="+", metavar="IMAGE", help="image files or directories of images")
+    p = sub.add_parser("predict", help="predict metric depth for images, videos or frame sequences of one camera",
+                       description="Predict metric depth. Per image: a 16-bit depth PNG (mm of range by default), "
+                                   "range/z .npy files, a colour preview, a PLY point cloud and a JSON sidecar. Per "
+                                   "video (or folder / glob with --sequence): OUT/NAME/depth/*.png, OUT/NAME/preview"
+                                   ".mp4, PLYs every --ply-every frames and OUT/NAME/meta.json. Under torchrun "
+                                   "(torchrun --nproc_per_node N -m dac_models predict ...) the images and frames are "
+                                   "split between the processes; the files are those of one process.")
+    p.add_argument("images", nargs="+", metavar="INPUT",
+                   help="image files, folders, glob patterns (quoted) or video files (.mp4, .avi, ...)")
     p.add_argument("--camera", required=True, help="camera file (any camgeo format) or example:NAME")
     _add_model_args(p, "use an untrained randomly initialised model (default dac_tiny) -- for testing only")
     p.add_argument("--pitch-deg", type=finite_float("--pitch-deg"), default=0.0, help="camera pitch up, degrees")
@@ -472,6 +542,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--no-ply", action="store_true", help="do not write the PLY point cloud")
     p.add_argument("--no-preview", action="store_true", help="do not write the preview PNG")
     p.add_argument("--no-progress", action="store_true", help="no progress bar")
+    g = p.add_argument_group("videos and frame sequences")
+    g.add_argument("--sequence", action="store_true",
+                   help="treat each folder / glob (and the loose image files together) as the frames of one video")
+    g.add_argument("--no-png", action="store_true", help="no depth PNG sequence")
+    g.add_argument("--ply-every", type=int, default=0, metavar="N", help="a PLY every N frames (default: none)")
+    g.add_argument("--preview-range", type=float, nargs=2, default=None, metavar=("NEAR", "FAR"),
+                   help="metres of the preview's colour scale (default: the first frame's 2nd-98th percentiles)")
+    g.add_argument("--fps", type=float, default=None, help="preview frame rate (default: the video's, else 10)")
+    g.add_argument("--batch-size", type=int, default=1, help="frames per network call")
     p.set_defaults(func=_cmd_predict)
 
     p = sub.add_parser("demo", help="render synthetic pinhole / 200 deg fisheye / 360 scenes and predict them",

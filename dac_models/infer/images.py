@@ -33,13 +33,14 @@ def load_image(path: PathLike) -> np.ndarray:
     return read_rgb(p)
 
 
-def image_array(image: Any, camera: Any, index: str = "") -> np.ndarray:
+def image_array(image: Any, camera: Any, name: str = "") -> np.ndarray:
     """Image (path, HW/HWC NumPy, CHW Torch) -> float32 ``(H, W, 3)`` NumPy array in [0, 1].
 
-    uint8 and uint16 are divided by 255 / 65535; floats must lie in ``[0, 1]``; errors name the item.
+    uint8 and uint16 are divided by 255 / 65535; floats must lie in ``[0, 1]``; errors name the
+    image as ``name`` (e.g. ``"item 3"``, ``"frame clip_000012"``).
     """
     torch = _torch()
-    where = f" (item {index})" if index else ""
+    where = f" ({name})" if name else ""
     if isinstance(image, (str, os.PathLike)):
         image = load_image(image)
     if isinstance(image, torch.Tensor):
@@ -84,13 +85,13 @@ def image_array(image: Any, camera: Any, index: str = "") -> np.ndarray:
     return np.ascontiguousarray(f)
 
 
-def image_tensor(image: Any, camera: Any, index: str = "") -> Any:
+def image_tensor(image: Any, camera: Any, name: str = "") -> Any:
     """Image (path, HW/HWC NumPy, CHW Torch) -> float32 ``(3, H, W)`` tensor in [0, 1] (CPU).
 
     The same values as :func:`image_array`, in CHW layout.
     """
     torch = _torch()
-    return torch.from_numpy(image_array(image, camera, index).transpose(2, 0, 1).copy())
+    return torch.from_numpy(image_array(image, camera, name).transpose(2, 0, 1).copy())
 
 
 def _check_unit_range(a: np.ndarray, where: str) -> None:

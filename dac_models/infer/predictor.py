@@ -327,8 +327,23 @@ class DepthAnyCamera:
         if len(mlist) != n:
             raise ValueError(f"masks has {len(mlist)} entries but there are {n} images")
         plans = [self.plan(c, p, r, m) for c, p, r, m in zip(cams, pitches, rolls, mlist)]
-        erps = [self._network_input(pl, img, c, str(i) if n > 1 else "")
-                for i, (img, c, pl) in enumerate(zip(images, cams, plans))]
+        return self.predict_planned(images, cams, plans, batch_size=batch_size)
+
+    def predict_planned(self, images: Sequence[Any], cameras: Sequence[Any], plans: Sequence[InferencePlan],
+                        names: Optional[Sequence[str]] = None, batch_size: int = 8) -> List[DepthPrediction]:
+        """Predict images whose plans are already known (what :meth:`predict_video` calls per chunk).
+
+        Args:
+            images: list of images (see :meth:`predict`).
+            cameras: one camgeo camera per image.
+            plans: one :class:`InferencePlan` per image (from :meth:`plan`).
+            names: how errors name each image (default ``"item i"`` for several images).
+            batch_size: most images per network call.
+        """
+        n = len(images)
+        if names is None:
+            names = [f"item {i}" if n > 1 else "" for i in range(n)]
+        erps = [self._network_input(pl, img, c, nm) for img, c, pl, nm in zip(images, cameras, plans, names)]
         groups: Dict[Tuple[int, int], List[int]] = {}
         for i, pl in enumerate(plans):
             groups.setdefault((pl.patch.height, pl.patch.width), []).append(i)
@@ -364,9 +379,9 @@ class DepthAnyCamera:
             raise ValueError(f"mask has shape {a.shape} but the camera is {camera.height}x{camera.width} (HxW)")
         return a.astype(bool)
 
-    def _network_input(self, plan: InferencePlan, image: Any, camera: Any, where: str) -> Any:
+    def _network_input(self, plan: InferencePlan, image: Any, camera: Any, name: str) -> Any:
         """The normalised, masked ``(3, h, w)`` patch (NumPy for a cv2 plan, a device tensor otherwise)."""
-        x = plan.warp_image(image_array(image, camera, where))
+        x = plan.warp_image(image_array(image, camera, name))
         if isinstance(x, np.ndarray):
             mean, std = self._norm_np
             return ((x - mean) / std) * plan.erp_valid

@@ -1,0 +1,368 @@
+"""Video files, frame folders, globs and streams: one camera, one plan, many frames.
+
+:class:`FrameSource` reads frames (RGB uint8) from a video file (``cv2.VideoCapture``), a
+folder of images (natural order: ``frame_9`` before ``frame_10``), a glob pattern, or any
+iterable of images; :func:`predict_video` runs a :class:`~dac_models.infer.DepthAnyCamera` on
+them with the camera's :class:`~dac_models.infer.InferencePlan` built once, decoding the next
+frames in a background thread while the network runs.
+
+Sharding: ``shard=(rank, world_size)`` keeps the frames whose index is ``rank`` modulo
+``world_size`` (the others of a video are skipped with ``grab()``, never converted), so
+``torchrun`` processes split a sequence between them (see :mod:`dac_models.distributed`).
+"""
+
+from __future__ import annotations
+
+import dataclasses
+import glob
+import os
+import queue
+import re
+import threading
+from pathlib import Path
+from typing import Any, Dict, Iterable, Iterator, List, Optional, Tuple, Union
+
+import numpy as np
+
+__all__ = ["Frame", "FrameSource", "predict_video", "write_sequence", "prefetch", "VIDEO_EXTENSIONS", "IMAGE_EXTENSIONS"]
+
+VIDEO_EXTENSIONS = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv", ".mjpeg")
+IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
+
+
+@dataclasses.dataclass(frozen=True)
+class Frame:
+    """One frame of a sequence.
+
+    Attributes:
+        index: position in the sequence (0-based, counting every frame of the source).
+        name: a file-name stem: the image's stem, or ``<video stem>_<index:06d>``.
+        image: the frame (RGB ``(H, W, 3)`` uint8 for files and videos; as given for iterables).
+    """
+
+    index: int
+    name: str
+    image: Any
+
+
+def _natural_key(p: Path) -> List[Any]:
+    return [int(t) if t.isdigit() else t.lower() for t in re.split(r"(\d+)", p.name)]
+
+
+def is_video_path(path: Union[str, os.PathLike]) -> bool:
+    """Whether ``path`` names a file with a video extension."""
+    return Path(path).suffix.lower() in VIDEO_EXTENSIONS
+
+
+class FrameSource:
+    """Frames of a video file, a folder of images, a glob pattern or an iterable of images.
+
+    Args:
+        source: a video file (any extension in :data:`VIDEO_EXTENSIONS`), a folder, a glob
+            pattern (``"frames/*.png"``), one image file, or an iterable of images (NumPy
+            RGB arrays, ``(3, H, W)`` tensors or file paths).
+
+    Attributes:
+        kind: ``"video"``, ``"images"`` or ``"iterable"``.
+        name: a stem for output names (the video's or folder's name, ``"frames"`` otherwise).
+        fps: the video's frame rate (``None`` when unknown or not a video).
+
+    Raises:
+        ValueError: the path does not exist, the folder or glob holds no image, or the video
+            cannot be opened.
+    """
+
+    def __init__(self, source: Any) -> None:
+        self.fps: Optional[float] = None
+        self._paths: Optional[List[Path]] = None
+        self._items: Optional[Iterable[Any]] = None
+        self._video: Optional[Path] = None
+        if isinstance(source, (str, os.PathLike)):
+            s = os.fspath(source)
+            p = Path(s)
+            if p.is_dir():
+                self._paths = sorted((q for q in p.iterdir() if q.is_file() and q.suffix.lower() in IMAGE_EXTENSIONS),
+                                     key=_natural_key)
+                if not self._paths:
+                    raise ValueError(f"folder {s!r} holds no images ({', '.join(IMAGE_EXTENSIONS)})")
+                self.kind, self.name = "images", p.resolve().name or "frames"
+            elif p.is_file() and is_video_path(p):
+                self.kind, self.name, self._video = "video", p.stem, p
+                cap = self._open()
+                fps = float(cap.get(_cv2().CAP_PROP_FPS) or 0.0)
+                self.fps = fps if fps > 0 else None
+                cap.release()
+            elif p.is_file():
+                self.kind, self.name, self._paths = "images", p.stem, [p]
+            elif any(c in s for c in "*?["):
+                self._paths = sorted((Path(q) for q in glob.glob(s) if Path(q).suffix.lower() in IMAGE_EXTENSIONS
+                                      and Path(q).is_file()), key=_natural_key)
+                if not self._paths:
+                    raise ValueError(f"the pattern {s!r} matches no image files")
+                self.kind, self.name = "images", self._paths[0].parent.resolve().name or "frames"
+            else:
+                raise ValueError(f"video, folder or image {s!r} does not exist")
+        else:
+            try:
+                iter(source)
+            except TypeError:
+                raise TypeError("source must be a video file, a folder, a glob pattern or an iterable of images, "
+                                f"got {type(source).__name__}") from None
+            self.kind, self.name, self._items = "iterable", "frames", source
+
+    def _open(self) -> Any:
+        cap = _cv2().VideoCapture(str(self._video))
+        if not cap.isOpened():
+            raise ValueError(f"video {str(self._video)!r} cannot be opened (not a video, or a codec this OpenCV "
+                             "build cannot decode)")
+        return cap
+
+    def __len__(self) -> int:
+        """Number of frames (a video's container count, which some formats only estimate)."""
+        if self._paths is not None:
+            return len(self._paths)
+        if self._video is not None:
+            cap = self._open()
+            n = int(cap.get(_cv2().CAP_PROP_FRAME_COUNT) or 0)
+            cap.release()
+            return max(n, 0)
+        if hasattr(self._items, "__len__"):
+            return len(self._items)  # type: ignore[arg-type]
+        raise TypeError("the length of an iterator of frames is unknown")
+
+    def count(self) -> Optional[int]:
+        """``len(self)``, or ``None`` when unknown (a generator, a video without a frame count)."""
+        try:
+            n = len(self)
+        except TypeError:
+            return None
+        return n if n > 0 or self.kind != "video" else None
+
+    def frames(self, shard: Optional[Tuple[int, int]] = None) -> Iterator[Frame]:
+        """The frames in order; with ``shard=(rank, world)`` only those with ``index % world == rank``."""
+        rank, world = _check_shard(shard)
+        if self._paths is not None:
+            from .images import load_image
+
+            for i, p in enumerate(self._paths):
+                if i % world == rank:
+                    yield Frame(i, p.stem, load_image(p))
+        elif self._video is not None:
+            cap = self._open()
+            try:
+                i = 0
+                while True:
+                    if i % world != rank:
+                        if not cap.grab():
+                            return
+                    else:
+                        ok, bgr = cap.read()
+                        if not ok:
+                            return
+                        yield Frame(i, f"{self.name}_{i:06d}", np.ascontiguousarray(bgr[..., ::-1]))
+                    i += 1
+            finally:
+                cap.release()
+        else:
+            assert self._items is not None
+            for i, item in enumerate(self._items):
+                if i % world == rank:
+                    name = Path(item).stem if isinstance(item, (str, os.PathLike)) else f"frame_{i:06d}"
+                    yield Frame(i, name, item)
+
+    def __iter__(self) -> Iterator[Frame]:
+        return self.frames()
+
+    def __repr__(self) -> str:
+        return f"FrameSource(kind={self.kind!r}, name={self.name!r}, frames={self.count()})"
+
+
+def _cv2() -> Any:
+    import cv2
+
+    return cv2
+
+
+def _check_shard(shard: Optional[Tuple[int, int]]) -> Tuple[int, int]:
+    if shard is None:
+        return 0, 1
+    try:
+        rank, world = (int(v) for v in shard)
+    except (TypeError, ValueError):
+        raise ValueError(f"shard must be (rank, world_size), got {shard!r}") from None
+    if world < 1 or not 0 <= rank < world:
+        raise ValueError(f"shard must be (rank, world_size) with 0 <= rank < world_size, got {shard!r}")
+    return rank, world
+
+
+def prefetch(it: Iterable[Any], depth: int = 2) -> Iterator[Any]:
+    """Iterate ``it`` in a background thread, up to ``depth`` items ahead (0: in this thread).
+
+    Errors raised by ``it`` are re-raised here; closing the generator stops the thread.
+    """
+    if depth <= 0:
+        yield from it
+        return
+    q: queue.Queue = queue.Queue(maxsize=depth)
+    stop = threading.Event()
+
+    def put(item: Any) -> bool:
+        while not stop.is_set():
+            try:
+                q.put(item, timeout=0.1)
+                return True
+            except queue.Full:
+                continue
+        return False
+
+    def work() -> None:
+        try:
+            for x in it:
+                if not put(("item", x)):
+                    return
+            put(("end", None))
+        except BaseException as exc:  # noqa: BLE001 - handed to the consumer
+            put(("error", exc))
+
+    t = threading.Thread(target=work, name="dac-frame-reader", daemon=True)
+    t.start()
+    try:
+        while True:
+            kind, x = q.get()
+            if kind == "end":
+                return
+            if kind == "error":
+                raise x
+            yield x
+    finally:
+        stop.set()
+
+
+def predict_video(
+    predictor: Any,
+    source: Any,
+    camera: Any,
+    pitch: float = 0.0,
+    roll: float = 0.0,
+    mask: Any = None,
+    *,
+    batch_size: int = 1,
+    shard: Optional[Tuple[int, int]] = None,
+    progress: Union[bool, str] = False,
+    prefetch_frames: int = 2,
+) -> Iterator[Any]:
+    """Predict every frame of ``source`` with one camera, reusing its plan.
+
+    Args:
+        predictor: a :class:`~dac_models.infer.DepthAnyCamera`.
+        source: a :class:`FrameSource` or what it accepts (video file, folder, glob, iterable).
+        camera: the camera of every frame (a camgeo camera, dict or file).
+        pitch: camera pitch up (radians), the same for every frame.
+        roll: camera roll (radians).
+        mask: optional boolean ``(H, W)`` mask of usable pixels.
+        batch_size: frames per network call.
+        shard: ``(rank, world_size)``: predict only this process's frames.
+        progress: show a tqdm bar in frames/s (a string is its label).
+        prefetch_frames: frames decoded ahead in a background thread (0: none).
+
+    Yields:
+        :class:`~dac_models.infer.DepthPrediction` per frame in order, ``.frame`` set.
+
+    Raises:
+        ValueError: the camera cannot be planned (before any frame is read), a frame's size
+            is not the camera's (naming the frame), or the source cannot be read.
+    """
+    from .images import as_camera
+
+    if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size <= 0:
+        raise ValueError(f"batch_size must be a positive integer, got {batch_size!r}")
+    src = source if isinstance(source, FrameSource) else FrameSource(source)
+    cam = as_camera(camera)
+    plan = predictor.plan(cam, pitch, roll, mask)  # FoV / pitch / mask errors before any frame is read
+    rank, world = _check_shard(shard)
+    return _predict_frames(predictor, src, cam, plan, rank, world, batch_size, progress, prefetch_frames)
+
+
+def _predict_frames(predictor: Any, src: FrameSource, cam: Any, plan: Any, rank: int, world: int, batch_size: int,
+                    progress: Union[bool, str], prefetch_frames: int) -> Iterator[Any]:
+    bar = None
+    if progress:
+        from tqdm import tqdm
+
+        n = src.count()
+        total = None if n is None else len(range(rank, n, world))
+        bar = tqdm(total=total, desc=progress if isinstance(progress, str) else "dac predict", unit="frame")
+    try:
+        chunk: List[Frame] = []
+        for frame in prefetch(src.frames((rank, world)), prefetch_frames):
+            chunk.append(frame)
+            if len(chunk) == batch_size:
+                yield from _run(predictor, chunk, cam, plan, bar)
+                chunk = []
+        if chunk:
+            yield from _run(predictor, chunk, cam, plan, bar)
+    finally:
+        if bar is not None:
+            bar.close()
+
+
+def _run(predictor: Any, frames: List[Frame], camera: Any, plan: Any, bar: Any) -> Iterator[Any]:
+    preds = predictor.predict_planned([f.image for f in frames], [camera] * len(frames), [plan] * len(frames),
+                                      names=[f"frame {f.name}" for f in frames])
+    for f, p in zip(frames, preds):
+        p.frame = f
+        if bar is not None:
+            bar.update(1)
+        yield p
+
+
+def write_sequence(predictor: Any, source: Any, camera: Any, writer: Any, *, pitch: float = 0.0, roll: float = 0.0,
+                   mask: Any = None, batch_size: int = 1, progress: Union[bool, str] = False,
+                   dist: Any = None) -> Dict[str, Any]:
+    """Predict a sequence into a :class:`~dac_models.infer.writers.SequenceWriter`, sharded when a process group runs.
+
+    Every process predicts and writes the PNG / PLY files of its own frames
+    (``index % world_size == rank``); rank 0 collects each round's depth maps and writes the
+    preview in frame order and ``meta.json``.  The files are those one process writes.  Every
+    process passes a writer with the same settings (only rank 0's ever opens the preview).
+
+    Args:
+        predictor: a :class:`~dac_models.infer.DepthAnyCamera`.
+        source: what :class:`FrameSource` accepts.
+        camera: the camera of every frame.
+        writer: the :class:`~dac_models.infer.writers.SequenceWriter` (one per process).
+        pitch: camera pitch up (radians).
+        roll: camera roll (radians).
+        mask: optional boolean ``(H, W)`` mask.
+        batch_size: frames per network call.
+        progress: tqdm bar on rank 0 (a string is its label).
+        dist: a :class:`~dac_models.distributed.DistInfo` (default: the running process group).
+
+    Returns:
+        The ``meta.json`` content on rank 0, ``{}`` on the others.
+    """
+    from ..distributed import all_ranks, current, gather_to_main, merge_shards
+
+    info = current() if dist is None else dist
+    preds = predict_video(predictor, source, camera, pitch, roll, mask, batch_size=batch_size,
+                          shard=(info.rank, info.world_size), progress=progress if info.is_main else False)
+    if not info.distributed:
+        for p in preds:
+            writer.write(p)
+        return writer.close()
+    names: List[Tuple[int, str]] = []
+    while True:
+        p = next(preds, None)
+        if p is not None:
+            writer.write_files(p)
+            names.append((p.frame.index, p.frame.name))
+        if writer.preview:
+            got = gather_to_main(None if p is None else (p.frame.index, p.range, p.valid), info)
+            for _, rng, ok in sorted((g for g in got or () if g is not None), key=lambda g: g[0]):
+                writer.write_preview(rng, ok)
+        if all_ranks(p is None, info):
+            break
+    parts = gather_to_main((names, writer.saturated), info)
+    if parts is None:
+        return {}
+    return writer.close(frames=merge_shards([n for n, _ in parts]), saturated=sum(s for _, s in parts))

@@ -1,0 +1,217 @@
+"""Writing predictions: 16-bit depth PNGs, colour-mapped depth, and whole sequences.
+
+:class:`SequenceWriter` turns the predictions of :func:`~dac_models.infer.video.predict_video`
+into a folder::
+
+    OUT/depth/<frame>.png     16-bit depth, round(depth * png_scale), 0 = no depth (mm of range by default)
+    OUT/preview.mp4           colour-mapped range, one colour scale for the whole sequence
+    OUT/ply/<frame>.ply       coloured point clouds every N frames (ply_every=N)
+    OUT/meta.json             how to decode the PNGs, the camera, the patch, the frame list
+
+The PNG / PLY part (:meth:`SequenceWriter.write_files`) and the preview
+(:meth:`SequenceWriter.write_preview`, frames in order) are separate so that sharded
+processes can each write their own frames' files while one process writes the video.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import warnings
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Tuple, Union
+
+import numpy as np
+
+__all__ = ["colorize_depth", "quantize_depth", "SequenceWriter"]
+
+
+def colorize_depth(depth: np.ndarray, valid: np.ndarray, lo: Optional[float] = None,
+                   hi: Optional[float] = None, cmap: str = "turbo_r") -> np.ndarray:
+    """Colour-map depth to ``(H, W, 3)`` uint8 (near = red, far = blue; invalid black).
+
+    Args:
+        depth: ``(H, W)`` depth.
+        valid: ``(H, W)`` bool.
+        lo: value of the first colour (default: 2nd percentile of valid depth).
+        hi: value of the last colour (default: 98th percentile).
+        cmap: a matplotlib colormap name.
+    """
+    import matplotlib
+
+    d = np.asarray(depth, dtype=np.float64)
+    v = np.asarray(valid, dtype=bool) & np.isfinite(d)
+    lo, hi = _colour_range(d, v, lo, hi)
+    t = np.clip((np.where(v, d, lo) - lo) / (hi - lo), 0, 1)
+    rgb = (matplotlib.colormaps[cmap](t)[..., :3] * 255 + 0.5).astype(np.uint8)
+    rgb[~v] = 0
+    return rgb
+
+
+def _colour_range(d: np.ndarray, v: np.ndarray, lo: Optional[float], hi: Optional[float]) -> Tuple[float, float]:
+    if v.any():
+        lo = float(np.percentile(d[v], 2)) if lo is None else lo
+        hi = float(np.percentile(d[v], 98)) if hi is None else hi
+    lo = 0.0 if lo is None else lo
+    hi = lo + 1.0 if hi is None or hi <= lo else hi
+    return lo, hi
+
+
+def quantize_depth(depth: np.ndarray, valid: np.ndarray, scale: float) -> Tuple[np.ndarray, int]:
+    """``round(depth * scale)`` as uint16 with 0 = no depth: ``(values, pixels saturated at 65535)``.
+
+    A valid pixel never reads as 0 (it becomes 1).
+    """
+    q = np.rint(np.where(valid, depth, 0.0) * scale)
+    over = int(np.count_nonzero(valid & (q > 65535)))
+    q = np.clip(q, 0, 65535).astype(np.uint16)
+    q[valid & (q == 0)] = 1
+    return q, over
+
+
+class SequenceWriter:
+    """Write a sequence of predictions of one camera into a folder (see the module notes).
+
+    Args:
+        out_dir: the folder (created).
+        png: write ``depth/<frame>.png``.
+        png_scale: PNG units per metre (1000: millimetres).
+        png_kind: ``"range"`` or ``"z"`` in the PNGs.
+        preview: write a colour preview video.
+        preview_range: ``(near, far)`` metres of the colour scale (default: the 2nd / 98th
+            percentiles of the first previewed frame, kept for the whole sequence).
+        fps: frame rate of the preview (default 10).
+        ply_every: write a PLY for frames whose index is a multiple of this (0: none).
+        codec: FourCC of the preview (default ``"mp4v"`` in ``preview.mp4``; when this OpenCV
+            build cannot encode it, ``"MJPG"`` in ``preview.avi`` with a warning).
+        meta: extra entries for ``meta.json``.
+    """
+
+    def __init__(self, out_dir: Union[str, Path], *, png: bool = True, png_scale: float = 1000.0,
+                 png_kind: str = "range", preview: bool = True, preview_range: Optional[Tuple[float, float]] = None,
+                 fps: Optional[float] = None, ply_every: int = 0, codec: str = "mp4v",
+                 meta: Optional[Dict[str, Any]] = None) -> None:
+        if png_kind not in ("range", "z"):
+            raise ValueError(f"png_kind must be 'range' or 'z', got {png_kind!r}")
+        if not (isinstance(png_scale, (int, float)) and math.isfinite(png_scale) and png_scale > 0):
+            raise ValueError(f"png_scale must be a positive number, got {png_scale!r}")
+        if isinstance(ply_every, bool) or not isinstance(ply_every, int) or ply_every < 0:
+            raise ValueError(f"ply_every must be a non-negative integer, got {ply_every!r}")
+        if preview_range is not None:
+            lo, hi = (float(v) for v in preview_range)
+            if not (math.isfinite(lo) and math.isfinite(hi) and hi > lo):
+                raise ValueError(f"preview_range must be (near, far) with far > near, got {preview_range!r}")
+            preview_range = (lo, hi)
+        if fps is not None and not (math.isfinite(float(fps)) and float(fps) > 0):
+            raise ValueError(f"fps must be positive, got {fps!r}")
+        self.out_dir = Path(out_dir)
+        self.png, self.png_scale, self.png_kind = bool(png), float(png_scale), png_kind
+        self.preview, self.preview_range = bool(preview), preview_range
+        self.fps = float(fps) if fps is not None else 10.0
+        self.ply_every, self.codec = ply_every, codec
+        self.meta: Dict[str, Any] = dict(meta or {})
+        self.frames: List[str] = []
+        self.saturated = 0
+        self.preview_path: Optional[Path] = None
+        self.preview_frames = 0
+        self._video: Any = None
+        self._first: Optional[Any] = None
+        self.out_dir.mkdir(parents=True, exist_ok=True)
+
+    # ---------------------------------------------------------------- files
+    def write_files(self, pred: Any) -> Dict[str, str]:
+        """The depth PNG (and the PLY when due) of one prediction; returns ``{kind: path}``."""
+        from camgeo import save_ply
+
+        from ..data.io import write_png16
+
+        frame = pred.frame
+        name = frame.name if frame is not None else f"frame_{len(self.frames):06d}"
+        index = frame.index if frame is not None else len(self.frames)
+        files: Dict[str, str] = {}
+        if self._first is None:
+            self._first = pred
+        if self.png:
+            depth, ok = (pred.range, pred.valid) if self.png_kind == "range" else (pred.z, pred.z_valid)
+            q, over = quantize_depth(depth, ok, self.png_scale)
+            self.saturated += over
+            files["depth_png"] = str(self.out_dir / "depth" / f"{name}.png")
+            write_png16(files["depth_png"], q)
+        if self.ply_every and index % self.ply_every == 0:
+            image = frame.image if frame is not None else None
+            colors = image if isinstance(image, np.ndarray) and image.dtype == np.uint8 and image.ndim == 3 else None
+            files["ply"] = str(self.out_dir / "ply" / f"{name}.ply")
+            Path(files["ply"]).parent.mkdir(parents=True, exist_ok=True)
+            save_ply(files["ply"], pred.points, colors=colors, valid=pred.valid)
+        self.frames.append(name)
+        return files
+
+    # -------------------------------------------------------------- preview
+    def write_preview(self, depth: np.ndarray, valid: np.ndarray) -> None:
+        """Append one frame (metric range and validity) to the preview video; frames in order."""
+        if not self.preview:
+            return
+        if self.preview_range is None:
+            self.preview_range = _colour_range(np.asarray(depth, np.float64), np.asarray(valid, bool), None, None)
+        lo, hi = self.preview_range
+        rgb = colorize_depth(depth, valid, lo, hi)
+        if self._video is None:
+            self._video = self._open_video(rgb.shape[1], rgb.shape[0])
+        self._video.write(np.ascontiguousarray(rgb[..., ::-1]))
+        self.preview_frames += 1
+
+    def _open_video(self, width: int, height: int) -> Any:
+        import cv2
+
+        for codec, ext in ((self.codec, ".mp4" if self.codec == "mp4v" else ".avi"), ("MJPG", ".avi")):
+            path = self.out_dir / f"preview{ext}"
+            vw = cv2.VideoWriter(str(path), cv2.VideoWriter_fourcc(*codec), self.fps, (width, height))
+            if vw.isOpened():
+                if codec != self.codec:
+                    warnings.warn(f"this OpenCV build cannot encode {self.codec!r}; the preview is {path.name} "
+                                  f"({codec})", RuntimeWarning, stacklevel=3)
+                self.preview_path = path
+                return vw
+            vw.release()
+            path.unlink(missing_ok=True)
+        raise ValueError(f"cannot write a preview video into {str(self.out_dir)!r}: OpenCV encodes neither "
+                         f"{self.codec!r} nor 'MJPG' here (use --no-preview)")
+
+    def write(self, pred: Any) -> Dict[str, str]:
+        """:meth:`write_files` and :meth:`write_preview` of one prediction."""
+        files = self.write_files(pred)
+        self.write_preview(pred.range, pred.valid)
+        return files
+
+    # ---------------------------------------------------------------- close
+    def close(self, frames: Optional[List[str]] = None, saturated: Optional[int] = None) -> Dict[str, Any]:
+        """Finish the preview and write ``meta.json``; returns its content.
+
+        Args:
+            frames: every frame name written (sharded runs: all processes'; default: this writer's).
+            saturated: pixels saturated in the PNGs (default: this writer's count).
+        """
+        if self._video is not None:
+            self._video.release()
+            self._video = None
+        frames = list(self.frames if frames is None else frames)
+        meta: Dict[str, Any] = {
+            "frames": len(frames),
+            "names": frames,
+            "depth_png": None if not self.png else {
+                "folder": "depth", "kind": self.png_kind, "units_per_metre": self.png_scale,
+                "decode": f"depth_m = png / {self.png_scale:g}; 0 = no depth",
+                "saturated_pixels": int(self.saturated if saturated is None else saturated)},
+            "preview": None if self.preview_path is None else {
+                "file": self.preview_path.name, "fps": self.fps, "frames": self.preview_frames,
+                "colour_range_m": list(self.preview_range or ()), "colormap": "turbo_r (near red, far blue)"},
+            "ply_every": self.ply_every,
+        }
+        p = self._first
+        if p is not None:
+            meta.update({"camera": p.camera.to_dict(), "pitch_deg": math.degrees(p.pitch),
+                         "roll_deg": math.degrees(p.roll), "erp_patch": p.patch.to_dict(),
+                         "scale_factor": p.scale_factor})
+        meta.update(self.meta)
+        (self.out_dir / "meta.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+        return meta
