@@ -18,7 +18,7 @@ from dataclasses import dataclass
 from typing import Any, Iterable, List, Optional, Sequence, Tuple
 
 __all__ = ["DistInfo", "init_distributed", "cleanup", "is_main_process", "barrier", "all_reduce_mean", "unwrap",
-           "current", "shard_indices", "owns", "gather_to_main", "merge_shards", "all_ranks"]
+           "current", "shard_indices", "owns", "gather_to_main", "gather_all", "merge_shards", "all_ranks"]
 
 
 @dataclass(frozen=True)
@@ -116,10 +116,14 @@ def unwrap(model: Any) -> Any:
 
 # ----------------------------------------------------------------- sharding inputs
 def current() -> DistInfo:
-    """The running process group as a :class:`DistInfo` (a single process when none runs)."""
-    import torch.distributed as dist
+    """The running process group as a :class:`DistInfo` (a single process when none runs).
 
-    if not (dist.is_available() and dist.is_initialized()):
+    Never imports Torch: without ``torch.distributed`` loaded no process group can be running.
+    """
+    import sys
+
+    dist = sys.modules.get("torch.distributed")
+    if dist is None or not (dist.is_available() and dist.is_initialized()):
         return DistInfo()
     rank, world = dist.get_rank(), dist.get_world_size()
     return DistInfo(rank=rank, world_size=world, local_rank=int(os.environ.get("LOCAL_RANK", str(rank))),
@@ -155,6 +159,18 @@ def gather_to_main(obj: Any, info: Optional[DistInfo] = None) -> Optional[List[A
 
     out: Optional[List[Any]] = [None] * info.world_size if info.is_main else None
     dist.gather_object(obj, out, dst=0)
+    return out
+
+
+def gather_all(obj: Any, info: Optional[DistInfo] = None) -> List[Any]:
+    """Every rank's ``obj`` on every rank (a list in rank order); a single process gets ``[obj]``."""
+    info = current() if info is None else info
+    if not info.distributed:
+        return [obj]
+    import torch.distributed as dist
+
+    out: List[Any] = [None] * info.world_size
+    dist.all_gather_object(out, obj)
     return out
 
 

@@ -80,3 +80,44 @@ def test_two_processes_write_what_one_process_writes(tmp_path):
                 np.testing.assert_array_equal(x, y)
         else:
             assert (a / rel).read_bytes() == (b / rel).read_bytes(), str(rel)
+
+
+EVAL_SCRIPT = '''
+import json, sys
+import numpy as np, torch, camgeo, dac_models
+from dac_models.data import Sample
+from dac_models.distributed import cleanup, current, init_distributed
+from dac_models.evaluate import evaluate
+from dac_models.infer import DepthAnyCamera
+
+init_distributed("cpu")
+cam = camgeo.Pinhole(width=40, height=30, fx=30, fy=30, cx=19.5, cy=14.5)
+samples = []
+for i in range(5):  # odd on purpose: the two shards differ in size
+    rng = np.random.default_rng(i)
+    depth = rng.uniform(0.5, 6.0, (30, 40)).astype(np.float32)
+    samples.append(Sample(image=rng.integers(0, 255, (30, 40, 3), dtype=np.uint8), depth=depth, depth_kind="range",
+                          valid=depth > 1.0, camera=cam, dataset="toy", depth_cap=10.0))
+torch.manual_seed(0)
+dac = DepthAnyCamera(dac_models.create_model("dac_tiny"), device="cpu")
+rep = evaluate(dac, samples, keep_per_image=True, aggregation=2)
+if current().is_main:
+    json.dump(rep.to_dict(), open(sys.argv[1], "w"))
+cleanup()
+'''
+
+
+def test_sharded_evaluation_equals_one_process(tmp_path):
+    script = tmp_path / "eval_shards.py"
+    script.write_text(EVAL_SCRIPT)
+    env = {**os.environ, "OMP_NUM_THREADS": "1", "MKL_NUM_THREADS": "1"}
+    one = subprocess.run([sys.executable, str(script), str(tmp_path / "one.json")], env=env, capture_output=True,
+                         text=True, timeout=300)
+    assert one.returncode == 0, one.stderr[-3000:]
+    two = subprocess.run([sys.executable, "-m", "torch.distributed.run", "--standalone", "--nproc_per_node", "2",
+                          str(script), str(tmp_path / "two.json")], env=env, capture_output=True, text=True, timeout=300)
+    assert two.returncode == 0, two.stdout[-3000:] + two.stderr[-3000:]
+    a, b = (json.loads((tmp_path / f).read_text()) for f in ("one.json", "two.json"))
+    assert a["counts"]["n_images"] == 5 and len(a["per_image"]) == 5
+    assert [r["index"] for r in b["per_image"]] == list(range(5))
+    assert a == b  # metrics, counts, per-image rows: identical, in view order

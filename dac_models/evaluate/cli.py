@@ -145,6 +145,7 @@ def _model(args: argparse.Namespace) -> Any:
 
 def _run(args: argparse.Namespace, datasets: Sequence[Tuple[str, str]], splits: dict) -> List[EvalReport]:
     from ..data.datasets.base import create_dataset
+    from ..distributed import current
 
     protocol = _protocol(args, [n for n, _ in datasets])
     agg = _aggregation(args.aggregation, protocol)
@@ -187,7 +188,8 @@ def _run(args: argparse.Namespace, datasets: Sequence[Tuple[str, str]], splits: 
                 info = getattr(model, "load_info", None)
                 if info is not None:
                     rep.settings["model"] = info.to_dict()
-        print(f"[{rep.settings.get('protocol')}] {rep.summary()}")
+        if current().is_main:  # under torchrun every process returns the merged report
+            print(f"[{rep.settings.get('protocol')}] {rep.summary()}")
         reports.append(rep)
     return reports
 
@@ -207,6 +209,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
 
 
 def _main(args: argparse.Namespace) -> int:
+    from ..distributed import DistInfo, init_distributed
+
+    dist = init_distributed("cuda" if _cuda() else "cpu") if _world() > 1 else DistInfo()  # torchrun: views split
     try:
         datasets = _pairs(args.dataset, "--dataset")
         splits = dict(_pairs(args.split, "--split"))
@@ -222,12 +227,30 @@ def _main(args: argparse.Namespace) -> int:
             reports.extend(_run(args, datasets, splits))
         if not reports:
             raise ValueError("nothing to do: give --dataset (with --weights or --predictor) or --reports")
-        written = write_table(reports, args.out, formats=formats, metrics=metrics)
-        for f, p in written.items():
-            print(f"wrote {f}: {p}")
+        if dist.is_main:
+            written = write_table(reports, args.out, formats=formats, metrics=metrics)
+            for f, p in written.items():
+                print(f"wrote {f}: {p}")
     except (ValueError, TypeError, OSError) as exc:  # CheckpointError / ModelNotFoundError included
         if args.debug:
             raise
         print(f"dac eval: error: {' '.join(str(exc).split())}", file=sys.stderr)
         return 2
+    finally:
+        if dist.distributed:
+            from ..distributed import cleanup
+
+            cleanup()
     return 0
+
+
+def _world() -> int:
+    import os
+
+    return int(os.environ.get("WORLD_SIZE", "1"))
+
+
+def _cuda() -> bool:
+    import torch
+
+    return bool(torch.cuda.is_available())

@@ -89,7 +89,12 @@ def evaluate(
     caps: List[float] = []
     n_gt = 0
     cropped = False
-    for i, sample in enumerate(_samples(dataset, max_samples, progress)):
+    from ..distributed import current
+
+    dist = current()  # under torchrun each process scores its share of the views; merged below
+    order: List[int] = []
+    for i, sample in _samples(dataset, max_samples, progress, dist):
+        order.append(i)
         s = sample.to_range()
         names.append(s.dataset)
         cap = float(max_depth) if max_depth is not None else float(s.depth_cap)
@@ -111,6 +116,8 @@ def evaluate(
         mask = gt_eval if pv is None else gt_eval & np.asarray(pv, dtype=bool)
         acc.kwargs["max_depth"] = cap
         acc.update(pred, gt, mask, weights, index=i, image=str(s.meta.get("image_path", "")))
+    if dist.distributed:
+        n_gt, cropped = _merge_ranks(acc, order, names, caps, n_gt, cropped, dist)
     res = acc.compute()
     metrics = {k: res[k] for k in METRIC_NAMES}
     counts = {k: res[k] for k in ("n_images", "n_empty", "n_pixels", "n_dropped")}
@@ -152,21 +159,38 @@ def _check_options(space: str, weighting: Optional[str], output_kind: str, max_s
         raise ValueError(f"max_samples must be a non-negative integer, got {max_samples!r}")
 
 
-def _samples(dataset: Any, max_samples: Optional[int], progress: bool) -> Iterable[Any]:
-    """The first ``max_samples`` views; an indexable dataset never loads a view past them."""
+def _samples(dataset: Any, max_samples: Optional[int], progress: bool, dist: Any) -> Iterable[Tuple[int, Any]]:
+    """``(index, view)`` of the first ``max_samples`` views that are this process's
+    (``index % world_size == rank``); an indexable dataset never loads a view past them or another's."""
     n_total = len(dataset) if hasattr(dataset, "__len__") else None
     if max_samples is not None and n_total is not None:
         n_total = min(n_total, int(max_samples))
-    it: Iterable[Any]
+    it: Iterable[Tuple[int, Any]]
     if n_total is not None and hasattr(dataset, "__getitem__"):
-        it = (dataset[j] for j in range(n_total))
+        idx = range(dist.rank, n_total, dist.world_size)
+        it = ((j, dataset[j]) for j in idx)
+        n_total = len(idx)
     else:
-        it = dataset if max_samples is None else itertools.islice(dataset, int(max_samples))
-    if progress:
+        items = dataset if max_samples is None else itertools.islice(dataset, int(max_samples))
+        it = ((j, x) for j, x in enumerate(items) if j % dist.world_size == dist.rank)
+    if progress and dist.is_main:
         from tqdm import tqdm
 
         it = tqdm(it, total=n_total, desc="eval")
     return it
+
+
+def _merge_ranks(acc: MetricAccumulator, order: List[int], names: List[str], caps: List[float], n_gt: int,
+                 cropped: bool, dist: Any) -> Tuple[int, bool]:
+    """Every process's per-view results, back in view order on every process (as one process has them)."""
+    from ..distributed import gather_all, merge_shards
+
+    parts = gather_all((order, acc.stats, acc.per_image, names, caps, n_gt, cropped), dist)
+    for k, target in ((1, acc.stats), (3, names), (4, caps)):
+        target[:] = merge_shards([list(zip(p[0], p[k])) for p in parts])
+    if acc.keep_per_image:
+        acc.per_image[:] = merge_shards([list(zip(p[0], p[2])) for p in parts])
+    return sum(p[5] for p in parts), any(p[6] for p in parts)
 
 
 def _ground_truth_mask(s: Any, i: int, crop: bool) -> Tuple[np.ndarray, bool]:
