@@ -226,8 +226,14 @@ def _cmd_predict(args: argparse.Namespace) -> int:
                   "meaningless", file=sys.stderr)
         dac.plan(camera, pitch, roll)  # FoV / pitch errors before any file is read
         n_img = _predict_images(args, dac, camera, images, out, info, untrained)
-        for k, seq in enumerate(seqs):
-            _predict_sequence(args, dac, camera, seq, out, k, info, untrained)
+        from .infer.video import FrameSource
+
+        sources = [FrameSource(seq) for seq in seqs]
+        used: Dict[str, int] = {}
+        for seq, src in zip(seqs, sources):  # output folder names fixed up front: every rank agrees
+            used[src.name] = used.get(src.name, -1) + 1
+            name = src.name if used[src.name] == 0 else f"{src.name}_{used[src.name]}"
+            _predict_sequence(args, dac, camera, seq, src, out / name, info, untrained)
         barrier()
     finally:
         cleanup()
@@ -284,16 +290,15 @@ def _predict_images(args: argparse.Namespace, dac: Any, camera: Any, images: Lis
     return len(images)
 
 
-def _predict_sequence(args: argparse.Namespace, dac: Any, camera: Any, seq: Any, out: Path, k: int, info: Any,
+def _predict_sequence(args: argparse.Namespace, dac: Any, camera: Any, seq: Any, src: Any, folder: Path, info: Any,
                       untrained: bool) -> None:
     """One video / folder / glob: a depth PNG sequence, a preview video, PLYs every N frames, meta.json."""
-    from .infer.video import FrameSource, write_sequence
+    from .infer.video import write_sequence
     from .infer.writers import SequenceWriter
 
-    src = FrameSource(seq)
-    name = src.name if k == 0 or not (out / src.name).exists() else f"{src.name}_{k}"
+    name = folder.name
     writer = SequenceWriter(
-        out / name, png=not args.no_png, png_scale=args.png_scale, png_kind=args.png_kind,
+        folder, png=not args.no_png, png_scale=args.png_scale, png_kind=args.png_kind,
         preview=not args.no_preview, preview_range=args.preview_range,
         fps=args.fps or src.fps, ply_every=args.ply_every,
         meta={"source": str(seq) if not isinstance(seq, list) else [str(p) for p in seq], "model": dac.name,
