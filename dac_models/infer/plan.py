@@ -17,10 +17,11 @@ from __future__ import annotations
 
 import hashlib
 import math
-from collections import OrderedDict
-from typing import Any, Callable, Dict, Hashable, Optional, Tuple
+from typing import Any, Optional, Tuple
 
 import numpy as np
+
+from camgeo._cache import LRUCache
 
 __all__ = ["forward_ratio", "InferencePlan", "PlanCache", "SAMPLERS"]
 
@@ -335,58 +336,18 @@ class InferencePlan:
                 f"scale={self.scale:.4g}, device={str(self.device)!r}, sampler={self.sampler!r})")
 
 
-class PlanCache:
-    """A bounded least-recently-used cache of plans (or anything keyed by a hashable).
+class PlanCache(LRUCache):
+    """The predictor's bounded least-recently-used cache of plans: camgeo's one :class:`~camgeo._cache.LRUCache`.
 
     Args:
-        maxsize: most entries kept (``0`` disables caching: every lookup builds).
+        maxsize: most plans kept (``0`` disables caching: every lookup builds).
 
     Attributes:
         hits: lookups answered from the cache.
-        builds: entries built (misses).
-
-    Example:
-        >>> c = PlanCache(2)
-        >>> [c.get(k, lambda: k * 10) for k in (1, 2, 1, 3, 2)]
-        [10, 20, 10, 30, 20]
-        >>> c.hits, c.builds, list(c.keys())   # 2 was evicted by 3, then rebuilt
-        (1, 4, [3, 2])
+        builds: plans built (misses).
     """
 
     def __init__(self, maxsize: int = 4) -> None:
         if isinstance(maxsize, bool) or not isinstance(maxsize, int) or maxsize < 0:
             raise ValueError(f"plan_cache_size must be a non-negative integer, got {maxsize!r}")
-        self.maxsize = maxsize
-        self._items: OrderedDict[Hashable, Any] = OrderedDict()
-        self.hits = 0
-        self.builds = 0
-
-    def get(self, key: Hashable, build: Callable[[], Any]) -> Any:
-        """The entry of ``key``, built with ``build()`` (and stored) when missing."""
-        hit = self._items.get(key)
-        if hit is not None:
-            self._items.move_to_end(key)
-            self.hits += 1
-            return hit
-        value = build()
-        self.builds += 1
-        if self.maxsize:
-            self._items[key] = value
-            while len(self._items) > self.maxsize:
-                self._items.popitem(last=False)
-        return value
-
-    def keys(self) -> Any:
-        """Keys from least to most recently used."""
-        return self._items.keys()
-
-    def clear(self) -> None:
-        """Drop every entry (the counters are kept)."""
-        self._items.clear()
-
-    def __len__(self) -> int:
-        return len(self._items)
-
-    def stats(self) -> Dict[str, int]:
-        """``{"size", "maxsize", "hits", "builds"}``."""
-        return {"size": len(self._items), "maxsize": self.maxsize, "hits": self.hits, "builds": self.builds}
+        super().__init__(maxsize)
