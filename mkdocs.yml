@@ -77,6 +77,7 @@ nav:
       - Data: dac/data.md
       - Training: dac/training.md
       - Inference: dac/inference.md
+      - Video and streams: dac/video.md
       - Evaluation: dac/evaluation.md
       - "Weights: names, download": dac/weights.md
       - Official weights: dac/official_weights.md
