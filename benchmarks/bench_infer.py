@@ -147,7 +147,7 @@ def part_e2e(args: argparse.Namespace) -> List[Dict[str, Any]]:
     for precision in ("fp32", "bf16"):
         dac = DepthAnyCamera(net, device="cpu", precision=precision, resolution=500 / 933)
         plan = dac.plan(cam)
-        t = _times(lambda: dac.predict(img, cam), max(1, args.repeat // 2))
+        t = _times(lambda d=dac: d.predict(img, cam), max(1, args.repeat // 2))
         n = _network_time(dac, plan, img, max(1, args.repeat // 2))
         preds[precision] = dac.predict(img, cam)
         rows.append({"precision": precision, "patch": f"{plan.patch.height}x{plan.patch.width}",
