@@ -27,7 +27,7 @@ import json
 import os
 import shutil
 from pathlib import Path
-from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Tuple, Union
+from typing import Any, Callable, Dict, List, Mapping, NamedTuple, Optional, Tuple, Union
 
 __all__ = [
     "CheckpointError",
@@ -78,6 +78,25 @@ class StateDictDiff(NamedTuple):
 
     def __bool__(self) -> bool:
         return bool(self.missing or self.unexpected or self.shapes)
+
+    def describe(self, source: str = "file", key: Callable[[str], str] = str, n: int = 3) -> List[str]:
+        """One phrase per kind of mismatch (missing, unexpected, shapes), ``n`` examples each.
+
+        ``source`` names where the state dict came from; ``key`` renders a key (e.g. in the authors' naming).
+        """
+        def few(items: List[str]) -> str:
+            return ", ".join(items[:n]) + (f", ... ({len(items)} in all)" if len(items) > n else "")
+
+        parts = []
+        if self.missing:
+            parts.append(f"{len(self.missing)} keys missing from the {source} "
+                         f"({few([key(k) for k in sorted(self.missing)])})")
+        if self.unexpected:
+            parts.append(f"{len(self.unexpected)} unexpected keys ({few([key(k) for k in sorted(self.unexpected)])})")
+        if self.shapes:
+            shapes = [f"{key(k)}: {source} {a} vs model {b}" for k, a, b in sorted(self.shapes)]
+            parts.append(f"{len(shapes)} shape mismatches ({few(shapes)})")
+        return parts
 
 
 def default_weights_path() -> Path:
@@ -266,18 +285,10 @@ def _validate_state(state: Mapping[str, Any], model: Any, weights: Path, cfg: An
     state = strip_module_prefix(state)
     diff = state_dict_diff(state, model.state_dict())
     if diff:
-        missing, unexpected = sorted(diff.missing), sorted(diff.unexpected)
-        shapes = [f"{k}: file {a} vs model {b}" for k, a, b in sorted(diff.shapes)]
-        parts = []
-        if missing:
-            parts.append(f"{len(missing)} missing (e.g. {missing[:3]})")
-        if unexpected:
-            parts.append(f"{len(unexpected)} unexpected (e.g. {unexpected[:3]})")
-        if shapes:
-            parts.append(f"{len(shapes)} with another shape (e.g. {shapes[:3]})")
+        parts = diff.describe("file")
         raise CheckpointError(
             f"weights {str(weights)!r} do not match model {cfg.name!r} (backbone {cfg.backbone!r}, head "
-            f"{cfg.head!r}) of its config: tensors " + "; ".join(parts) + " -- wrong variant or wrong config"
+            f"{cfg.head!r}) of its config: " + "; ".join(parts) + " -- wrong variant or wrong config"
         )
     check_finite_state(state, repr(str(weights)), model)
     return state

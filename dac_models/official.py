@@ -520,27 +520,16 @@ def map_official_state_dict(sd: Mapping[str, torch.Tensor], model: torch.nn.Modu
                 bad_unused.append(f"{k}: {tuple(v.shape)} (expected {_UNUSED[k]})")
             continue
         mapped[official_to_ours_key(k)] = v
-    missing, unexpected, diff_shapes = state_dict_diff(mapped, ours)
-    shapes = [f"{k}: checkpoint {a} vs model {b}" for k, a, b in diff_shapes]
-    if missing or unexpected or shapes or bad_unused:
+    diff = state_dict_diff(mapped, ours)
+    if diff or bad_unused:
         from .model import ours_to_official_key
 
         ours_official = {ours_to_official_key(k): v for k, v in ours.items()}
-
-        def few(items, n=5):
-            items = list(items)
-            return ", ".join(items[:n]) + (f", ... ({len(items)} in all)" if len(items) > n else "")
-
         msg = [f"{where} does not fit the configured network: the checkpoint looks like "
                f"[{describe_official_layout(sd)}], the config builds [{describe_official_layout(ours_official)}]."]
-        if missing:
-            msg.append(f"{len(missing)} keys missing from the checkpoint ({few(ours_to_official_key(k) for k in missing)})")
-        if unexpected:
-            msg.append(f"{len(unexpected)} unexpected keys ({few(ours_to_official_key(k) for k in unexpected)})")
-        if shapes:
-            msg.append(f"{len(shapes)} shape mismatches ({few(shapes, 3)})")
+        msg += diff.describe("checkpoint", key=ours_to_official_key, n=5)
         if bad_unused:
-            msg.append(f"unexpected shapes of unused keys ({few(bad_unused)})")
+            msg.append(f"unexpected shapes of unused keys ({', '.join(bad_unused)})")
         msg.append("Use the .json that was released with this .pt (or the matching pretrained name).")
         raise OfficialCheckpointError(" ".join(msg))
     return mapped
