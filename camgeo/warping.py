@@ -23,6 +23,10 @@ through an exact NumPy implementation otherwise; Torch tensors go through
 ``torch.nn.functional.grid_sample`` (``align_corners=False``), batched, on any
 device and differentiable with respect to the image (and to ``R`` when it is a
 tensor).
+
+The sampling map and the argument checks that shape it live in
+``camgeo._warpmap`` (``camgeo.maps`` caches the map), the samplers in
+``camgeo._remap``; this module is the public warp API.
 """
 
 from __future__ import annotations
@@ -32,375 +36,33 @@ from typing import Any, Optional, Sequence, Tuple, Union
 import numpy as np
 
 from ._fastmap import erp_source_map
-from .backend import is_torch, namespace
+from ._remap import (
+    _border_array,
+    _check_numpy_image,
+    _check_torch_image,
+    _cv2,
+    _cv2_remap,
+    _grid_from_uv,
+    _grid_sample,
+    _remap_numpy,
+    _remap_pure,
+)
+from ._warpmap import (
+    _FAR,
+    _apply_mask,
+    _check_interp,
+    _check_rotation,
+    _compute_map,
+    _sampling_uv,
+    check_mask,
+    sampling_map,
+)
+from ._warpmap import _compute_map_reference as _compute_map_reference  # re-exported for tests and benchmarks
+from .backend import is_torch
 from .cameras.base import INVALID_PIXEL, CameraModel
 from .depth import _check_camera, _check_depth
 
 __all__ = ["warp", "warp_depth", "Warper", "sampling_map"]
-
-_INTERP = ("bilinear", "nearest")
-_NP_DTYPES = (np.uint8, np.uint16, np.int16, np.float32, np.float64)
-# invalid map entries are sent this far outside the source image, so that a
-# constant-border remap writes the border value there without an extra pass
-_FAR = -16.0
-
-_cv2: Any
-try:  # OpenCV is optional
-    import cv2 as _cv2
-except ImportError:  # pragma: no cover - exercised through the use_cv2 switch
-    _cv2 = None
-
-
-# ---------------------------------------------------------------- validation
-def _check_interp(interpolation: str, name: str = "interpolation") -> str:
-    if interpolation not in _INTERP:
-        raise ValueError(f"{name} must be one of {_INTERP}, got {interpolation!r}")
-    return interpolation
-
-
-def _check_rotation(R: Any, like: Any) -> Any:
-    """R as a (3, 3) array in the framework / dtype / device of ``like`` (or None)."""
-    if R is None:
-        return None
-    if is_torch(R):
-        if tuple(R.shape) != (3, 3):
-            raise ValueError(f"R must have shape (3, 3), got {tuple(R.shape)}")
-        if not R.is_floating_point():
-            raise TypeError(f"R must be a floating point matrix, got dtype {R.dtype}")
-        if is_torch(like):
-            return R.to(dtype=like.dtype, device=like.device)
-        return R.detach().cpu().numpy().astype(like.dtype)
-    M = np.asarray(R)
-    if M.shape != (3, 3):
-        raise ValueError(f"R must have shape (3, 3), got {M.shape}")
-    if not np.issubdtype(M.dtype, np.floating) and not np.issubdtype(M.dtype, np.integer):
-        raise TypeError(f"R must be a real matrix, got dtype {M.dtype}")
-    M = M.astype(np.float64)
-    if not np.all(np.isfinite(M)):
-        raise ValueError("R must be finite")
-    if np.abs(M @ M.T - np.eye(3)).max() > 1e-5:
-        raise ValueError("R must be a rotation matrix (orthonormal)")
-    if is_torch(like):
-        import torch
-
-        return torch.as_tensor(M, dtype=like.dtype, device=like.device)
-    return M.astype(like.dtype)
-
-
-# ------------------------------------------------------------------- the map
-def _compute_map(src: CameraModel, dst: CameraModel, R: Any, like: Any) -> Tuple[Any, Any, Any]:
-    """The sampling map through the models' normalised-plane hooks.
-
-    Equivalent to ``dst.unproject`` -> rotate -> ``src.project`` -> ``src.contains``
-    (``_compute_map_reference``), for every model, without the per-call input
-    validation of the public methods: the destination grid is finite by
-    construction and the normalised coordinates are built separably, so the
-    cost is the two models' own math.
-    """
-    if not is_torch(like) and like.dtype == np.float32:
-        # an ERP patch from a camera image (image_to_erp): fused float32 kernels
-        fast = erp_source_map(src, dst, _check_rotation(R, np.zeros((), np.float64)))
-        if fast is not None:
-            return fast
-    xp = namespace(like)
-    pd, ps = dst._params, src._params
-    h, w = dst.height, dst.width
-    if is_torch(like):
-        import torch
-
-        u = torch.arange(w, dtype=like.dtype, device=like.device)
-        v = torch.arange(h, dtype=like.dtype, device=like.device)
-        mx = ((u - pd["cx"]) / pd["fx"])[None, :].expand(h, w)
-        my = ((v - pd["cy"]) / pd["fy"])[:, None].expand(h, w)
-    else:
-        dt = like.dtype
-        mx = np.broadcast_to(((np.arange(w, dtype=dt) - dt.type(pd["cx"])) / dt.type(pd["fx"]))[None, :], (h, w))
-        my = np.broadcast_to(((np.arange(h, dtype=dt) - dt.type(pd["cy"])) / dt.type(pd["fy"]))[:, None], (h, w))
-    rays, ok_dst = dst._unproject_normalized(xp, mx, my)
-    Rm = _check_rotation(R, like)
-    if Rm is not None:
-        rays = rays @ Rm  # row vectors: (R^T r)^T = r^T R
-    mxs, mys, ok_src = src._project_normalized(xp, rays)
-    us = mxs * ps["fx"] + ps["cx"]
-    vs = mys * ps["fy"] + ps["cy"]
-    valid = (
-        ok_dst & ok_src
-        & (us >= -0.5) & (us <= src.width - 0.5)
-        & (vs >= -0.5) & (vs <= src.height - 0.5)
-    )  # comparisons with NaN are False: non-finite results come out invalid
-    return us, vs, valid
-
-
-def _compute_map_reference(src: CameraModel, dst: CameraModel, R: Any, like: Any) -> Tuple[Any, Any]:
-    """The same map through the public ``unproject`` / ``project`` / ``contains`` (tests)."""
-    grid = dst.pixel_grid(like)
-    rays, ok_dst = dst.unproject(grid)
-    Rm = _check_rotation(R, grid)
-    if Rm is not None:
-        rays = rays @ Rm
-    uv, ok_src = src.project(rays)
-    valid = ok_dst & ok_src & src.contains(uv)
-    return uv, valid
-
-
-def sampling_map(
-    src: CameraModel, dst: CameraModel, R: Any = None, like: Any = None, dtype: Any = None
-) -> Tuple[Any, Any]:
-    """Where every destination pixel samples the source image.
-
-    Args:
-        src: camera of the source image.
-        dst: camera of the output image.
-        R: ``R_dst_from_src`` (3x3), ``None`` for the identity.
-        like: a Torch tensor to compute the map in Torch (its dtype and device);
-            ``None`` computes in NumPy.
-        dtype: NumPy float dtype of the computation when ``like`` is None
-            (default float64).
-
-    Returns:
-        ``(map_uv, valid)``: ``map_uv`` ``(H_dst, W_dst, 2)`` source pixel
-        coordinates (``-1`` where invalid) and the boolean ``valid`` ``(H_dst, W_dst)``
-        (ray valid in both cameras and inside the source image rectangle).
-
-    Example:
-        >>> import camgeo
-        >>> cam = camgeo.Pinhole(width=4, height=3, fx=2, fy=2, cx=1.5, cy=1)
-        >>> uv, ok = sampling_map(cam, cam)
-        >>> bool(ok.all()), uv[2, 3].tolist()
-        (True, [3.0, 2.0])
-    """
-    _check_camera(src, "src")
-    _check_camera(dst, "dst")
-    if like is not None and not is_torch(like):
-        like = np.zeros((), dtype=np.asarray(like).dtype)
-    if like is None:
-        dt = np.dtype(np.float64 if dtype is None else dtype)
-        if dt.type not in (np.float32, np.float64):
-            raise TypeError(f"dtype must be float32 or float64, got {dt}")
-        like = np.zeros((), dtype=dt)
-    elif is_torch(like) and not like.is_floating_point():
-        import torch
-
-        like = torch.zeros((), dtype=torch.float32, device=like.device)
-    us, vs, valid = _compute_map(src, dst, R, like)
-    uv = namespace(us).stack([us, vs], axis=-1)
-    if is_torch(uv):
-        import torch
-
-        uv = torch.where(valid[..., None], uv, torch.full_like(uv, INVALID_PIXEL))
-    else:
-        uv = np.where(valid[..., None], uv, INVALID_PIXEL).astype(uv.dtype, copy=False)
-    return uv, valid
-
-
-def _sampling_uv(us: Any, vs: Any, valid: Any, src: CameraModel) -> Tuple[Any, Any]:
-    """Map coordinates for remapping: valid ones clamped to the outer pixel centres
-    (edge replication), invalid ones far outside (constant border)."""
-    w, h = src.width, src.height
-    if is_torch(us):
-        import torch
-
-        u = torch.where(valid, us.clamp(0, w - 1), torch.full_like(us, _FAR))
-        v = torch.where(valid, vs.clamp(0, h - 1), torch.full_like(vs, _FAR))
-        return u, v
-    u = np.clip(us, 0, w - 1).astype(np.float32, copy=False)
-    v = np.clip(vs, 0, h - 1).astype(np.float32, copy=False)
-    inv = ~valid
-    np.putmask(u, inv, _FAR)
-    np.putmask(v, inv, _FAR)
-    return u, v
-
-
-def check_mask(mask: Any, src: CameraModel, name: str = "src_mask") -> Any:
-    """``mask`` as a boolean-like ``(H, W)`` array or tensor of ``src``'s image, or None.
-
-    NumPy arrays, Torch tensors and nested lists of bool or integer values are
-    accepted; anything else is a ``TypeError`` and a wrong shape a ``ValueError``,
-    both naming ``name``.
-    """
-    if mask is None:
-        return None
-    if not (is_torch(mask) or isinstance(mask, np.ndarray)):
-        if not isinstance(mask, (list, tuple)):
-            raise TypeError(f"{name} must be a boolean (H, W) array or tensor, got {type(mask).__name__}")
-        mask = np.asarray(mask)
-    kind = str(mask.dtype)
-    if is_torch(mask):
-        ok = not (mask.is_floating_point() or mask.is_complex())
-    else:
-        ok = mask.dtype == np.bool_ or np.issubdtype(mask.dtype, np.integer)
-    if not ok:
-        raise TypeError(f"{name} must hold booleans (or 0/1 integers), got dtype {kind}")
-    h, w = src.height, src.width
-    if tuple(mask.shape) != (h, w):
-        raise ValueError(f"{name} must have shape {(h, w)} (the source image), got {tuple(mask.shape)}")
-    return mask
-
-
-def _apply_mask(valid: Any, us: Any, vs: Any, src_mask: Any, src: CameraModel,
-                interpolation: str = "nearest") -> Any:
-    """Fold ``src_mask`` into ``valid``: with nearest sampling the nearest source
-    pixel must be in the mask, with bilinear sampling all four neighbours that
-    contribute (so no masked-out pixel ever leaks into a valid output)."""
-    src_mask = check_mask(src_mask, src)
-    if src_mask is None:
-        return valid
-    h, w = src.height, src.width
-    if is_torch(valid):
-        import torch
-
-        m = src_mask if is_torch(src_mask) else torch.as_tensor(np.asarray(src_mask))
-        m = m.to(device=valid.device).bool()
-        u = us.clamp(0, w - 1)
-        v = vs.clamp(0, h - 1)
-        if interpolation == "nearest":
-            return valid & m[torch.round(v).long(), torch.round(u).long()]
-        x0, y0 = torch.floor(u).long(), torch.floor(v).long()
-        x1, y1 = torch.ceil(u).long(), torch.ceil(v).long()
-        return valid & m[y0, x0] & m[y0, x1] & m[y1, x0] & m[y1, x1]
-    m = src_mask.detach().cpu().numpy() if is_torch(src_mask) else np.asarray(src_mask)
-    m = m.astype(bool, copy=False)
-    u = np.clip(us, 0, w - 1)
-    v = np.clip(vs, 0, h - 1)
-    if interpolation == "nearest":
-        return valid & m[np.rint(v).astype(np.intp), np.rint(u).astype(np.intp)]
-    x0, y0 = np.floor(u).astype(np.intp), np.floor(v).astype(np.intp)
-    x1, y1 = np.ceil(u).astype(np.intp), np.ceil(v).astype(np.intp)
-    return valid & m[y0, x0] & m[y0, x1] & m[y1, x0] & m[y1, x1]
-
-
-# ------------------------------------------------------------ image checks
-def _check_numpy_image(image: np.ndarray, src: CameraModel) -> None:
-    if image.ndim not in (2, 3):
-        raise ValueError(f"image must be HW or HWC, got shape {image.shape}")
-    if image.shape[:2] != (src.height, src.width):
-        raise ValueError(
-            f"image has size {image.shape[1]}x{image.shape[0]} (WxH) but src camera is "
-            f"{src.width}x{src.height}"
-        )
-    if image.dtype.type not in _NP_DTYPES:
-        raise TypeError(
-            f"image dtype must be one of uint8, uint16, int16, float32, float64, got {image.dtype}"
-        )
-
-
-def _check_torch_image(image: Any, src: CameraModel) -> None:
-    if image.ndim not in (3, 4):
-        raise ValueError(f"image tensor must be CHW or NCHW, got shape {tuple(image.shape)}")
-    if tuple(image.shape[-2:]) != (src.height, src.width):
-        raise ValueError(
-            f"image has size {image.shape[-1]}x{image.shape[-2]} (WxH) but src camera is "
-            f"{src.width}x{src.height}"
-        )
-
-
-def _border_array(border: Any, channels: Optional[int], dtype: Any) -> Any:
-    b = np.asarray(border, dtype=np.float64)
-    if b.ndim > 1 or (b.ndim == 1 and channels is not None and b.size not in (1, channels)):
-        raise ValueError(f"border must be a scalar or one value per channel, got {border!r}")
-    return b
-
-
-# ---------------------------------------------------------------- samplers
-def _remap_numpy(image: np.ndarray, u: np.ndarray, v: np.ndarray, interpolation: str,
-                 border: Any, use_cv2: bool) -> np.ndarray:
-    """Sample ``image`` at (u, v) (already clamped / sent far away)."""
-    if use_cv2 and _cv2 is not None:
-        flag = _cv2.INTER_LINEAR if interpolation == "bilinear" else _cv2.INTER_NEAREST
-        return _cv2_remap(image, u, v, flag, border)
-    return _remap_pure(image, u, v, interpolation, border)
-
-
-def _cv2_border_value(border: Any, channels: int) -> Tuple[float, ...]:
-    b = np.broadcast_to(np.asarray(border, dtype=np.float64).ravel(), (max(channels, 1),))
-    vals = [float(x) for x in b[:4]]
-    return tuple(vals + [0.0] * (4 - len(vals)))
-
-
-def _cv2_remap(image: np.ndarray, map1: Any, map2: Any, flag: int, border: Any) -> np.ndarray:
-    img = np.ascontiguousarray(image)
-    channels = 1 if img.ndim == 2 else img.shape[2]
-    if channels <= 4:
-        out = _cv2.remap(img, map1, map2, flag, borderMode=_cv2.BORDER_CONSTANT,
-                         borderValue=_cv2_border_value(border, channels))
-        if img.ndim == 3 and out.ndim == 2:
-            out = out[..., None]
-        return out
-    b = np.broadcast_to(np.asarray(border, dtype=np.float64).ravel(), (channels,))
-    parts = []
-    for c0 in range(0, channels, 4):
-        sub = np.ascontiguousarray(img[..., c0:c0 + 4])
-        o = _cv2.remap(sub, map1, map2, flag, borderMode=_cv2.BORDER_CONSTANT,
-                       borderValue=_cv2_border_value(b[c0:c0 + 4], sub.shape[2]))
-        parts.append(o if o.ndim == 3 else o[..., None])
-    return np.concatenate(parts, axis=-1)
-
-
-def _round_cast(x: np.ndarray, dtype: Any) -> np.ndarray:
-    if np.issubdtype(dtype, np.integer):
-        info = np.iinfo(dtype)
-        return np.clip(np.rint(x), info.min, info.max).astype(dtype)
-    return x.astype(dtype, copy=False)
-
-
-def _remap_pure(image: np.ndarray, u: np.ndarray, v: np.ndarray, interpolation: str,
-                border: Any) -> np.ndarray:
-    h, w = image.shape[:2]
-    inside = u > _FAR / 2
-    img = image if image.ndim == 3 else image[..., None]
-    u = np.clip(u.astype(np.float64), 0, w - 1)
-    v = np.clip(v.astype(np.float64), 0, h - 1)
-    if interpolation == "nearest":
-        out = img[np.rint(v).astype(np.intp), np.rint(u).astype(np.intp)].astype(np.float64)
-    else:
-        x0 = np.floor(u).astype(np.intp)
-        y0 = np.floor(v).astype(np.intp)
-        x1 = np.minimum(x0 + 1, w - 1)
-        y1 = np.minimum(y0 + 1, h - 1)
-        ax = (u - x0)[..., None]
-        ay = (v - y0)[..., None]
-        f = img.astype(np.float64, copy=False)
-        top = f[y0, x0] * (1 - ax) + f[y0, x1] * ax
-        bot = f[y1, x0] * (1 - ax) + f[y1, x1] * ax
-        out = top * (1 - ay) + bot * ay
-    b = np.broadcast_to(np.asarray(border, dtype=np.float64).ravel(), (img.shape[2],))
-    out = np.where(inside[..., None], out, b)
-    out = _round_cast(out, image.dtype)
-    return out if image.ndim == 3 else out[..., 0]
-
-
-def _grid_from_uv(u: Any, v: Any, src: CameraModel) -> Any:
-    import torch
-
-    gx = (2.0 * u + 1.0) / src.width - 1.0
-    gy = (2.0 * v + 1.0) / src.height - 1.0
-    return torch.stack([gx, gy], dim=-1)
-
-
-def _grid_sample(image: Any, grid: Any, valid: Any, interpolation: str, border: Any) -> Any:
-    import torch
-    import torch.nn.functional as F
-
-    squeeze = image.ndim == 3
-    x = image[None] if squeeze else image
-    work = x if x.is_floating_point() else x.to(grid.dtype)
-    g = grid.to(dtype=work.dtype, device=work.device)
-    g = g[None].expand(work.shape[0], *g.shape)
-    out = F.grid_sample(work, g, mode=interpolation, padding_mode="zeros", align_corners=False)
-    b = torch.as_tensor(np.asarray(border, dtype=np.float64), dtype=out.dtype, device=out.device)
-    if b.ndim == 1:
-        if b.numel() not in (1, out.shape[1]):
-            raise ValueError(f"border must be a scalar or one value per channel, got {border!r}")
-        b = b.reshape(1, -1, 1, 1)
-    vm = valid.to(device=out.device)[None, None]
-    out = torch.where(vm, out, b.expand_as(out) if b.ndim else b)
-    if not x.is_floating_point():
-        if x.dtype == torch.bool:
-            out = out > 0.5
-        else:
-            info = torch.iinfo(x.dtype)
-            out = torch.round(out).clamp(info.min, info.max).to(x.dtype)
-    return out[0] if squeeze else out
 
 
 # ------------------------------------------------------------------- public

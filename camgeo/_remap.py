@@ -1,0 +1,158 @@
+"""The samplers behind ``camgeo.warping``: NumPy images through ``cv2.remap``
+(when OpenCV is importable) or an exact NumPy implementation, Torch tensors
+through ``grid_sample``; and the checks of the images they take.
+
+Every sampler takes remap-ready coordinates (``camgeo._warpmap._sampling_uv``):
+valid entries clamped to the outer pixel centres, invalid ones at ``_FAR``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Optional, Tuple
+
+import numpy as np
+
+from ._warpmap import _FAR
+from .cameras.base import CameraModel
+
+_NP_DTYPES = (np.uint8, np.uint16, np.int16, np.float32, np.float64)
+
+_cv2: Any
+try:  # OpenCV is optional
+    import cv2 as _cv2
+except ImportError:  # pragma: no cover - exercised through the use_cv2 switch
+    _cv2 = None
+
+
+# ------------------------------------------------------------ image checks
+def _check_numpy_image(image: np.ndarray, src: CameraModel) -> None:
+    if image.ndim not in (2, 3):
+        raise ValueError(f"image must be HW or HWC, got shape {image.shape}")
+    if image.shape[:2] != (src.height, src.width):
+        raise ValueError(
+            f"image has size {image.shape[1]}x{image.shape[0]} (WxH) but src camera is "
+            f"{src.width}x{src.height}"
+        )
+    if image.dtype.type not in _NP_DTYPES:
+        raise TypeError(
+            f"image dtype must be one of uint8, uint16, int16, float32, float64, got {image.dtype}"
+        )
+
+
+def _check_torch_image(image: Any, src: CameraModel) -> None:
+    if image.ndim not in (3, 4):
+        raise ValueError(f"image tensor must be CHW or NCHW, got shape {tuple(image.shape)}")
+    if tuple(image.shape[-2:]) != (src.height, src.width):
+        raise ValueError(
+            f"image has size {image.shape[-1]}x{image.shape[-2]} (WxH) but src camera is "
+            f"{src.width}x{src.height}"
+        )
+
+
+def _border_array(border: Any, channels: Optional[int], dtype: Any) -> Any:
+    b = np.asarray(border, dtype=np.float64)
+    if b.ndim > 1 or (b.ndim == 1 and channels is not None and b.size not in (1, channels)):
+        raise ValueError(f"border must be a scalar or one value per channel, got {border!r}")
+    return b
+
+
+# ---------------------------------------------------------------- samplers
+def _remap_numpy(image: np.ndarray, u: np.ndarray, v: np.ndarray, interpolation: str,
+                 border: Any, use_cv2: bool) -> np.ndarray:
+    """Sample ``image`` at (u, v) (already clamped / sent far away)."""
+    if use_cv2 and _cv2 is not None:
+        flag = _cv2.INTER_LINEAR if interpolation == "bilinear" else _cv2.INTER_NEAREST
+        return _cv2_remap(image, u, v, flag, border)
+    return _remap_pure(image, u, v, interpolation, border)
+
+
+def _cv2_border_value(border: Any, channels: int) -> Tuple[float, ...]:
+    b = np.broadcast_to(np.asarray(border, dtype=np.float64).ravel(), (max(channels, 1),))
+    vals = [float(x) for x in b[:4]]
+    return tuple(vals + [0.0] * (4 - len(vals)))
+
+
+def _cv2_remap(image: np.ndarray, map1: Any, map2: Any, flag: int, border: Any) -> np.ndarray:
+    img = np.ascontiguousarray(image)
+    channels = 1 if img.ndim == 2 else img.shape[2]
+    if channels <= 4:
+        out = _cv2.remap(img, map1, map2, flag, borderMode=_cv2.BORDER_CONSTANT,
+                         borderValue=_cv2_border_value(border, channels))
+        if img.ndim == 3 and out.ndim == 2:
+            out = out[..., None]
+        return out
+    b = np.broadcast_to(np.asarray(border, dtype=np.float64).ravel(), (channels,))
+    parts = []
+    for c0 in range(0, channels, 4):
+        sub = np.ascontiguousarray(img[..., c0:c0 + 4])
+        o = _cv2.remap(sub, map1, map2, flag, borderMode=_cv2.BORDER_CONSTANT,
+                       borderValue=_cv2_border_value(b[c0:c0 + 4], sub.shape[2]))
+        parts.append(o if o.ndim == 3 else o[..., None])
+    return np.concatenate(parts, axis=-1)
+
+
+def _round_cast(x: np.ndarray, dtype: Any) -> np.ndarray:
+    if np.issubdtype(dtype, np.integer):
+        info = np.iinfo(dtype)
+        return np.clip(np.rint(x), info.min, info.max).astype(dtype)
+    return x.astype(dtype, copy=False)
+
+
+def _remap_pure(image: np.ndarray, u: np.ndarray, v: np.ndarray, interpolation: str,
+                border: Any) -> np.ndarray:
+    h, w = image.shape[:2]
+    inside = u > _FAR / 2
+    img = image if image.ndim == 3 else image[..., None]
+    u = np.clip(u.astype(np.float64), 0, w - 1)
+    v = np.clip(v.astype(np.float64), 0, h - 1)
+    if interpolation == "nearest":
+        out = img[np.rint(v).astype(np.intp), np.rint(u).astype(np.intp)].astype(np.float64)
+    else:
+        x0 = np.floor(u).astype(np.intp)
+        y0 = np.floor(v).astype(np.intp)
+        x1 = np.minimum(x0 + 1, w - 1)
+        y1 = np.minimum(y0 + 1, h - 1)
+        ax = (u - x0)[..., None]
+        ay = (v - y0)[..., None]
+        f = img.astype(np.float64, copy=False)
+        top = f[y0, x0] * (1 - ax) + f[y0, x1] * ax
+        bot = f[y1, x0] * (1 - ax) + f[y1, x1] * ax
+        out = top * (1 - ay) + bot * ay
+    b = np.broadcast_to(np.asarray(border, dtype=np.float64).ravel(), (img.shape[2],))
+    out = np.where(inside[..., None], out, b)
+    out = _round_cast(out, image.dtype)
+    return out if image.ndim == 3 else out[..., 0]
+
+
+def _grid_from_uv(u: Any, v: Any, src: CameraModel) -> Any:
+    import torch
+
+    gx = (2.0 * u + 1.0) / src.width - 1.0
+    gy = (2.0 * v + 1.0) / src.height - 1.0
+    return torch.stack([gx, gy], dim=-1)
+
+
+def _grid_sample(image: Any, grid: Any, valid: Any, interpolation: str, border: Any) -> Any:
+    import torch
+    import torch.nn.functional as F
+
+    squeeze = image.ndim == 3
+    x = image[None] if squeeze else image
+    work = x if x.is_floating_point() else x.to(grid.dtype)
+    g = grid.to(dtype=work.dtype, device=work.device)
+    g = g[None].expand(work.shape[0], *g.shape)
+    out = F.grid_sample(work, g, mode=interpolation, padding_mode="zeros", align_corners=False)
+    b = torch.as_tensor(np.asarray(border, dtype=np.float64), dtype=out.dtype, device=out.device)
+    if b.ndim == 1:
+        if b.numel() not in (1, out.shape[1]):
+            raise ValueError(f"border must be a scalar or one value per channel, got {border!r}")
+        b = b.reshape(1, -1, 1, 1)
+    vm = valid.to(device=out.device)[None, None]
+    out = torch.where(vm, out, b.expand_as(out) if b.ndim else b)
+    if not x.is_floating_point():
+        if x.dtype == torch.bool:
+            out = out > 0.5
+        else:
+            info = torch.iinfo(x.dtype)
+            out = torch.round(out).clamp(info.min, info.max).to(x.dtype)
+    return out[0] if squeeze else out

@@ -1,0 +1,247 @@
+"""The sampling map of a warp: where every destination pixel samples the source image.
+
+``camgeo.warping`` resamples images with it; ``camgeo.maps`` caches it.  The
+map is ``dst.unproject`` -> ``R^T`` -> ``src.project`` through the models'
+normalised-plane hooks (``_compute_map``), or the fused float32 kernels of
+``camgeo._fastmap`` for an ERP patch; ``_compute_map_reference`` is the same
+map through the public methods (tests).  Also here: the checks of the
+arguments that shape the map (rotation, interpolation, source mask) and the
+remap-ready coordinates (``_sampling_uv``: edge pixels replicated, invalid
+entries sent to ``_FAR``).
+"""
+
+from __future__ import annotations
+
+from typing import Any, Tuple
+
+import numpy as np
+
+from ._fastmap import erp_source_map
+from .backend import is_torch, namespace
+from .cameras.base import INVALID_PIXEL, CameraModel
+from .depth import _check_camera
+
+__all__ = ["sampling_map", "check_mask"]
+
+_INTERP = ("bilinear", "nearest")
+# invalid map entries are sent this far outside the source image, so that a
+# constant-border remap writes the border value there without an extra pass
+_FAR = -16.0
+
+
+# ---------------------------------------------------------------- validation
+def _check_interp(interpolation: str, name: str = "interpolation") -> str:
+    if interpolation not in _INTERP:
+        raise ValueError(f"{name} must be one of {_INTERP}, got {interpolation!r}")
+    return interpolation
+
+
+def _check_rotation(R: Any, like: Any) -> Any:
+    """R as a (3, 3) array in the framework / dtype / device of ``like`` (or None)."""
+    if R is None:
+        return None
+    if is_torch(R):
+        if tuple(R.shape) != (3, 3):
+            raise ValueError(f"R must have shape (3, 3), got {tuple(R.shape)}")
+        if not R.is_floating_point():
+            raise TypeError(f"R must be a floating point matrix, got dtype {R.dtype}")
+        if is_torch(like):
+            return R.to(dtype=like.dtype, device=like.device)
+        return R.detach().cpu().numpy().astype(like.dtype)
+    M = np.asarray(R)
+    if M.shape != (3, 3):
+        raise ValueError(f"R must have shape (3, 3), got {M.shape}")
+    if not np.issubdtype(M.dtype, np.floating) and not np.issubdtype(M.dtype, np.integer):
+        raise TypeError(f"R must be a real matrix, got dtype {M.dtype}")
+    M = M.astype(np.float64)
+    if not np.all(np.isfinite(M)):
+        raise ValueError("R must be finite")
+    if np.abs(M @ M.T - np.eye(3)).max() > 1e-5:
+        raise ValueError("R must be a rotation matrix (orthonormal)")
+    if is_torch(like):
+        import torch
+
+        return torch.as_tensor(M, dtype=like.dtype, device=like.device)
+    return M.astype(like.dtype)
+
+
+# ------------------------------------------------------------------- the map
+def _compute_map(src: CameraModel, dst: CameraModel, R: Any, like: Any) -> Tuple[Any, Any, Any]:
+    """The sampling map through the models' normalised-plane hooks.
+
+    Equivalent to ``dst.unproject`` -> rotate -> ``src.project`` -> ``src.contains``
+    (``_compute_map_reference``), for every model, without the per-call input
+    validation of the public methods: the destination grid is finite by
+    construction and the normalised coordinates are built separably, so the
+    cost is the two models' own math.
+    """
+    if not is_torch(like) and like.dtype == np.float32:
+        # an ERP patch from a camera image (image_to_erp): fused float32 kernels
+        fast = erp_source_map(src, dst, _check_rotation(R, np.zeros((), np.float64)))
+        if fast is not None:
+            return fast
+    xp = namespace(like)
+    pd, ps = dst._params, src._params
+    h, w = dst.height, dst.width
+    if is_torch(like):
+        import torch
+
+        u = torch.arange(w, dtype=like.dtype, device=like.device)
+        v = torch.arange(h, dtype=like.dtype, device=like.device)
+        mx = ((u - pd["cx"]) / pd["fx"])[None, :].expand(h, w)
+        my = ((v - pd["cy"]) / pd["fy"])[:, None].expand(h, w)
+    else:
+        dt = like.dtype
+        mx = np.broadcast_to(((np.arange(w, dtype=dt) - dt.type(pd["cx"])) / dt.type(pd["fx"]))[None, :], (h, w))
+        my = np.broadcast_to(((np.arange(h, dtype=dt) - dt.type(pd["cy"])) / dt.type(pd["fy"]))[:, None], (h, w))
+    rays, ok_dst = dst._unproject_normalized(xp, mx, my)
+    Rm = _check_rotation(R, like)
+    if Rm is not None:
+        rays = rays @ Rm  # row vectors: (R^T r)^T = r^T R
+    mxs, mys, ok_src = src._project_normalized(xp, rays)
+    us = mxs * ps["fx"] + ps["cx"]
+    vs = mys * ps["fy"] + ps["cy"]
+    valid = (
+        ok_dst & ok_src
+        & (us >= -0.5) & (us <= src.width - 0.5)
+        & (vs >= -0.5) & (vs <= src.height - 0.5)
+    )  # comparisons with NaN are False: non-finite results come out invalid
+    return us, vs, valid
+
+
+def _compute_map_reference(src: CameraModel, dst: CameraModel, R: Any, like: Any) -> Tuple[Any, Any]:
+    """The same map through the public ``unproject`` / ``project`` / ``contains`` (tests)."""
+    grid = dst.pixel_grid(like)
+    rays, ok_dst = dst.unproject(grid)
+    Rm = _check_rotation(R, grid)
+    if Rm is not None:
+        rays = rays @ Rm
+    uv, ok_src = src.project(rays)
+    valid = ok_dst & ok_src & src.contains(uv)
+    return uv, valid
+
+
+def sampling_map(
+    src: CameraModel, dst: CameraModel, R: Any = None, like: Any = None, dtype: Any = None
+) -> Tuple[Any, Any]:
+    """Where every destination pixel samples the source image.
+
+    Args:
+        src: camera of the source image.
+        dst: camera of the output image.
+        R: ``R_dst_from_src`` (3x3), ``None`` for the identity.
+        like: a Torch tensor to compute the map in Torch (its dtype and device);
+            ``None`` computes in NumPy.
+        dtype: NumPy float dtype of the computation when ``like`` is None
+            (default float64).
+
+    Returns:
+        ``(map_uv, valid)``: ``map_uv`` ``(H_dst, W_dst, 2)`` source pixel
+        coordinates (``-1`` where invalid) and the boolean ``valid`` ``(H_dst, W_dst)``
+        (ray valid in both cameras and inside the source image rectangle).
+
+    Example:
+        >>> import camgeo
+        >>> cam = camgeo.Pinhole(width=4, height=3, fx=2, fy=2, cx=1.5, cy=1)
+        >>> uv, ok = sampling_map(cam, cam)
+        >>> bool(ok.all()), uv[2, 3].tolist()
+        (True, [3.0, 2.0])
+    """
+    _check_camera(src, "src")
+    _check_camera(dst, "dst")
+    if like is not None and not is_torch(like):
+        like = np.zeros((), dtype=np.asarray(like).dtype)
+    if like is None:
+        dt = np.dtype(np.float64 if dtype is None else dtype)
+        if dt.type not in (np.float32, np.float64):
+            raise TypeError(f"dtype must be float32 or float64, got {dt}")
+        like = np.zeros((), dtype=dt)
+    elif is_torch(like) and not like.is_floating_point():
+        import torch
+
+        like = torch.zeros((), dtype=torch.float32, device=like.device)
+    us, vs, valid = _compute_map(src, dst, R, like)
+    uv = namespace(us).stack([us, vs], axis=-1)
+    if is_torch(uv):
+        import torch
+
+        uv = torch.where(valid[..., None], uv, torch.full_like(uv, INVALID_PIXEL))
+    else:
+        uv = np.where(valid[..., None], uv, INVALID_PIXEL).astype(uv.dtype, copy=False)
+    return uv, valid
+
+
+def _sampling_uv(us: Any, vs: Any, valid: Any, src: CameraModel) -> Tuple[Any, Any]:
+    """Map coordinates for remapping: valid ones clamped to the outer pixel centres
+    (edge replication), invalid ones far outside (constant border)."""
+    w, h = src.width, src.height
+    if is_torch(us):
+        import torch
+
+        u = torch.where(valid, us.clamp(0, w - 1), torch.full_like(us, _FAR))
+        v = torch.where(valid, vs.clamp(0, h - 1), torch.full_like(vs, _FAR))
+        return u, v
+    u = np.clip(us, 0, w - 1).astype(np.float32, copy=False)
+    v = np.clip(vs, 0, h - 1).astype(np.float32, copy=False)
+    inv = ~valid
+    np.putmask(u, inv, _FAR)
+    np.putmask(v, inv, _FAR)
+    return u, v
+
+
+def check_mask(mask: Any, src: CameraModel, name: str = "src_mask") -> Any:
+    """``mask`` as a boolean-like ``(H, W)`` array or tensor of ``src``'s image, or None.
+
+    NumPy arrays, Torch tensors and nested lists of bool or integer values are
+    accepted; anything else is a ``TypeError`` and a wrong shape a ``ValueError``,
+    both naming ``name``.
+    """
+    if mask is None:
+        return None
+    if not (is_torch(mask) or isinstance(mask, np.ndarray)):
+        if not isinstance(mask, (list, tuple)):
+            raise TypeError(f"{name} must be a boolean (H, W) array or tensor, got {type(mask).__name__}")
+        mask = np.asarray(mask)
+    kind = str(mask.dtype)
+    if is_torch(mask):
+        ok = not (mask.is_floating_point() or mask.is_complex())
+    else:
+        ok = mask.dtype == np.bool_ or np.issubdtype(mask.dtype, np.integer)
+    if not ok:
+        raise TypeError(f"{name} must hold booleans (or 0/1 integers), got dtype {kind}")
+    h, w = src.height, src.width
+    if tuple(mask.shape) != (h, w):
+        raise ValueError(f"{name} must have shape {(h, w)} (the source image), got {tuple(mask.shape)}")
+    return mask
+
+
+def _apply_mask(valid: Any, us: Any, vs: Any, src_mask: Any, src: CameraModel,
+                interpolation: str = "nearest") -> Any:
+    """Fold ``src_mask`` into ``valid``: with nearest sampling the nearest source
+    pixel must be in the mask, with bilinear sampling all four neighbours that
+    contribute (so no masked-out pixel ever leaks into a valid output)."""
+    src_mask = check_mask(src_mask, src)
+    if src_mask is None:
+        return valid
+    h, w = src.height, src.width
+    if is_torch(valid):
+        import torch
+
+        m = src_mask if is_torch(src_mask) else torch.as_tensor(np.asarray(src_mask))
+        m = m.to(device=valid.device).bool()
+        u = us.clamp(0, w - 1)
+        v = vs.clamp(0, h - 1)
+        if interpolation == "nearest":
+            return valid & m[torch.round(v).long(), torch.round(u).long()]
+        x0, y0 = torch.floor(u).long(), torch.floor(v).long()
+        x1, y1 = torch.ceil(u).long(), torch.ceil(v).long()
+        return valid & m[y0, x0] & m[y0, x1] & m[y1, x0] & m[y1, x1]
+    m = src_mask.detach().cpu().numpy() if is_torch(src_mask) else np.asarray(src_mask)
+    m = m.astype(bool, copy=False)
+    u = np.clip(us, 0, w - 1)
+    v = np.clip(vs, 0, h - 1)
+    if interpolation == "nearest":
+        return valid & m[np.rint(v).astype(np.intp), np.rint(u).astype(np.intp)]
+    x0, y0 = np.floor(u).astype(np.intp), np.floor(v).astype(np.intp)
+    x1, y1 = np.ceil(u).astype(np.intp), np.ceil(v).astype(np.intp)
+    return valid & m[y0, x0] & m[y0, x1] & m[y1, x0] & m[y1, x1]
