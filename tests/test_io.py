@@ -378,6 +378,10 @@ def test_errors_name_file_place_and_expectation(tmp_path):
     with pytest.raises(CameraFileError, match=r"broken\.json.*params/fy"):
         load_camera(p)
     p.write_text(json.dumps({"format": "camgeo-camera/1", "model": "pinhole", "width": 10, "height": 10,
+                             "params": {"fx": 5, "fy": 10**400, "cx": 4.5, "cy": 4.5}}))
+    with pytest.raises(CameraFileError, match=r"broken\.json.*params/fy.*finite number"):
+        load_camera(p)  # an integer beyond the float range (found by tests/test_io_fuzz.py)
+    p.write_text(json.dumps({"format": "camgeo-camera/1", "model": "pinhole", "width": 10, "height": 10,
                              "params": {"fx": 5, "fy": 5, "cx": 4.5}}))
     with pytest.raises(CameraFileError, match=r"missing required parameter 'cy'"):
         load_camera(p)

@@ -123,7 +123,10 @@ def number(path: Path, value: Any, where: str) -> float:
                 raise TypeError
         except TypeError:
             raise CameraFileError(path, f"expected a number, got {value!r}", where) from None
-    v = float(value)
+    try:
+        v = float(value)
+    except OverflowError:  # an integer literal beyond the float range
+        v = math.inf
     if not math.isfinite(v):
         raise CameraFileError(path, f"expected a finite number, got {v}", where)
     return v
