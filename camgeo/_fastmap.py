@@ -265,6 +265,57 @@ def _ray_factors(dst: Equirectangular, R: Optional[np.ndarray]) -> Tuple[np.ndar
     return np.cos(lat).astype(np.float32), cols, rows
 
 
+def _block_rects(cl: np.ndarray, cols: list, rows: list, limits: Optional[Tuple[float, float, float]],
+                 w: int, step: int) -> list:
+    """Row blocks of ``step`` rows and, in each, the smallest rectangle ``(r0, r1, c0, c1)``
+    (absolute rows and columns) outside which no ray can meet ``limits`` =
+    ``(cos_min, |x|_max, |y|_max)`` (in the factors' units; ``None``: whole blocks).
+
+    Computed from the separable factors alone, O(H + W) per block: over a block's rows
+    ``cos(lat) in [c_lo, c_hi]`` and ``B_i in [b_lo, b_hi]``, which bounds each column's
+    ``cos(lat) A_i + B_i`` from outside (the rectangle only ever grows); on the columns
+    kept each row's interval is exact (``cos lat >= 0``).  Every pixel outside is invalid.
+    """
+    h = cl.shape[0]
+    starts = np.arange(0, h, step)
+    if limits is None:
+        return [(int(r0), min(h, int(r0) + step), 0, w) for r0 in starts]
+    eps = 1e-5  # float32 rounding of the factors, far inside the limits' margins
+    cos_min, x_max, y_max = limits[0] - eps, limits[1] + eps, limits[2] + eps
+    c_lo, c_hi = np.minimum.reduceat(cl, starts)[:, None], np.maximum.reduceat(cl, starts)[:, None]
+
+    def col_range(i: int) -> Tuple[np.ndarray, np.ndarray]:
+        lo, hi = c_lo * cols[i], c_hi * cols[i]
+        return (np.minimum(lo, hi) + np.minimum.reduceat(rows[i], starts)[:, None],
+                np.maximum(lo, hi) + np.maximum.reduceat(rows[i], starts)[:, None])
+
+    cand = col_range(2)[1] >= cos_min
+    for i, m in ((0, x_max), (1, y_max)):
+        lo, hi = col_range(i)
+        cand &= (lo <= m) & (hi >= -m)
+    hit: np.ndarray = np.any(cand, axis=1)
+    c0 = np.argmax(cand, axis=1)
+    c1 = w - np.argmax(cand[:, ::-1], axis=1)
+    idx = np.arange(w)
+    inside = (idx >= c0[:, None]) & (idx < c1[:, None])
+    blk = np.arange(h) // step
+
+    def extreme(i: int, fn: Any, fill: float) -> np.ndarray:
+        return fn(np.where(inside, cols[i], fill), axis=1)[blk]
+
+    ok = hit[blk] & (cl * extreme(2, np.max, -np.inf) + rows[2] >= cos_min)
+    for i, m in ((0, x_max), (1, y_max)):
+        ok &= (cl * extreme(i, np.min, np.inf) + rows[i] <= m) & (cl * extreme(i, np.max, -np.inf) + rows[i] >= -m)
+    flat = np.zeros(starts.size * step, bool)
+    flat[:h] = ok
+    grid = flat.reshape(starts.size, step)
+    q0 = np.argmax(grid, axis=1)
+    q1 = step - np.argmax(grid[:, ::-1], axis=1)
+    rows_hit: np.ndarray = np.any(grid, axis=1)
+    return [(int(r0 + a), int(r0 + b), int(c), int(d))
+            for r0, a, b, c, d, any_row in zip(starts, q0, q1, c0, c1, rows_hit) if any_row]
+
+
 def erp_source_map(src: CameraModel, dst: Any, R: Any, sampling: bool = False,
                    far: float = -16.0) -> Optional[Tuple[np.ndarray, np.ndarray, np.ndarray]]:
     """``(u, v, valid)`` float32 source coordinates of every pixel of the ERP patch ``dst``.
@@ -274,6 +325,8 @@ def erp_source_map(src: CameraModel, dst: Any, R: Any, sampling: bool = False,
     coordinates come ready for ``cv2.remap`` instead: valid ones clamped to the
     outer pixel centres, invalid ones set to ``far``.  Returns ``None`` where
     this fast path does not apply (``dst`` not an ERP, ``R`` not a NumPy matrix).
+    Pixels that no ray of the source can reach (:func:`_bounds`) are ``far`` and
+    invalid without being computed.
     """
     if type(dst) is not Equirectangular or (R is not None and not isinstance(R, np.ndarray)):
         return None
@@ -285,64 +338,44 @@ def erp_source_map(src: CameraModel, dst: Any, R: Any, sampling: bool = False,
     kernel = _KERNELS.get(type(src))
     h, w = dst.height, dst.width
     cl, cols, rows = _ray_factors(dst, R)
-    sy = 1.0
+    sx = sy = 1.0
     if kernel is not None and type(src) in _PRESCALED:
         sx, sy = src._params["fx"], src._params["fy"]
         cols[0], rows[0] = cols[0] * np.float32(sx), rows[0] * np.float32(sx)
         cols[1], rows[1] = cols[1] * np.float32(sy), rows[1] * np.float32(sy)
-    u = np.empty((h, w), np.float32)
-    v = np.empty((h, w), np.float32)
-    ok = np.empty((h, w), bool)
     step = max(1, _BLOCK_VALUES // max(w, 1))
-    buf = [np.empty((step, w), np.float32) for _ in range(3)]
-    lo_u, hi_u = np.float32(-0.5), np.float32(src.width - 0.5)
-    lo_v, hi_v = np.float32(-0.5), np.float32(src.height - 0.5)
-    zero, w_max, h_max, far32 = np.float32(0), np.float32(src.width - 1), np.float32(src.height - 1), np.float32(far)
     bounds = _bounds(src)
+    limits = None if bounds is None else (bounds[0], bounds[1] * sx, bounds[2] * sy)
+    rects = _block_rects(cl, cols, rows, limits, w, step)
+    far32 = np.float32(far)
+    if sum((r1 - r0) * (c1 - c0) for r0, r1, c0, c1 in rects) == h * w:
+        u, v, ok = np.empty((h, w), np.float32), np.empty((h, w), np.float32), np.empty((h, w), bool)
+    else:
+        u, v, ok = np.full((h, w), far32), np.full((h, w), far32), np.zeros((h, w), bool)
+    buf = [np.empty(step * w, np.float32) for _ in range(3)]
     with np.errstate(all="ignore"):
-        for r0 in range(0, h, step):
-            r1 = min(h, r0 + step)
-            n = r1 - r0
-            comp = [buf[i][:n] for i in range(3)]
-            for i in (2, 1) if bounds is not None else ():
-                np.multiply(cl[r0:r1, None], cols[i][None, :], out=comp[i])
+        for r0, r1, c0, c1 in rects:
+            shape = (r1 - r0, c1 - c0)
+            comp = [b[:shape[0] * shape[1]].reshape(shape) for b in buf]
+            for i in range(3):
+                np.multiply(cl[r0:r1, None], cols[i][None, c0:c1], out=comp[i])
                 comp[i] += rows[i][r0:r1, None]
-            c0, c1, q0, q1 = 0, w, 0, n
-            if bounds is not None:
-                # the sub-rectangle of rays that can reach the image at all (the rest is invalid)
-                reach = (comp[2] >= np.float32(bounds[0])) & (np.abs(comp[1]) <= np.float32(bounds[2] * sy))
-                hit_c = np.flatnonzero(np.any(reach, axis=0))
-                hit_r = np.flatnonzero(np.any(reach, axis=1))
-                if hit_c.size:
-                    c0, c1, q0, q1 = int(hit_c[0]), int(hit_c[-1]) + 1, int(hit_r[0]), int(hit_r[-1]) + 1
-                else:
-                    c0 = c1 = q0 = q1 = 0
-                if (c0, c1, q0, q1) != (0, w, 0, n):
-                    for a, val in ((u, far32), (v, far32), (ok, False)):
-                        blk = a[r0:r1]
-                        for part in (blk[:q0], blk[q1:], blk[:, :c0], blk[:, c1:]):
-                            if part.size:
-                                part[...] = val
-                if c1 == c0:
-                    continue
-            for i in (0,) if bounds is not None else (0, 1, 2):
-                np.multiply(cl[r0 + q0:r0 + q1, None], cols[i][None, c0:c1], out=comp[i][q0:q1, c0:c1])
-                comp[i][q0:q1, c0:c1] += rows[i][r0 + q0:r0 + q1, None]
-            comp = [a[q0:q1, c0:c1] for a in comp]
-            ub, vb, okb = u[r0 + q0:r0 + q1, c0:c1], v[r0 + q0:r0 + q1, c0:c1], ok[r0 + q0:r0 + q1, c0:c1]
-            if kernel is None:
-                _generic(src, comp[0], comp[1], comp[2], ub, vb, okb)
-            else:
-                kernel(src, comp[0], comp[1], comp[2], ub, vb, okb)
-            okb &= ub >= lo_u
-            okb &= ub <= hi_u
-            okb &= vb >= lo_v
-            okb &= vb <= hi_v
-            if sampling:
-                # valid: the outer pixel centres replicate the edge; invalid: far outside
-                np.clip(ub, zero, w_max, out=ub)
-                np.clip(vb, zero, h_max, out=vb)
-                bad = np.logical_not(okb)
-                np.putmask(ub, bad, far32)
-                np.putmask(vb, bad, far32)
+            ub, vb, okb = u[r0:r1, c0:c1], v[r0:r1, c0:c1], ok[r0:r1, c0:c1]
+            (_generic if kernel is None else kernel)(src, comp[0], comp[1], comp[2], ub, vb, okb)
+            _finish(src, ub, vb, okb, far32 if sampling else None)
     return u, v, ok
+
+
+def _finish(src: CameraModel, u: np.ndarray, v: np.ndarray, ok: np.ndarray, far: Optional[np.float32]) -> None:
+    """``ok &=`` the image rectangle; with ``far``, make ``u, v`` remap-ready: valid ones
+    clamped to the outer pixel centres (the edge is replicated), invalid ones ``far``."""
+    ok &= u >= np.float32(-0.5)
+    ok &= u <= np.float32(src.width - 0.5)
+    ok &= v >= np.float32(-0.5)
+    ok &= v <= np.float32(src.height - 0.5)
+    if far is None:
+        return
+    bad = np.logical_not(ok)
+    for a, hi in ((u, src.width - 1), (v, src.height - 1)):
+        np.clip(a, np.float32(0), np.float32(hi), out=a)
+        np.copyto(a, far, where=bad)  # faster than putmask on a map's coherent masks

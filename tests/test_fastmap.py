@@ -163,3 +163,31 @@ def test_torch_cpu_image_uses_the_fast_map_and_agrees_with_the_generic_path() ->
     assert differ.float().mean() < 1e-3
     both = ok & ok_ref
     assert (out - ref).abs()[:, both].max() < 0.05  # float32 maps, a smooth image
+
+
+@pytest.mark.parametrize("pitch,roll", ANGLES + [(0.9, 1.3)])
+@pytest.mark.parametrize("key", ["scannetpp_kb", "kb_offcentre", "pinhole"])
+def test_block_rectangles_hold_every_valid_pixel(key: str, pitch: float, roll: float) -> None:
+    """The rectangles bounded from the separable ray factors never cut off a pixel that the
+    float64 reference calls valid (outside them the fast map sets far and invalid unseen)."""
+    from camgeo._fastmap import _PRESCALED, _block_rects, _bounds, _ray_factors
+
+    src = SOURCES[key]()
+    # the ScanNet++ camera into the benchmark's wide patch (the one culling is for)
+    dst = camgeo.Equirectangular.patch(750, 500, 750) if key == "scannetpp_kb" else patch_for(src)
+    R = erp_from_camera_rotation(pitch, roll)
+    cl, cols, rows = _ray_factors(dst, R)
+    assert type(src) in _PRESCALED
+    sx, sy = src.params["fx"], src.params["fy"]
+    cols[0], rows[0], cols[1], rows[1] = cols[0] * sx, rows[0] * sx, cols[1] * sy, rows[1] * sy
+    cos_min, x_max, y_max = _bounds(src)
+    _, ok_ref = _compute_map_reference(src, dst, R, np.zeros((), np.float64))
+    inside = np.zeros((dst.height, dst.width), bool)
+    for step in (1, 7, 43):
+        inside[:] = False
+        for r0, r1, c0, c1 in _block_rects(cl, cols, rows, (cos_min, x_max * sx, y_max * sy), dst.width, step):
+            assert 0 <= r0 < r1 <= dst.height and 0 <= c0 < c1 <= dst.width
+            inside[r0:r1, c0:c1] = True
+        assert ok_ref.any() and not (ok_ref & ~inside).any()
+        if key == "scannetpp_kb" and abs(pitch) < 1:
+            assert inside.mean() < 0.8  # and they do cull (the bounds are loose for the others)
