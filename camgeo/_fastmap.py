@@ -24,6 +24,7 @@ image boundary.  No approximation: every pixel gets the exact formula.
 from __future__ import annotations
 
 import math
+import threading
 from typing import Any, Callable, Dict, Optional, Tuple, Type
 
 import numpy as np
@@ -265,6 +266,28 @@ def _ray_factors(dst: Equirectangular, R: Optional[np.ndarray]) -> Tuple[np.ndar
     return np.cos(lat).astype(np.float32), cols, rows
 
 
+#: patches up to this many pixels keep their remap maps in a per-thread scratch buffer
+_SCRATCH_MAX_PIXELS = 1 << 21
+_SCRATCH = threading.local()
+
+
+def _scratch_maps(h: int, w: int) -> Tuple[np.ndarray, np.ndarray]:
+    """Two ``(h, w)`` float32 arrays from this thread's scratch buffer (grown on demand, at
+    most ``2 * _SCRATCH_MAX_PIXELS`` values; fresh arrays beyond that).
+
+    Fresh multi-megabyte arrays are new pages for the allocator to map, and faulting them
+    in cost about a fifth of the cold ScanNet++ map (1.5 MB each) here; the buffer holds no
+    geometry, every call computes every value it returns."""
+    n = h * w
+    if n > _SCRATCH_MAX_PIXELS:
+        return np.empty((h, w), np.float32), np.empty((h, w), np.float32)
+    buf = getattr(_SCRATCH, "maps", None)
+    if buf is None or buf.size < 2 * n:
+        buf = np.empty(2 * n, np.float32)
+        _SCRATCH.maps = buf
+    return buf[:n].reshape(h, w), buf[n:2 * n].reshape(h, w)
+
+
 def _block_rects(cl: np.ndarray, cols: list, rows: list, limits: Optional[Tuple[float, float, float]],
                  w: int, step: int) -> list:
     """Row blocks of ``step`` rows and, in each, the smallest rectangle ``(r0, r1, c0, c1)``
@@ -327,6 +350,11 @@ def erp_source_map(src: CameraModel, dst: Any, R: Any, sampling: bool = False,
     this fast path does not apply (``dst`` not an ERP, ``R`` not a NumPy matrix).
     Pixels that no ray of the source can reach (:func:`_bounds`) are ``far`` and
     invalid without being computed.
+
+    With ``sampling`` (the remap of :func:`camgeo.warp`, which uses them at once), ``u``
+    and ``v`` are views of a per-thread scratch buffer (:func:`_scratch_maps`), valid
+    until the thread's next ``sampling`` call: copy them to keep them.  ``valid`` is
+    always a new array.
     """
     if type(dst) is not Equirectangular or (R is not None and not isinstance(R, np.ndarray)):
         return None
@@ -348,34 +376,46 @@ def erp_source_map(src: CameraModel, dst: Any, R: Any, sampling: bool = False,
     limits = None if bounds is None else (bounds[0], bounds[1] * sx, bounds[2] * sy)
     rects = _block_rects(cl, cols, rows, limits, w, step)
     far32 = np.float32(far)
+    u, v = _scratch_maps(h, w) if sampling else (np.empty((h, w), np.float32), np.empty((h, w), np.float32))
     if sum((r1 - r0) * (c1 - c0) for r0, r1, c0, c1 in rects) == h * w:
-        u, v, ok = np.empty((h, w), np.float32), np.empty((h, w), np.float32), np.empty((h, w), bool)
+        ok = np.empty((h, w), bool)
     else:
-        u, v, ok = np.full((h, w), far32), np.full((h, w), far32), np.zeros((h, w), bool)
-    buf = [np.empty(step * w, np.float32) for _ in range(3)]
+        u.fill(far32)
+        v.fill(far32)
+        ok = np.zeros((h, w), bool)
+    # contiguous block buffers: the three ray components, the kernel writing u, v over x, y;
+    # two masks
+    buf = [np.empty(step * w, np.float32) for _ in range(3)] + [np.empty(step * w, bool) for _ in range(2)]
     with np.errstate(all="ignore"):
         for r0, r1, c0, c1 in rects:
-            shape = (r1 - r0, c1 - c0)
-            comp = [b[:shape[0] * shape[1]].reshape(shape) for b in buf]
-            for i in range(3):
-                np.multiply(cl[r0:r1, None], cols[i][None, c0:c1], out=comp[i])
-                comp[i] += rows[i][r0:r1, None]
-            ub, vb, okb = u[r0:r1, c0:c1], v[r0:r1, c0:c1], ok[r0:r1, c0:c1]
-            (_generic if kernel is None else kernel)(src, comp[0], comp[1], comp[2], ub, vb, okb)
-            _finish(src, ub, vb, okb, far32 if sampling else None)
+            n = (r1 - r0) * (c1 - c0)
+            x, y, z, okc, tmp = (b[:n].reshape(r1 - r0, c1 - c0) for b in buf)
+            for i, a in enumerate((x, y, z)):
+                np.multiply(cl[r0:r1, None], cols[i][None, c0:c1], out=a)
+                a += rows[i][r0:r1, None]
+            (_generic if kernel is None else kernel)(src, x, y, z, x, y, okc)
+            _finish(src, x, y, okc, tmp, (u[r0:r1, c0:c1], v[r0:r1, c0:c1], ok[r0:r1, c0:c1]),
+                    far32 if sampling else None)
     return u, v, ok
 
 
-def _finish(src: CameraModel, u: np.ndarray, v: np.ndarray, ok: np.ndarray, far: Optional[np.float32]) -> None:
-    """``ok &=`` the image rectangle; with ``far``, make ``u, v`` remap-ready: valid ones
-    clamped to the outer pixel centres (the edge is replicated), invalid ones ``far``."""
-    ok &= u >= np.float32(-0.5)
-    ok &= u <= np.float32(src.width - 0.5)
-    ok &= v >= np.float32(-0.5)
-    ok &= v <= np.float32(src.height - 0.5)
+def _finish(src: CameraModel, u: np.ndarray, v: np.ndarray, ok: np.ndarray, tmp: np.ndarray,
+            out: Tuple[np.ndarray, np.ndarray, np.ndarray], far: Optional[np.float32]) -> None:
+    """``ok &=`` the image rectangle and store the block in ``out``; with ``far``, ``u, v``
+    remap-ready: valid ones clamped to the outer pixel centres (the edge is replicated),
+    invalid ones ``far``."""
+    for a, lo, hi in ((u, -0.5, src.width - 0.5), (v, -0.5, src.height - 0.5)):
+        np.greater_equal(a, np.float32(lo), out=tmp)
+        ok &= tmp
+        np.less_equal(a, np.float32(hi), out=tmp)
+        ok &= tmp
+    out[2][...] = ok
     if far is None:
+        out[0][...] = u
+        out[1][...] = v
         return
-    bad = np.logical_not(ok)
-    for a, hi in ((u, src.width - 1), (v, src.height - 1)):
-        np.clip(a, np.float32(0), np.float32(hi), out=a)
-        np.copyto(a, far, where=bad)  # faster than putmask on a map's coherent masks
+    np.logical_not(ok, out=tmp)
+    for a, hi, o in ((u, src.width - 1, out[0]), (v, src.height - 1, out[1])):
+        np.maximum(a, np.float32(0), out=a)
+        np.minimum(a, np.float32(hi), out=o)
+        np.copyto(o, far, where=tmp)  # faster than putmask on a map's coherent masks

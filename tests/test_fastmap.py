@@ -191,3 +191,21 @@ def test_block_rectangles_hold_every_valid_pixel(key: str, pitch: float, roll: f
         assert ok_ref.any() and not (ok_ref & ~inside).any()
         if key == "scannetpp_kb" and abs(pitch) < 1:
             assert inside.mean() < 0.8  # and they do cull (the bounds are loose for the others)
+
+
+def test_scratch_maps_are_per_thread() -> None:
+    """warp's remap maps live in a per-thread scratch buffer: concurrent conversions with
+    different geometry give what each gives alone."""
+    from concurrent.futures import ThreadPoolExecutor
+
+    src = SOURCES["kb_200"]()
+    dst = patch_for(src)
+    rng = np.random.default_rng(1)
+    img = rng.integers(0, 255, (src.height, src.width, 3), dtype=np.uint8)
+    pitches = [0.0, 0.3, -0.4, 0.6] * 4
+    alone = [camgeo.image_to_erp(img, src, dst, pitch=p) for p in pitches]
+    with ThreadPoolExecutor(4) as pool:
+        together = list(pool.map(lambda p: camgeo.image_to_erp(img, src, dst, pitch=p), pitches))
+    for (a, ok_a), (b, ok_b) in zip(alone, together):
+        assert np.array_equal(a, b) and np.array_equal(ok_a, ok_b)
+    assert not np.array_equal(alone[0][0], alone[1][0])
