@@ -29,19 +29,7 @@ from typing import Any, Dict
 
 import numpy as np
 
-from ._base import (
-    CameraFileError,
-    Cameras,
-    FileFormat,
-    RigData,
-    build,
-    get,
-    image_side,
-    load_json,
-    number,
-    register_format,
-    sniff_json,
-)
+from . import _base as base
 
 _TYPES = {
     "pinhole": ("pinhole", ()),
@@ -55,33 +43,33 @@ _TYPES = {
 _BY_MODEL = {v[0]: k for k, v in _TYPES.items()}
 
 
-def read(path: Path, options: Dict[str, Any]) -> Cameras:
-    doc = load_json(path)
-    root = get(path, doc, "value0", "<top level>", "mapping")
-    intr = get(path, root, "intrinsics", "value0", "list")
-    res = get(path, root, "resolution", "value0", "list of [width, height]")
+def read(path: Path, options: Dict[str, Any]) -> base.Cameras:
+    doc = base.load_json(path)
+    root = base.get(path, doc, "value0", "<top level>", "mapping")
+    intr = base.get(path, root, "intrinsics", "value0", "list")
+    res = base.get(path, root, "resolution", "value0", "list of [width, height]")
     if not isinstance(intr, list) or not intr:
-        raise CameraFileError(path, "expected a non-empty list", "value0/intrinsics")
+        raise base.CameraFileError(path, "expected a non-empty list", "value0/intrinsics")
     if not isinstance(res, list) or len(res) != len(intr):
-        raise CameraFileError(
+        raise base.CameraFileError(
             path, f"expected {len(intr)} [width, height] entries (one per camera), got {res!r}", "value0/resolution"
         )
-    cams: Cameras = {}
+    cams: base.Cameras = {}
     for i, (e, r) in enumerate(zip(intr, res)):
         where = f"value0/intrinsics[{i}]"
-        ct = get(path, e, "camera_type", where, "string")
+        ct = base.get(path, e, "camera_type", where, "string")
         if ct not in _TYPES:
-            raise CameraFileError(path, f"unsupported camera_type {ct!r}; expected one of {list(_TYPES)}",
-                                  f"{where}/camera_type")
+            raise base.CameraFileError(path, f"unsupported camera_type {ct!r}; expected one of {list(_TYPES)}",
+                                       f"{where}/camera_type")
         model, extra = _TYPES[ct]
-        vals = get(path, e, "intrinsics", where, "mapping")
-        params = {k: number(path, get(path, vals, k, f"{where}/intrinsics"), f"{where}/intrinsics/{k}")
+        vals = base.get(path, e, "intrinsics", where, "mapping")
+        params = {k: base.number(path, base.get(path, vals, k, f"{where}/intrinsics"), f"{where}/intrinsics/{k}")
                   for k in ("fx", "fy", "cx", "cy", *extra)}
         if not isinstance(r, list) or len(r) != 2:
-            raise CameraFileError(path, f"expected [width, height], got {r!r}", f"value0/resolution[{i}]")
-        w = image_side(path, r[0], f"value0/resolution[{i}][0]")
-        h = image_side(path, r[1], f"value0/resolution[{i}][1]")
-        cams[i] = build(path, model, w, h, params, where)
+            raise base.CameraFileError(path, f"expected [width, height], got {r!r}", f"value0/resolution[{i}]")
+        w = base.image_side(path, r[0], f"value0/resolution[{i}][0]")
+        h = base.image_side(path, r[1], f"value0/resolution[{i}][1]")
+        cams[i] = base.build(path, model, w, h, params, where)
     return cams
 
 
@@ -90,25 +78,25 @@ def _pose(path: Path, d: Any, where: str) -> Any:
     from ._base import rigid
 
     names = ("px", "py", "pz", "qx", "qy", "qz", "qw")
-    v = [number(path, get(path, d, k, where), f"{where}/{k}") for k in names]
+    v = [base.number(path, base.get(path, d, k, where), f"{where}/{k}") for k in names]
     q = np.array(v[3:])
     n = float(np.linalg.norm(q))
     if abs(n - 1.0) > 1e-5:
-        raise CameraFileError(path, f"quaternion (qx, qy, qz, qw) has norm {n:.6g}, expected 1", where)
+        raise base.CameraFileError(path, f"quaternion (qx, qy, qz, qw) has norm {n:.6g}, expected 1", where)
     T = np.eye(4)
     T[:3, :3] = matrix_from_quaternion(q[[3, 0, 1, 2]] / n)
     T[:3, 3] = v[:3]
     return rigid(path, T, where)
 
 
-def read_rig(path: Path, options: Dict[str, Any]) -> RigData:
+def read_rig(path: Path, options: Dict[str, Any]) -> base.RigData:
     cams = read(path, options)
-    root = load_json(path)["value0"]
+    root = base.load_json(path)["value0"]
     poses = root.get("T_imu_cam", [])
     if not isinstance(poses, list) or len(poses) not in (0, len(cams)):
-        raise CameraFileError(path, f"expected {len(cams)} T_imu_cam entries (one per camera)", "value0/T_imu_cam")
+        raise base.CameraFileError(path, f"expected {len(cams)} T_imu_cam entries (one per camera)", "value0/T_imu_cam")
     tf = [("imu", f"cam{i}", _pose(path, d, f"value0/T_imu_cam[{i}]")) for i, d in enumerate(poses)]
-    return RigData({f"cam{i}": c for i, c in cams.items()}, tf)
+    return base.RigData({f"cam{i}": c for i, c in cams.items()}, tf)
 
 
 def _pose_dict(T: Any) -> Dict[str, float]:
@@ -130,11 +118,11 @@ def write_rig(rig: Any, path: Path, options: Dict[str, Any]) -> None:
         path.write_text(json.dumps(doc, indent=4) + "\n", encoding="utf-8")
 
 
-def write(cameras: Cameras, path: Path, options: Dict[str, Any]) -> None:
+def write(cameras: base.Cameras, path: Path, options: Dict[str, Any]) -> None:
     intr, res = [], []
     for key, cam in cameras.items():
         if cam.model not in _BY_MODEL:
-            raise CameraFileError(
+            raise base.CameraFileError(
                 path, f"Basalt stores {', '.join(_BY_MODEL)}, not {cam.model!r}; fit one first", f"camera {key}"
             )
         ct = _BY_MODEL[cam.model]
@@ -143,7 +131,7 @@ def write(cameras: Cameras, path: Path, options: Dict[str, Any]) -> None:
         if cam.model == "opencv":
             extra = {k: v for k, v in p.items() if k not in names and v != 0.0}
             if extra:
-                raise CameraFileError(path, f"pinhole-radtan8 cannot store non-zero {extra}", f"camera {key}")
+                raise base.CameraFileError(path, f"pinhole-radtan8 cannot store non-zero {extra}", f"camera {key}")
         intr.append({"camera_type": ct, "intrinsics": {n: float(p[n]) for n in names}})
         res.append([int(cam.width), int(cam.height)])
     ident = {"px": 0.0, "py": 0.0, "pz": 0.0, "qx": 0.0, "qy": 0.0, "qz": 0.0, "qw": 1.0}
@@ -160,11 +148,11 @@ def write(cameras: Cameras, path: Path, options: Dict[str, Any]) -> None:
 
 
 def _sniff(path: Path, head: bytes) -> bool:
-    doc = sniff_json(head)
+    doc = base.sniff_json(head)
     return isinstance(doc, dict) and isinstance(doc.get("value0"), dict) and "intrinsics" in doc["value0"]
 
 
-register_format(
-    FileFormat("basalt", "Basalt calibration.json", (), read, write, _sniff, multi=True, models=tuple(_BY_MODEL),
-               read_rig=read_rig, write_rig=write_rig)
+base.register_format(
+    base.FileFormat("basalt", "Basalt calibration.json", (), read, write, _sniff, multi=True, models=tuple(_BY_MODEL),
+                    read_rig=read_rig, write_rig=write_rig)
 )

@@ -29,18 +29,7 @@ import json
 from pathlib import Path
 from typing import Any, Dict, Optional, Tuple
 
-from ._base import (
-    CameraFileError,
-    Cameras,
-    FileFormat,
-    build,
-    get,
-    image_side,
-    load_json,
-    number,
-    register_format,
-    sniff_json,
-)
+from . import _base as base
 
 _FIELDS = {
     "PINHOLE": ("pinhole", {"fx": "fx", "fy": "fy", "cx": "cx", "cy": "cy"}),
@@ -63,29 +52,29 @@ def _image_size_from_file(path: Path, name: str) -> Optional[Tuple[int, int]]:
             try:
                 import cv2
             except ImportError:
-                raise CameraFileError(path, f"reading the size of {p} needs OpenCV; pass image_size=(w, h)") from None
+                raise base.CameraFileError(path, f"reading the size of {p} needs OpenCV; pass image_size=(w, h)") from None
             img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
             if img is None:
-                raise CameraFileError(path, f"cannot read image {p} to get the image size", "image_filename")
+                raise base.CameraFileError(path, f"cannot read image {p} to get the image size", "image_filename")
             return int(img.shape[1]), int(img.shape[0])
     return None
 
 
-def read(path: Path, options: Dict[str, Any]) -> Cameras:
-    doc = load_json(path)
-    cp = get(path, doc, "cam_params", "<top level>", "mapping")
-    model = get(path, cp, "camera_model", "cam_params", "PINHOLE | OPENCV_FISHEYE | MEI | ERP")
+def read(path: Path, options: Dict[str, Any]) -> base.Cameras:
+    doc = base.load_json(path)
+    cp = base.get(path, doc, "cam_params", "<top level>", "mapping")
+    model = base.get(path, cp, "camera_model", "cam_params", "PINHOLE | OPENCV_FISHEYE | MEI | ERP")
     size = options.get("image_size")
     if size is not None:
         w, h = int(size[0]), int(size[1])
     elif "image_width" in doc or "image_height" in doc:
-        w = image_side(path, get(path, doc, "image_width", "<top level>", "integer"), "image_width")
-        h = image_side(path, get(path, doc, "image_height", "<top level>", "integer"), "image_height")
+        w = base.image_side(path, base.get(path, doc, "image_width", "<top level>", "integer"), "image_width")
+        h = base.image_side(path, base.get(path, doc, "image_height", "<top level>", "integer"), "image_height")
     else:
         name = doc.get("image_filename")
         found = _image_size_from_file(path, name) if isinstance(name, str) else None
         if found is None:
-            raise CameraFileError(
+            raise base.CameraFileError(
                 path,
                 "a DAC sample has no image size and its image_filename "
                 f"{name!r} was not found next to it; pass image_size=(width, height) "
@@ -94,24 +83,24 @@ def read(path: Path, options: Dict[str, Any]) -> Cameras:
         w, h = found
     if model == "ERP":
         if w != 2 * h:
-            raise CameraFileError(path, f"an ERP sample must be a full panorama (width = 2 * height), got {w}x{h}")
+            raise base.CameraFileError(path, f"an ERP sample must be a full panorama (width = 2 * height), got {w}x{h}")
         from ..cameras.equirectangular import Equirectangular
 
         return {"camera": Equirectangular.full(h)}
     if model not in _FIELDS:
-        raise CameraFileError(
+        raise base.CameraFileError(
             path, f"unknown camera_model {model!r}; expected PINHOLE, OPENCV_FISHEYE, MEI or ERP", "cam_params/camera_model"
         )
     cg, keys = _FIELDS[model]
-    params = {dst: number(path, get(path, cp, src, "cam_params"), f"cam_params/{src}") for src, dst in keys.items()}
+    params = {dst: base.number(path, base.get(path, cp, src, "cam_params"), f"cam_params/{src}") for src, dst in keys.items()}
     params["cx"] -= 0.5
     params["cy"] -= 0.5
-    return {"camera": build(path, cg, w, h, params, "cam_params")}
+    return {"camera": base.build(path, cg, w, h, params, "cam_params")}
 
 
-def write(cameras: Cameras, path: Path, options: Dict[str, Any]) -> None:
+def write(cameras: base.Cameras, path: Path, options: Dict[str, Any]) -> None:
     if len(cameras) != 1:
-        raise CameraFileError(path, f"a DAC sample holds one camera, got {len(cameras)}")
+        raise base.CameraFileError(path, f"a DAC sample holds one camera, got {len(cameras)}")
     cam = next(iter(cameras.values()))
     p = cam.params
     cp: Dict[str, Any] = {"dataset": options.get("dataset", "camgeo")}
@@ -119,12 +108,12 @@ def write(cameras: Cameras, path: Path, options: Dict[str, Any]) -> None:
         from ..cameras.equirectangular import Equirectangular
 
         if cam != Equirectangular.full(cam.height):
-            raise CameraFileError(path, "DAC's ERP camera is a full panorama (Equirectangular.full); this one is not")
+            raise base.CameraFileError(path, "DAC's ERP camera is a full panorama (Equirectangular.full); this one is not")
         cp["camera_model"] = "ERP"
     else:
         match = [k for k, (cg, _) in _FIELDS.items() if cg == cam.model]
         if not match:
-            raise CameraFileError(
+            raise base.CameraFileError(
                 path, f"DAC samples store pinhole, kannala_brandt, mei or a full equirectangular, not {cam.model!r}"
             )
         model = match[0]
@@ -136,12 +125,12 @@ def write(cameras: Cameras, path: Path, options: Dict[str, Any]) -> None:
 
 
 def _sniff(path: Path, head: bytes) -> bool:
-    doc = sniff_json(head)
+    doc = base.sniff_json(head)
     return isinstance(doc, dict) and isinstance(doc.get("cam_params"), dict)
 
 
-register_format(
-    FileFormat(
+base.register_format(
+    base.FileFormat(
         "dac", "Depth Any Camera sample JSON (cam_params)", (), read, write, _sniff,
         models=("pinhole", "kannala_brandt", "mei", "equirectangular"),
     )

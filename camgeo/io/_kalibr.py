@@ -18,20 +18,7 @@ from typing import Any, Dict, List, Tuple
 
 import numpy as np
 
-from ._base import (
-    CameraFileError,
-    Cameras,
-    FileFormat,
-    RigData,
-    build,
-    get,
-    image_side,
-    load_yaml,
-    numbers,
-    register_format,
-    rigid,
-    sniff_yaml,
-)
+from . import _base as base
 
 _INTR = {
     "pinhole": ("fx", "fy", "cx", "cy"),
@@ -61,58 +48,58 @@ SUPPORTED = ("pinhole", "opencv", "kannala_brandt", "field_of_view", "mei", "ext
 
 def _entries(path: Path, doc: Any) -> List[str]:
     if not isinstance(doc, dict):
-        raise CameraFileError(path, f"expected a mapping cam0, cam1, ... at the top level, got {type(doc).__name__}")
+        raise base.CameraFileError(path, f"expected a mapping cam0, cam1, ... at the top level, got {type(doc).__name__}")
     names = [k for k in doc if isinstance(k, str) and k.startswith("cam") and isinstance(doc[k], dict)]
     if not names:
-        raise CameraFileError(path, f"no camera entries (expected keys cam0, cam1, ...); keys present: {list(doc)[:8]}")
+        raise base.CameraFileError(path, f"no camera entries (expected keys cam0, cam1, ...); keys present: {list(doc)[:8]}")
     return names
 
 
 def _camera(path: Path, name: str, e: Dict[str, Any]) -> Any:
-    cm = get(path, e, "camera_model", name, "pinhole | omni | eucm | ds")
-    dm = get(path, e, "distortion_model", name, "radtan | equidistant | fov | none")
+    cm = base.get(path, e, "camera_model", name, "pinhole | omni | eucm | ds")
+    dm = base.get(path, e, "distortion_model", name, "radtan | equidistant | fov | none")
     if not isinstance(cm, str) or cm not in _INTR:
-        raise CameraFileError(path, f"unknown camera_model {cm!r:.40}; expected one of {list(_INTR)}",
-                              f"{name}/camera_model")
+        raise base.CameraFileError(path, f"unknown camera_model {cm!r:.40}; expected one of {list(_INTR)}",
+                                   f"{name}/camera_model")
     if not isinstance(dm, str) or dm not in _DIST:
-        raise CameraFileError(
+        raise base.CameraFileError(
             path, f"unknown distortion_model {dm!r:.40}; expected one of {list(_DIST)}", f"{name}/distortion_model"
         )
     if (cm, dm) not in _MODELS:
-        raise CameraFileError(
+        raise base.CameraFileError(
             path, f"the combination {cm}-{dm} is not supported (Kalibr itself does not implement it)", name
         )
-    intr = numbers(path, get(path, e, "intrinsics", name, "list"), f"{name}/intrinsics", len(_INTR[cm]))
-    dist = numbers(path, e.get("distortion_coeffs", []) or [], f"{name}/distortion_coeffs", len(_DIST[dm]))
-    res = get(path, e, "resolution", name, "[width, height]")
+    intr = base.numbers(path, base.get(path, e, "intrinsics", name, "list"), f"{name}/intrinsics", len(_INTR[cm]))
+    dist = base.numbers(path, e.get("distortion_coeffs", []) or [], f"{name}/distortion_coeffs", len(_DIST[dm]))
+    res = base.get(path, e, "resolution", name, "[width, height]")
     if not isinstance(res, list) or len(res) != 2:
-        raise CameraFileError(path, f"expected [width, height], got {res!r:.60}", f"{name}/resolution")
-    w = image_side(path, res[0], f"{name}/resolution[0]")
-    h = image_side(path, res[1], f"{name}/resolution[1]")
+        raise base.CameraFileError(path, f"expected [width, height], got {res!r:.60}", f"{name}/resolution")
+    w = base.image_side(path, res[0], f"{name}/resolution[0]")
+    h = base.image_side(path, res[1], f"{name}/resolution[1]")
     params = dict(zip(_INTR[cm], intr))
     params.update(zip(_DIST[dm], dist))
-    return build(path, _MODELS[(cm, dm)], w, h, params, name)
+    return base.build(path, _MODELS[(cm, dm)], w, h, params, name)
 
 
-def read(path: Path, options: Dict[str, Any]) -> Cameras:
-    doc = load_yaml(path)
+def read(path: Path, options: Dict[str, Any]) -> base.Cameras:
+    doc = base.load_yaml(path)
     return {name: _camera(path, name, doc[name]) for name in _entries(path, doc)}
 
 
-def read_rig(path: Path, options: Dict[str, Any]) -> RigData:
-    doc = load_yaml(path)
+def read_rig(path: Path, options: Dict[str, Any]) -> base.RigData:
+    doc = base.load_yaml(path)
     names = _entries(path, doc)
     cams = {name: _camera(path, name, doc[name]) for name in names}
     tf = []
     for i, name in enumerate(names):
         e = doc[name]
         if e.get("T_cn_cnm1") is not None and i > 0:
-            tf.append((name, names[i - 1], rigid(path, e["T_cn_cnm1"], f"{name}/T_cn_cnm1")))
+            tf.append((name, names[i - 1], base.rigid(path, e["T_cn_cnm1"], f"{name}/T_cn_cnm1")))
         if e.get("T_cam_imu") is not None:
-            tf.append((name, "imu", rigid(path, e["T_cam_imu"], f"{name}/T_cam_imu")))
+            tf.append((name, "imu", base.rigid(path, e["T_cam_imu"], f"{name}/T_cam_imu")))
         elif e.get("T_imu_cam") is not None:
-            tf.append(("imu", name, rigid(path, e["T_imu_cam"], f"{name}/T_imu_cam")))
-    return RigData(cams, tf)
+            tf.append(("imu", name, base.rigid(path, e["T_imu_cam"], f"{name}/T_imu_cam")))
+    return base.RigData(cams, tf)
 
 
 def entry(path: Path, cam: Any, where: str) -> Dict[str, Any]:
@@ -120,14 +107,14 @@ def entry(path: Path, cam: Any, where: str) -> Dict[str, Any]:
     p = cam.params
     m = cam.model
     if m not in SUPPORTED:
-        raise CameraFileError(
+        raise base.CameraFileError(
             path, f"Kalibr stores {', '.join(SUPPORTED)}, not {m!r}; fit one first (camgeo.fit(camera, 'double_sphere'))",
             where,
         )
     if m == "opencv":
         extra = {k: v for k, v in p.items() if k not in ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2") and v != 0.0}
         if extra:
-            raise CameraFileError(path, f"Kalibr radtan has k1, k2, p1, p2 only; non-zero {extra}", where)
+            raise base.CameraFileError(path, f"Kalibr radtan has k1, k2, p1, p2 only; non-zero {extra}", where)
     if m == "mei":
         cm, dm = "omni", ("radtan" if any(p[n] != 0.0 for n in ("k1", "k2", "p1", "p2")) else "none")
     else:
@@ -147,7 +134,7 @@ def _dump(path: Path, doc: Dict[str, Any]) -> None:
     path.write_text(yaml.safe_dump(doc, sort_keys=False, default_flow_style=None), encoding="utf-8")
 
 
-def write(cameras: Cameras, path: Path, options: Dict[str, Any]) -> None:
+def write(cameras: base.Cameras, path: Path, options: Dict[str, Any]) -> None:
     doc: Dict[str, Any] = {}
     for i, (key, cam) in enumerate(cameras.items()):
         name = key if isinstance(key, str) and key.startswith("cam") else f"cam{i}"
@@ -171,14 +158,14 @@ def write_rig(rig: Any, path: Path, options: Dict[str, Any]) -> None:
 
 
 def _sniff(path: Path, head: bytes) -> bool:
-    doc = sniff_yaml(head)
+    doc = base.sniff_yaml(head)
     if not isinstance(doc, dict):
         return False
     entries: List[Any] = [v for k, v in doc.items() if isinstance(k, str) and k.startswith("cam")]
     return bool(entries) and all(isinstance(v, dict) and "camera_model" in v and "intrinsics" in v for v in entries)
 
 
-register_format(
-    FileFormat("kalibr", "Kalibr camchain.yaml / camchain-imucam.yaml", (), read, write, _sniff, multi=True,
-               models=SUPPORTED, read_rig=read_rig, write_rig=write_rig)
+base.register_format(
+    base.FileFormat("kalibr", "Kalibr camchain.yaml / camchain-imucam.yaml", (), read, write, _sniff, multi=True,
+                    models=SUPPORTED, read_rig=read_rig, write_rig=write_rig)
 )

@@ -8,20 +8,7 @@ import json
 from pathlib import Path
 from typing import Any, Dict, List
 
-from ._base import (
-    CameraFileError,
-    Cameras,
-    FileFormat,
-    build,
-    get,
-    image_side,
-    load_json,
-    load_yaml,
-    number,
-    register_format,
-    sniff_json,
-    sniff_yaml,
-)
+from . import _base as base
 
 FORMAT_TAG = "camgeo-camera/1"
 SCHEMA_PATH = Path(__file__).with_name("camgeo-camera-1.schema.json")
@@ -55,46 +42,46 @@ def _jsonschema_errors(doc: Any) -> List[str]:
 
 def _camera(path: Path, d: Any, where: str):
     if not isinstance(d, dict):
-        raise CameraFileError(path, f"expected a camera mapping, got {type(d).__name__}", where)
+        raise base.CameraFileError(path, f"expected a camera mapping, got {type(d).__name__}", where)
     extra = sorted(set(d) - _CAMERA_KEYS - {"format"})
     if extra:
-        raise CameraFileError(path, f"unknown key(s) {extra}; a camera has {sorted(_CAMERA_KEYS)}", where)
-    model = get(path, d, "model", where, "string")
+        raise base.CameraFileError(path, f"unknown key(s) {extra}; a camera has {sorted(_CAMERA_KEYS)}", where)
+    model = base.get(path, d, "model", where, "string")
     if not isinstance(model, str):
-        raise CameraFileError(path, f"expected a model name string, got {model!r}", f"{where}/model")
-    w = image_side(path, get(path, d, "width", where, "integer"), f"{where}/width")
-    h = image_side(path, get(path, d, "height", where, "integer"), f"{where}/height")
-    params = get(path, d, "params", where, "mapping")
+        raise base.CameraFileError(path, f"expected a model name string, got {model!r}", f"{where}/model")
+    w = base.image_side(path, base.get(path, d, "width", where, "integer"), f"{where}/width")
+    h = base.image_side(path, base.get(path, d, "height", where, "integer"), f"{where}/height")
+    params = base.get(path, d, "params", where, "mapping")
     if not isinstance(params, dict):
-        raise CameraFileError(path, f"expected a mapping of parameters, got {params!r}", f"{where}/params")
-    vals = {str(k): number(path, v, f"{where}/params/{k}") for k, v in params.items()}
-    return build(path, model, w, h, vals, where)
+        raise base.CameraFileError(path, f"expected a mapping of parameters, got {params!r}", f"{where}/params")
+    vals = {str(k): base.number(path, v, f"{where}/params/{k}") for k, v in params.items()}
+    return base.build(path, model, w, h, vals, where)
 
 
-def parse(path: Path, doc: Any) -> Cameras:
+def parse(path: Path, doc: Any) -> base.Cameras:
     """Cameras from a parsed camgeo document (shared by the JSON and YAML readers)."""
     if not isinstance(doc, dict):
-        raise CameraFileError(path, f"expected a mapping at the top level, got {type(doc).__name__}")
+        raise base.CameraFileError(path, f"expected a mapping at the top level, got {type(doc).__name__}")
     tag = doc.get("format")
     if tag != FORMAT_TAG:
-        raise CameraFileError(
+        raise base.CameraFileError(
             path, f"expected \"format\": \"{FORMAT_TAG}\", got {tag!r}", "format"
         )
     problems = _jsonschema_errors(doc)
     if problems:
-        raise CameraFileError(path, "does not match the camgeo-camera/1 schema: " + "; ".join(problems))
+        raise base.CameraFileError(path, "does not match the camgeo-camera/1 schema: " + "; ".join(problems))
     if "cameras" in doc:
         cams = doc["cameras"]
         if not isinstance(cams, dict) or not cams:
-            raise CameraFileError(path, "expected a non-empty mapping name -> camera", "cameras")
+            raise base.CameraFileError(path, "expected a non-empty mapping name -> camera", "cameras")
         return {str(k): _camera(path, v, f"cameras/{k}") for k, v in cams.items()}
     extra = sorted(set(doc) - _CAMERA_KEYS - {"format"})
     if extra:
-        raise CameraFileError(path, f"unknown top-level key(s) {extra}")
+        raise base.CameraFileError(path, f"unknown top-level key(s) {extra}")
     return {"camera": _camera(path, doc, "<top level>")}
 
 
-def document(cameras: Cameras) -> Dict[str, Any]:
+def document(cameras: base.Cameras) -> Dict[str, Any]:
     """The camgeo document for one camera (flat) or several (``cameras`` mapping)."""
     if len(cameras) == 1 and next(iter(cameras)) in ("camera", None, 0):
         cam = next(iter(cameras.values()))
@@ -102,42 +89,42 @@ def document(cameras: Cameras) -> Dict[str, Any]:
     return {"format": FORMAT_TAG, "cameras": {str(k): c.to_dict() for k, c in cameras.items()}}
 
 
-def _read_json(path: Path, options: Dict[str, Any]) -> Cameras:
-    return parse(path, load_json(path))
+def _read_json(path: Path, options: Dict[str, Any]) -> base.Cameras:
+    return parse(path, base.load_json(path))
 
 
-def _read_yaml(path: Path, options: Dict[str, Any]) -> Cameras:
-    return parse(path, load_yaml(path))
+def _read_yaml(path: Path, options: Dict[str, Any]) -> base.Cameras:
+    return parse(path, base.load_yaml(path))
 
 
-def _write_json(cameras: Cameras, path: Path, options: Dict[str, Any]) -> None:
+def _write_json(cameras: base.Cameras, path: Path, options: Dict[str, Any]) -> None:
     path.write_text(json.dumps(document(cameras), indent=2) + "\n", encoding="utf-8")
 
 
-def _write_yaml(cameras: Cameras, path: Path, options: Dict[str, Any]) -> None:
+def _write_yaml(cameras: base.Cameras, path: Path, options: Dict[str, Any]) -> None:
     import yaml
 
     path.write_text(yaml.safe_dump(document(cameras), sort_keys=False), encoding="utf-8")
 
 
 def _sniff_json(path: Path, head: bytes) -> bool:
-    doc = sniff_json(head)
+    doc = base.sniff_json(head)
     return isinstance(doc, dict) and str(doc.get("format", "")).startswith("camgeo-camera")
 
 
 def _sniff_yaml(path: Path, head: bytes) -> bool:
-    doc = sniff_yaml(head)
+    doc = base.sniff_yaml(head)
     return isinstance(doc, dict) and str(doc.get("format", "")).startswith("camgeo-camera")
 
 
-register_format(
-    FileFormat(
+base.register_format(
+    base.FileFormat(
         "camgeo-json", "camgeo camera JSON (camgeo-camera/1)", (".json",), _read_json, _write_json,
         _sniff_json, multi=True, models=("*",),
     )
 )
-register_format(
-    FileFormat(
+base.register_format(
+    base.FileFormat(
         "camgeo-yaml", "camgeo camera YAML (camgeo-camera/1)", (".yaml", ".yml"), _read_yaml, _write_yaml,
         _sniff_yaml, multi=True, models=("*",),
     )

@@ -22,17 +22,7 @@ import math
 from pathlib import Path
 from typing import Any, Dict
 
-from ._base import (
-    CameraFileError,
-    Cameras,
-    FileFormat,
-    build,
-    image_side,
-    load_json,
-    number,
-    register_format,
-    sniff_json,
-)
+from . import _base as base
 
 _KEYS = ("camera_model", "fl_x", "fl_y", "cx", "cy", "w", "h", "k1", "k2", "k3", "k4", "p1", "p2")
 
@@ -41,52 +31,52 @@ def _camera(path: Path, d: Dict[str, Any], where: str):
     model = d.get("camera_model", "OPENCV")
     for k in ("fl_x", "fl_y", "cx", "cy", "w", "h"):
         if k not in d:
-            raise CameraFileError(path, f"missing intrinsic {k!r} (neither at the top level nor in the frame)", where)
-    v = {k: number(path, d[k], f"{where}/{k}") for k in ("fl_x", "fl_y", "cx", "cy")}
-    w = image_side(path, d["w"], f"{where}/w")
-    h = image_side(path, d["h"], f"{where}/h")
-    dist = {k: number(path, d.get(k, 0.0), f"{where}/{k}") for k in ("k1", "k2", "k3", "k4", "p1", "p2")}
+            raise base.CameraFileError(path, f"missing intrinsic {k!r} (neither at the top level nor in the frame)", where)
+    v = {k: base.number(path, d[k], f"{where}/{k}") for k in ("fl_x", "fl_y", "cx", "cy")}
+    w = base.image_side(path, d["w"], f"{where}/w")
+    h = base.image_side(path, d["h"], f"{where}/h")
+    dist = {k: base.number(path, d.get(k, 0.0), f"{where}/{k}") for k in ("k1", "k2", "k3", "k4", "p1", "p2")}
     p = {"fx": v["fl_x"], "fy": v["fl_y"], "cx": v["cx"] - 0.5, "cy": v["cy"] - 0.5}
     if model in ("OPENCV", "PINHOLE", "SIMPLE_PINHOLE"):
         if dist["k4"] != 0.0:
-            raise CameraFileError(
+            raise base.CameraFileError(
                 path, f"perspective k4 = {dist['k4']} is nerfstudio's r^8 term, which camgeo's OpenCV model "
                 "(rational k4) cannot represent", f"{where}/k4",
             )
         if not any(dist.values()):
-            return build(path, "pinhole", w, h, p, where)
+            return base.build(path, "pinhole", w, h, p, where)
         p.update(k1=dist["k1"], k2=dist["k2"], k3=dist["k3"], p1=dist["p1"], p2=dist["p2"])
-        return build(path, "opencv", w, h, p, where)
+        return base.build(path, "opencv", w, h, p, where)
     if model == "OPENCV_FISHEYE":
         if dist["p1"] or dist["p2"]:
-            raise CameraFileError(path, "OPENCV_FISHEYE has no tangential terms p1, p2", where)
+            raise base.CameraFileError(path, "OPENCV_FISHEYE has no tangential terms p1, p2", where)
         p.update(k1=dist["k1"], k2=dist["k2"], k3=dist["k3"], k4=dist["k4"])
-        return build(path, "kannala_brandt", w, h, p, where)
+        return base.build(path, "kannala_brandt", w, h, p, where)
     if model == "EQUIRECTANGULAR":
         p["fx"] /= math.pi
         p["fy"] /= math.pi
-        return build(path, "equirectangular", w, h, p, where)
-    raise CameraFileError(
+        return base.build(path, "equirectangular", w, h, p, where)
+    raise base.CameraFileError(
         path, f"unsupported camera_model {model!r}; expected OPENCV, OPENCV_FISHEYE, EQUIRECTANGULAR, PINHOLE",
         f"{where}/camera_model",
     )
 
 
-def read(path: Path, options: Dict[str, Any]) -> Cameras:
-    doc = load_json(path)
+def read(path: Path, options: Dict[str, Any]) -> base.Cameras:
+    doc = base.load_json(path)
     if not isinstance(doc, dict):
-        raise CameraFileError(path, "expected a JSON object at the top level")
+        raise base.CameraFileError(path, "expected a JSON object at the top level")
     top = {k: doc[k] for k in _KEYS if k in doc}
     frames = doc.get("frames", [])
     if not isinstance(frames, list):
-        raise CameraFileError(path, "expected a list", "frames")
+        raise base.CameraFileError(path, "expected a list", "frames")
     per_frame = [f for f in frames if isinstance(f, dict) and any(k in f for k in _KEYS)]
     if not per_frame:
         return {"camera": _camera(path, top, "<top level>")}
-    cams: Cameras = {}
+    cams: base.Cameras = {}
     for i, f in enumerate(frames):
         if not isinstance(f, dict):
-            raise CameraFileError(path, "expected a frame object", f"frames[{i}]")
+            raise base.CameraFileError(path, "expected a frame object", f"frames[{i}]")
         merged = {**top, **{k: f[k] for k in _KEYS if k in f}}
         name = str(f.get("file_path", i))
         cams[name] = _camera(path, merged, f"frames[{i}]")
@@ -101,7 +91,7 @@ def fields(path: Path, cam: Any, where: str) -> Dict[str, Any]:
         extra = {k: v for k, v in p.items() if k not in ("fx", "fy", "cx", "cy", "k1", "k2", "k3", "p1", "p2")
                  and v != 0.0}
         if extra:
-            raise CameraFileError(path, f"nerfstudio OPENCV has k1, k2, k3, p1, p2 only; non-zero {extra}", where)
+            raise base.CameraFileError(path, f"nerfstudio OPENCV has k1, k2, k3, p1, p2 only; non-zero {extra}", where)
         out["camera_model"] = "OPENCV"
         out.update(fl_x=p["fx"], fl_y=p["fy"], cx=p["cx"] + 0.5, cy=p["cy"] + 0.5, w=cam.width, h=cam.height)
         out.update({k: p.get(k, 0.0) for k in ("k1", "k2", "k3", "p1", "p2")})
@@ -115,14 +105,14 @@ def fields(path: Path, cam: Any, where: str) -> Dict[str, Any]:
         out.update(fl_x=p["fx"] * math.pi, fl_y=p["fy"] * math.pi, cx=p["cx"] + 0.5, cy=p["cy"] + 0.5,
                    w=cam.width, h=cam.height)
     else:
-        raise CameraFileError(
+        raise base.CameraFileError(
             path, f"nerfstudio stores pinhole, opencv, kannala_brandt or equirectangular cameras, not {cam.model!r}",
             where,
         )
     return out
 
 
-def write(cameras: Cameras, path: Path, options: Dict[str, Any]) -> None:
+def write(cameras: base.Cameras, path: Path, options: Dict[str, Any]) -> None:
     if len(cameras) == 1:
         doc: Dict[str, Any] = fields(path, next(iter(cameras.values())), "camera")
         doc["frames"] = []
@@ -132,7 +122,7 @@ def write(cameras: Cameras, path: Path, options: Dict[str, Any]) -> None:
 
 
 def _sniff(path: Path, head: bytes) -> bool:
-    doc = sniff_json(head)
+    doc = base.sniff_json(head)
     if not isinstance(doc, dict):
         return False
     if "fl_x" in doc:
@@ -141,8 +131,8 @@ def _sniff(path: Path, head: bytes) -> bool:
     return isinstance(frames, list) and bool(frames) and isinstance(frames[0], dict) and "fl_x" in frames[0]
 
 
-register_format(
-    FileFormat(
+base.register_format(
+    base.FileFormat(
         "nerfstudio", "nerfstudio transforms.json intrinsics", (), read, write, _sniff, multi=True,
         models=("pinhole", "opencv", "kannala_brandt", "equirectangular"),
     )

@@ -25,19 +25,8 @@ from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
+from . import _base as base
 from . import _filestorage as fs
-from ._base import (
-    CameraFileError,
-    Cameras,
-    FileFormat,
-    build,
-    image_side,
-    matrix,
-    number,
-    read_bytes,
-    register_format,
-    vector,
-)
 
 _K_KEYS = ("camera_matrix", "cameraMatrix", "K", "Camera_Matrix")
 _D_KEYS = ("distortion_coefficients", "distCoeffs", "dist_coeffs", "D", "Distortion_Coefficients")
@@ -64,9 +53,9 @@ def _find(doc: Dict[str, Any], keys: Tuple[str, ...]) -> Tuple[Optional[str], An
 def camera_matrix(path: Path, K: np.ndarray, where: str) -> Dict[str, float]:
     """fx, fy, cx, cy of a 3x3 camera matrix ``[[fx, 0, cx], [0, fy, cy], [0, 0, 1]]`` (skew refused)."""
     if abs(K[1, 0]) > 0 or abs(K[2, 0]) > 0 or abs(K[2, 1]) > 0 or K[2, 2] != 1.0:
-        raise CameraFileError(path, f"expected [[fx, s, cx], [0, fy, cy], [0, 0, 1]], got {K.tolist()}", where)
+        raise base.CameraFileError(path, f"expected [[fx, s, cx], [0, fy, cy], [0, 0, 1]], got {K.tolist()}", where)
     if abs(K[0, 1]) > 1e-12 * abs(K[0, 0]):
-        raise CameraFileError(path, f"skew K[0,1] = {K[0, 1]} is not supported by camgeo models", where)
+        raise base.CameraFileError(path, f"skew K[0,1] = {K[0, 1]} is not supported by camgeo models", where)
     return {"fx": float(K[0, 0]), "fy": float(K[1, 1]), "cx": float(K[0, 2]), "cy": float(K[1, 2])}
 
 
@@ -76,19 +65,19 @@ def _pick_model(path: Path, doc: Dict[str, Any], options: Dict[str, Any], n_coef
     tag = doc.get("camera_model")
     if model is None and tag is not None:
         if not isinstance(tag, str) or tag not in _MODEL_ALIASES:
-            raise CameraFileError(path, f"unknown camera_model {tag!r:.40}; expected one of {sorted(_MODEL_ALIASES)}",
-                                  "camera_model")
+            raise base.CameraFileError(path, f"unknown camera_model {tag!r:.40}; expected one of {sorted(_MODEL_ALIASES)}",
+                                       "camera_model")
         model = tag
     if model is None:
         fish = doc.get("fisheye_model")
         if doc.get("xi") is not None:
             model = "mei"
         elif fish is not None:
-            model = "kannala_brandt" if number(path, fish, "fisheye_model") else "opencv"
+            model = "kannala_brandt" if base.number(path, fish, "fisheye_model") else "opencv"
         elif n_coeffs == 0:
             model = "pinhole"
         elif n_coeffs == 4:
-            raise CameraFileError(
+            raise base.CameraFileError(
                 path,
                 "4 distortion coefficients are ambiguous (cv2.fisheye k1..k4 or standard k1,k2,p1,p2) and the file "
                 "has no fisheye_model/camera_model key; pass model='kannala_brandt' or model='opencv'",
@@ -97,52 +86,52 @@ def _pick_model(path: Path, doc: Dict[str, Any], options: Dict[str, Any], n_coef
         else:
             model = "opencv"
     if model not in _MODEL_ALIASES:
-        raise CameraFileError(path, f"OpenCV files store pinhole, opencv, kannala_brandt or mei, not {model!r}")
+        raise base.CameraFileError(path, f"OpenCV files store pinhole, opencv, kannala_brandt or mei, not {model!r}")
     return _MODEL_ALIASES[model]
 
 
-def read(path: Path, options: Dict[str, Any]) -> Cameras:
-    doc = fs.parse(path, read_bytes(path))
+def read(path: Path, options: Dict[str, Any]) -> base.Cameras:
+    doc = fs.parse(path, base.read_bytes(path))
     kkey, K = _find(doc, _K_KEYS)
     if kkey is None:
-        raise CameraFileError(path, f"missing the camera matrix (expected one of the keys {list(_K_KEYS)})")
-    p: Dict[str, float] = camera_matrix(path, matrix(path, K, kkey, [(3, 3)]), kkey)
+        raise base.CameraFileError(path, f"missing the camera matrix (expected one of the keys {list(_K_KEYS)})")
+    p: Dict[str, float] = camera_matrix(path, base.matrix(path, K, kkey, [(3, 3)]), kkey)
     dkey, D = _find(doc, _D_KEYS)
-    d = vector(path, D, dkey or "distortion_coefficients")
+    d = base.vector(path, D, dkey or "distortion_coefficients")
     size = options.get("image_size")
     if size is not None:
-        width, height = image_side(path, size[0], "image_size"), image_side(path, size[1], "image_size")
+        width, height = base.image_side(path, size[0], "image_size"), base.image_side(path, size[1], "image_size")
     else:
         wkey, w = _find(doc, _W_KEYS)
         hkey, h = _find(doc, _H_KEYS)
         if wkey is None or hkey is None:
-            raise CameraFileError(
+            raise base.CameraFileError(
                 path,
                 "missing image_width / image_height (OpenCV's omnidir sample does not write them); "
                 "pass image_size=(width, height)",
             )
-        width, height = image_side(path, w, wkey), image_side(path, h, hkey)
-    xi = vector(path, doc.get("xi"), "xi", (1,))[0] if doc.get("xi") is not None else None
+        width, height = base.image_side(path, w, wkey), base.image_side(path, h, hkey)
+    xi = base.vector(path, doc.get("xi"), "xi", (1,))[0] if doc.get("xi") is not None else None
     model = _pick_model(path, doc, options, len(d), dkey)
     if model == "pinhole":
         if any(d):
-            raise CameraFileError(path, f"camera_model pinhole but non-zero distortion {d}", dkey)
+            raise base.CameraFileError(path, f"camera_model pinhole but non-zero distortion {d}", dkey)
     elif model == "opencv":
         if len(d) not in (0, 4, 5, 8, 12, 14):
-            raise CameraFileError(path, f"expected 4, 5, 8, 12 or 14 coefficients, got {len(d)}", dkey)
+            raise base.CameraFileError(path, f"expected 4, 5, 8, 12 or 14 coefficients, got {len(d)}", dkey)
         p.update(zip(_OPENCV_ORDER, d))
     elif model == "kannala_brandt":
         if len(d) != 4:
-            raise CameraFileError(path, f"cv2.fisheye has 4 coefficients k1..k4, got {len(d)}", dkey)
+            raise base.CameraFileError(path, f"cv2.fisheye has 4 coefficients k1..k4, got {len(d)}", dkey)
         p.update(zip(("k1", "k2", "k3", "k4"), d))
     else:  # mei
         if xi is None:
-            raise CameraFileError(path, "a Mei (omnidir) camera needs the key 'xi'")
+            raise base.CameraFileError(path, "a Mei (omnidir) camera needs the key 'xi'")
         if len(d) not in (0, 4):
-            raise CameraFileError(path, f"cv2.omnidir has 4 coefficients k1, k2, p1, p2, got {len(d)}", dkey)
+            raise base.CameraFileError(path, f"cv2.omnidir has 4 coefficients k1, k2, p1, p2, got {len(d)}", dkey)
         p["xi"] = xi
         p.update(zip(("k1", "k2", "p1", "p2"), d))
-    return {"camera": build(path, model, width, height, p, kkey)}
+    return {"camera": base.build(path, model, width, height, p, kkey)}
 
 
 def opencv_distortion(cam: Any) -> List[float]:
@@ -157,7 +146,7 @@ def entries(path: Path, cam: Any) -> List[Tuple[str, Any]]:
     """The keys camgeo writes for one camera, in order."""
     p = cam.params
     if cam.model not in ("pinhole", "opencv", "kannala_brandt", "mei"):
-        raise CameraFileError(
+        raise base.CameraFileError(
             path, f"OpenCV files store pinhole, opencv, kannala_brandt or mei cameras, not {cam.model!r}; "
             f"fit one first (camgeo.fit(camera, 'mei'))"
         )
@@ -179,9 +168,9 @@ def entries(path: Path, cam: Any) -> List[Tuple[str, Any]]:
     return out
 
 
-def write(cameras: Cameras, path: Path, options: Dict[str, Any]) -> None:
+def write(cameras: base.Cameras, path: Path, options: Dict[str, Any]) -> None:
     if len(cameras) != 1:
-        raise CameraFileError(path, f"an OpenCV calibration file holds one camera, got {len(cameras)}")
+        raise base.CameraFileError(path, f"an OpenCV calibration file holds one camera, got {len(cameras)}")
     ent = entries(path, next(iter(cameras.values())))
     ext = path.suffix.lower()
     text = fs.dump_xml(ent) if ext == ".xml" else fs.dump_json(ent) if ext == ".json" else fs.dump_yaml(ent)
@@ -199,8 +188,8 @@ def _sniff(path: Path, head: bytes) -> bool:
     return isinstance(doc, dict) and any(doc.get(k) is not None for k in _K_KEYS)
 
 
-register_format(
-    FileFormat(
+base.register_format(
+    base.FileFormat(
         "opencv-file", "OpenCV cv::FileStorage calibration (YAML %YAML:1.0 / XML / JSON)", (".xml",), read, write, _sniff,
         models=("pinhole", "opencv", "kannala_brandt", "mei"),
     )

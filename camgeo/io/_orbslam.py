@@ -27,22 +27,7 @@ from typing import Any, Dict, List, Tuple
 
 import numpy as np
 
-from ._base import (
-    CameraFileError,
-    Cameras,
-    FileFormat,
-    RigData,
-    build,
-    get,
-    has_header,
-    image_side,
-    load_yaml,
-    number,
-    register_format,
-    require_models,
-    rigid,
-    sniff_yaml,
-)
+from . import _base as base
 from ._filestorage import dump_yaml
 
 _TYPES = ("PinHole", "KannalaBrandt8", "Rectified")
@@ -50,17 +35,17 @@ _TYPES = ("PinHole", "KannalaBrandt8", "Rectified")
 
 def _camera(path: Path, doc: Dict[str, Any], prefix: str, ctype: str, size: Tuple[int, int]) -> Any:
     where = prefix.rstrip(".")
-    p = {k: number(path, get(path, doc, prefix + k, "<top level>"), prefix + k) for k in ("fx", "fy", "cx", "cy")}
+    p = {k: base.number(path, base.get(path, doc, prefix + k, "<top level>"), prefix + k) for k in ("fx", "fy", "cx", "cy")}
     if ctype == "KannalaBrandt8":
-        p.update({k: number(path, get(path, doc, prefix + k, "<top level>"), prefix + k)
+        p.update({k: base.number(path, base.get(path, doc, prefix + k, "<top level>"), prefix + k)
                   for k in ("k1", "k2", "k3", "k4")})
-        return build(path, "kannala_brandt", size[0], size[1], p, where)
+        return base.build(path, "kannala_brandt", size[0], size[1], p, where)
     if ctype == "PinHole" and prefix + "k1" in doc:
         names = ("k1", "k2", "p1", "p2") + (("k3",) if prefix + "k3" in doc else ())
-        d = {k: number(path, get(path, doc, prefix + k, "<top level>"), prefix + k) for k in names}
+        d = {k: base.number(path, base.get(path, doc, prefix + k, "<top level>"), prefix + k) for k in names}
         if any(d.values()):
-            return build(path, "opencv", size[0], size[1], {**p, **d}, where)
-    return build(path, "pinhole", size[0], size[1], p, where)
+            return base.build(path, "opencv", size[0], size[1], {**p, **d}, where)
+    return base.build(path, "pinhole", size[0], size[1], p, where)
 
 
 def _layout(doc: Dict[str, Any]) -> Tuple[str, str]:
@@ -69,56 +54,56 @@ def _layout(doc: Dict[str, Any]) -> Tuple[str, str]:
     return ("Camera1." if new else "Camera."), doc.get("Camera.type", "PinHole")
 
 
-def read_rig(path: Path, options: Dict[str, Any]) -> RigData:
-    doc = load_yaml(path)
+def read_rig(path: Path, options: Dict[str, Any]) -> base.RigData:
+    doc = base.load_yaml(path)
     if not isinstance(doc, dict):
-        raise CameraFileError(path, "expected ORB-SLAM settings (a mapping of keys)")
+        raise base.CameraFileError(path, "expected ORB-SLAM settings (a mapping of keys)")
     prefix, ctype = _layout(doc)
     if ctype not in _TYPES:
-        raise CameraFileError(path, f"unknown Camera.type {ctype!r:.40}; ORB-SLAM3 has {', '.join(_TYPES)}",
-                              "Camera.type")
+        raise base.CameraFileError(path, f"unknown Camera.type {ctype!r:.40}; ORB-SLAM3 has {', '.join(_TYPES)}",
+                                   "Camera.type")
     size = options.get("image_size")
     if size is not None:
-        w, h = image_side(path, size[0], "image_size"), image_side(path, size[1], "image_size")
+        w, h = base.image_side(path, size[0], "image_size"), base.image_side(path, size[1], "image_size")
     else:
         if "Camera.width" not in doc or "Camera.height" not in doc:
-            raise CameraFileError(path, "missing Camera.width / Camera.height (old ORB-SLAM2 files lack them); "
+            raise base.CameraFileError(path, "missing Camera.width / Camera.height (old ORB-SLAM2 files lack them); "
                                         "pass image_size=(width, height)")
-        w = image_side(path, doc["Camera.width"], "Camera.width")
-        h = image_side(path, doc["Camera.height"], "Camera.height")
+        w = base.image_side(path, doc["Camera.width"], "Camera.width")
+        h = base.image_side(path, doc["Camera.height"], "Camera.height")
     cams = {"cam0": _camera(path, doc, prefix, ctype, (w, h))}
     tf: List[Tuple[str, str, Any]] = []
     if ctype == "Rectified" and "Stereo.b" in doc:
         cams["cam1"] = cams["cam0"]
         T = np.eye(4)
-        T[0, 3] = number(path, doc["Stereo.b"], "Stereo.b")  # camera 2 sits +b along x of camera 1
+        T[0, 3] = base.number(path, doc["Stereo.b"], "Stereo.b")  # camera 2 sits +b along x of camera 1
         tf.append(("cam0", "cam1", T))
     elif "Camera2.fx" in doc:
         cams["cam1"] = _camera(path, doc, "Camera2.", ctype, (w, h))
     for key in ("Stereo.T_c1_c2", "Tlr"):
         if doc.get(key) is not None and "cam1" in cams:
-            tf.append(("cam0", "cam1", rigid(path, doc[key], key)))
+            tf.append(("cam0", "cam1", base.rigid(path, doc[key], key)))
             break
     for key in ("IMU.T_b_c1", "Tbc"):
         if doc.get(key) is not None:
-            tf.append(("imu", "cam0", rigid(path, doc[key], key)))
+            tf.append(("imu", "cam0", base.rigid(path, doc[key], key)))
             break
-    return RigData(cams, tf)
+    return base.RigData(cams, tf)
 
 
-def read(path: Path, options: Dict[str, Any]) -> Cameras:
+def read(path: Path, options: Dict[str, Any]) -> base.Cameras:
     return dict(read_rig(path, options).cameras)
 
 
 def _entries(path: Path, cams: List[Any], tf: Dict[str, Any]) -> List[Tuple[str, Any]]:
     allowed = ("pinhole", "opencv", "kannala_brandt")
     for i, c in enumerate(cams):
-        require_models(path, c, allowed, "orbslam3", f"camera {i + 1}")
+        base.require_models(path, c, allowed, "orbslam3", f"camera {i + 1}")
     kb = [c.model == "kannala_brandt" for c in cams]
     if any(kb) and not all(kb):
-        raise CameraFileError(path, "ORB-SLAM3 needs both cameras of one Camera.type (PinHole or KannalaBrandt8)")
+        raise base.CameraFileError(path, "ORB-SLAM3 needs both cameras of one Camera.type (PinHole or KannalaBrandt8)")
     if len({c.size for c in cams}) > 1:
-        raise CameraFileError(path, f"ORB-SLAM3 has one Camera.width/height for both cameras; got sizes "
+        raise base.CameraFileError(path, f"ORB-SLAM3 has one Camera.width/height for both cameras; got sizes "
                                     f"{[c.size for c in cams]}")
     out: List[Tuple[str, Any]] = [("File.version", "1.0"), ("Camera.type", "KannalaBrandt8" if kb[0] else "PinHole")]
     for i, c in enumerate(cams, start=1):
@@ -130,7 +115,7 @@ def _entries(path: Path, cams: List[Any], tf: Dict[str, Any]) -> List[Tuple[str,
             extra = {k: v for k, v in p.items() if k not in ("fx", "fy", "cx", "cy", "k1", "k2", "p1", "p2", "k3")
                      and v != 0.0}
             if extra:
-                raise CameraFileError(path, f"ORB-SLAM3's PinHole has k1, k2, p1, p2, k3 only; non-zero {extra}")
+                raise base.CameraFileError(path, f"ORB-SLAM3's PinHole has k1, k2, p1, p2, k3 only; non-zero {extra}")
             out += [(f"Camera{i}.{k}", float(p[k])) for k in ("k1", "k2", "p1", "p2", "k3")]
         if c.model == "kannala_brandt" and len(cams) == 2:
             out += [(f"Camera{i}.overlappingBegin", 0), (f"Camera{i}.overlappingEnd", int(c.width) - 1)]
@@ -152,16 +137,16 @@ _COMMENTS = {"File.version": "ORB-SLAM3 settings written by camgeo (cameras, ext
              "Camera.fps": "Not camera geometry: defaults of ORB-SLAM3's example files"}
 
 
-def write(cameras: Cameras, path: Path, options: Dict[str, Any]) -> None:
+def write(cameras: base.Cameras, path: Path, options: Dict[str, Any]) -> None:
     if len(cameras) > 2:
-        raise CameraFileError(path, f"ORB-SLAM3 settings hold one or two cameras, got {len(cameras)}")
+        raise base.CameraFileError(path, f"ORB-SLAM3 settings hold one or two cameras, got {len(cameras)}")
     path.write_text(dump_yaml(_entries(path, list(cameras.values()), {}), _COMMENTS), encoding="utf-8")
 
 
 def write_rig(rig: Any, path: Path, options: Dict[str, Any]) -> None:
     names = list(rig.cameras)
     if len(names) > 2:
-        raise CameraFileError(path, f"ORB-SLAM3 settings hold one or two cameras, got {names}")
+        raise base.CameraFileError(path, f"ORB-SLAM3 settings hold one or two cameras, got {names}")
     tf: Dict[str, Any] = {}
     if len(names) == 2:
         tf["T_c1_c2"] = rig.transform(names[0], names[1])
@@ -172,15 +157,15 @@ def write_rig(rig: Any, path: Path, options: Dict[str, Any]) -> None:
 
 
 def _sniff(path: Path, head: bytes) -> bool:
-    if not has_header(head):
+    if not base.has_header(head):
         return False
-    doc = sniff_yaml(head)
+    doc = base.sniff_yaml(head)
     return isinstance(doc, dict) and ("Camera1.fx" in doc or "Camera.fx" in doc)
 
 
-register_format(
-    FileFormat("orbslam3", "ORB-SLAM3 settings (v1.0 and old layouts)", (), read, write, _sniff, multi=True,
-               models=("pinhole", "opencv", "kannala_brandt"), read_rig=read_rig, write_rig=write_rig)
+base.register_format(
+    base.FileFormat("orbslam3", "ORB-SLAM3 settings (v1.0 and old layouts)", (), read, write, _sniff, multi=True,
+                    models=("pinhole", "opencv", "kannala_brandt"), read_rig=read_rig, write_rig=write_rig)
 )
 
 

@@ -19,41 +19,28 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Dict, List
 
-from ._base import (
-    CameraFileError,
-    Cameras,
-    FileFormat,
-    build,
-    get,
-    has_header,
-    image_side,
-    load_yaml,
-    matrix,
-    register_format,
-    sniff_yaml,
-    vector,
-)
+from . import _base as base
 
 _OPENCV = ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6", "s1", "s2", "s3", "s4", "tau_x", "tau_y")
 _MODELS = {"plumb_bob": (0, 4, 5), "rational_polynomial": (5, 8, 12, 14), "equidistant": (4,)}
 
 
-def read(path: Path, options: Dict[str, Any]) -> Cameras:
+def read(path: Path, options: Dict[str, Any]) -> base.Cameras:
     from ._opencv import camera_matrix
 
-    doc = load_yaml(path)
+    doc = base.load_yaml(path)
     if not isinstance(doc, dict):
-        raise CameraFileError(path, f"expected a mapping at the top level, got {type(doc).__name__}")
-    K = matrix(path, get(path, doc, "camera_matrix", "<top level>", "{rows: 3, cols: 3, data}"), "camera_matrix",
-               [(3, 3)])
+        raise base.CameraFileError(path, f"expected a mapping at the top level, got {type(doc).__name__}")
+    K = base.matrix(path, base.get(path, doc, "camera_matrix", "<top level>", "{rows: 3, cols: 3, data}"), "camera_matrix",
+                    [(3, 3)])
     p: Dict[str, float] = camera_matrix(path, K, "camera_matrix")
     dm = doc.get("distortion_model", "plumb_bob")
     if not isinstance(dm, str) or dm not in _MODELS:
-        raise CameraFileError(path, f"unknown distortion_model {dm!r:.40}; ROS defines {', '.join(_MODELS)}",
-                              "distortion_model")
-    d = vector(path, doc.get("distortion_coefficients"), "distortion_coefficients", _MODELS[dm])
-    w = image_side(path, get(path, doc, "image_width", "<top level>", "integer"), "image_width")
-    h = image_side(path, get(path, doc, "image_height", "<top level>", "integer"), "image_height")
+        raise base.CameraFileError(path, f"unknown distortion_model {dm!r:.40}; ROS defines {', '.join(_MODELS)}",
+                                   "distortion_model")
+    d = base.vector(path, doc.get("distortion_coefficients"), "distortion_coefficients", _MODELS[dm])
+    w = base.image_side(path, base.get(path, doc, "image_width", "<top level>", "integer"), "image_width")
+    h = base.image_side(path, base.get(path, doc, "image_height", "<top level>", "integer"), "image_height")
     if dm == "equidistant":
         model = "kannala_brandt"
         p.update(zip(("k1", "k2", "k3", "k4"), d))
@@ -62,16 +49,16 @@ def read(path: Path, options: Dict[str, Any]) -> Cameras:
         p.update(zip(_OPENCV, d))
     else:
         model = "pinhole"
-    return {"camera": build(path, model, w, h, p, "camera_matrix")}
+    return {"camera": base.build(path, model, w, h, p, "camera_matrix")}
 
 
 def _mat(name: str, rows: int, cols: int, data: List[float]) -> List[str]:
     return [f"{name}:", f"  rows: {rows}", f"  cols: {cols}", "  data: [" + ", ".join(repr(float(v)) for v in data) + "]"]
 
 
-def write(cameras: Cameras, path: Path, options: Dict[str, Any]) -> None:
+def write(cameras: base.Cameras, path: Path, options: Dict[str, Any]) -> None:
     if len(cameras) != 1:
-        raise CameraFileError(path, f"a ROS camera_info file holds one camera, got {len(cameras)}")
+        raise base.CameraFileError(path, f"a ROS camera_info file holds one camera, got {len(cameras)}")
     cam = next(iter(cameras.values()))
     p = cam.params
     if cam.model == "kannala_brandt":
@@ -79,11 +66,11 @@ def write(cameras: Cameras, path: Path, options: Dict[str, Any]) -> None:
     elif cam.model in ("pinhole", "opencv"):
         vals = [p.get(k, 0.0) for k in _OPENCV]
         if any(vals[8:]):
-            raise CameraFileError(path, "ROS distortion models have no thin-prism or tilt terms (s1..s4, tau_x, "
+            raise base.CameraFileError(path, "ROS distortion models have no thin-prism or tilt terms (s1..s4, tau_x, "
                                         f"tau_y); got {dict(zip(_OPENCV[8:], vals[8:]))}")
         dm, d = ("rational_polynomial", vals[:8]) if any(vals[5:8]) else ("plumb_bob", vals[:5])
     else:
-        raise CameraFileError(path, f"ROS camera_info stores pinhole, opencv and kannala_brandt (equidistant) "
+        raise base.CameraFileError(path, f"ROS camera_info stores pinhole, opencv and kannala_brandt (equidistant) "
                                     f"cameras, not {cam.model!r}; fit one first (camgeo.fit(camera, 'kannala_brandt'))")
     fx, fy, cx, cy = p["fx"], p["fy"], p["cx"], p["cy"]
     name = str(options.get("camera_name", "camera"))
@@ -97,16 +84,16 @@ def write(cameras: Cameras, path: Path, options: Dict[str, Any]) -> None:
 
 
 def _sniff(path: Path, head: bytes) -> bool:
-    if has_header(head):
+    if base.has_header(head):
         return False
-    doc = sniff_yaml(head)
+    doc = base.sniff_yaml(head)
     if not isinstance(doc, dict):
         return False
     K = doc.get("camera_matrix")
     return isinstance(K, dict) and "data" in K and "rows" in K and "dt" not in K and "image_width" in doc
 
 
-register_format(
-    FileFormat("ros", "ROS camera_info YAML (camera_calibration ost.yaml)", (), read, write, _sniff,
-               models=("pinhole", "opencv", "kannala_brandt"))
+base.register_format(
+    base.FileFormat("ros", "ROS camera_info YAML (camera_calibration ost.yaml)", (), read, write, _sniff,
+                    models=("pinhole", "opencv", "kannala_brandt"))
 )

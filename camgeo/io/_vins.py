@@ -28,21 +28,7 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Dict, List, Tuple
 
-from ._base import (
-    CameraFileError,
-    Cameras,
-    FileFormat,
-    RigData,
-    build,
-    get,
-    has_header,
-    image_side,
-    load_yaml,
-    number,
-    register_format,
-    rigid,
-    sniff_yaml,
-)
+from . import _base as base
 
 # model_type -> (camgeo model, [(block, camodocal name, camgeo name)])
 _MODELS: Dict[str, Tuple[str, List[Tuple[str, str, str]]]] = {
@@ -60,75 +46,75 @@ _MODELS: Dict[str, Tuple[str, List[Tuple[str, str, str]]]] = {
 
 def _camodocal(path: Path, doc: Any) -> Any:
     if not isinstance(doc, dict):
-        raise CameraFileError(path, "expected a camodocal camera file (a mapping of keys)")
-    mt = get(path, doc, "model_type", "<top level>", "PINHOLE | MEI | KANNALA_BRANDT")
+        raise base.CameraFileError(path, "expected a camodocal camera file (a mapping of keys)")
+    mt = base.get(path, doc, "model_type", "<top level>", "PINHOLE | MEI | KANNALA_BRANDT")
     if not isinstance(mt, str) or mt.upper() not in _MODELS:
         extra = " (OCamCalib's model has no camgeo equivalent)" if str(mt).upper() == "SCARAMUZZA" else ""
-        raise CameraFileError(path, f"unsupported model_type {mt!r:.40}{extra}; camgeo reads {', '.join(_MODELS)}",
-                              "model_type")
+        raise base.CameraFileError(path, f"unsupported model_type {mt!r:.40}{extra}; camgeo reads {', '.join(_MODELS)}",
+                                   "model_type")
     model, fields = _MODELS[mt.upper()]
     p: Dict[str, float] = {}
     for block, src, dst in fields:
-        sub = get(path, doc, block, "<top level>", "mapping")
-        p[dst] = number(path, get(path, sub, src, block), f"{block}/{src}")
+        sub = base.get(path, doc, block, "<top level>", "mapping")
+        p[dst] = base.number(path, base.get(path, sub, src, block), f"{block}/{src}")
     if model == "opencv" and not any(p[k] for k in ("k1", "k2", "p1", "p2")):
         model = "pinhole"
         p = {k: p[k] for k in ("fx", "fy", "cx", "cy")}
-    w = image_side(path, get(path, doc, "image_width", "<top level>", "integer"), "image_width")
-    h = image_side(path, get(path, doc, "image_height", "<top level>", "integer"), "image_height")
-    return build(path, model, w, h, p, "projection_parameters")
+    w = base.image_side(path, base.get(path, doc, "image_width", "<top level>", "integer"), "image_width")
+    h = base.image_side(path, base.get(path, doc, "image_height", "<top level>", "integer"), "image_height")
+    return base.build(path, model, w, h, p, "projection_parameters")
 
 
-def read_camodocal(path: Path, options: Dict[str, Any]) -> Cameras:
-    return {"camera": _camodocal(path, load_yaml(path))}
+def read_camodocal(path: Path, options: Dict[str, Any]) -> base.Cameras:
+    return {"camera": _camodocal(path, base.load_yaml(path))}
 
 
-def read_rig(path: Path, options: Dict[str, Any]) -> RigData:
-    doc = load_yaml(path)
+def read_rig(path: Path, options: Dict[str, Any]) -> base.RigData:
+    doc = base.load_yaml(path)
     if not isinstance(doc, dict):
-        raise CameraFileError(path, "expected a VINS-Fusion config (a mapping of keys)")
+        raise base.CameraFileError(path, "expected a VINS-Fusion config (a mapping of keys)")
     n = doc.get("num_of_cam")
     names = [f"cam{i}" for i in range(4) if f"cam{i}_calib" in doc]
     if n is not None and (isinstance(n, bool) or not isinstance(n, int) or not 1 <= n <= len(names)):
-        raise CameraFileError(path, f"num_of_cam {n!r:.20} does not match the camN_calib keys {names}", "num_of_cam")
+        raise base.CameraFileError(path, f"num_of_cam {n!r:.20} does not match the camN_calib keys {names}", "num_of_cam")
     names = names[:n] if n else names
     if not names:
-        raise CameraFileError(path, "no cam0_calib key (the camodocal file of each camera)")
+        raise base.CameraFileError(path, "no cam0_calib key (the camodocal file of each camera)")
     cams: Dict[str, Any] = {}
     tf: List[Tuple[str, str, Any]] = []
     for name in names:
         ref = doc[f"{name}_calib"]
         if not isinstance(ref, str) or not ref:
-            raise CameraFileError(path, f"expected a file name, got {ref!r:.40}", f"{name}_calib")
+            raise base.CameraFileError(path, f"expected a file name, got {ref!r:.40}", f"{name}_calib")
         sub = (path.parent / ref) if not Path(ref).is_absolute() else Path(ref)
         if not sub.is_file():
-            raise CameraFileError(path, f"the camera file {sub} it names does not exist", f"{name}_calib")
-        cams[name] = _camodocal(sub, load_yaml(sub))
+            raise base.CameraFileError(path, f"the camera file {sub} it names does not exist", f"{name}_calib")
+        cams[name] = _camodocal(sub, base.load_yaml(sub))
         key = f"body_T_{name}"
         if doc.get(key) is not None:
-            tf.append(("imu", name, rigid(path, doc[key], key)))
-    return RigData(cams, tf)
+            tf.append(("imu", name, base.rigid(path, doc[key], key)))
+    return base.RigData(cams, tf)
 
 
-def read_vins(path: Path, options: Dict[str, Any]) -> Cameras:
+def read_vins(path: Path, options: Dict[str, Any]) -> base.Cameras:
     return dict(read_rig(path, options).cameras)
 
 
 def _sniff_camodocal(path: Path, head: bytes) -> bool:
-    doc = sniff_yaml(head) if has_header(head) else None
+    doc = base.sniff_yaml(head) if base.has_header(head) else None
     return isinstance(doc, dict) and "model_type" in doc and "projection_parameters" in doc
 
 
 def _sniff_vins(path: Path, head: bytes) -> bool:
-    doc = sniff_yaml(head) if has_header(head) else None
+    doc = base.sniff_yaml(head) if base.has_header(head) else None
     return isinstance(doc, dict) and "cam0_calib" in doc
 
 
-register_format(
-    FileFormat("camodocal", "camodocal camera file (VINS-Mono / VINS-Fusion camN.yaml)", (), read_camodocal, None,
-               _sniff_camodocal, models=("pinhole", "opencv", "mei", "kannala_brandt"))
+base.register_format(
+    base.FileFormat("camodocal", "camodocal camera file (VINS-Mono / VINS-Fusion camN.yaml)", (), read_camodocal, None,
+                    _sniff_camodocal, models=("pinhole", "opencv", "mei", "kannala_brandt"))
 )
-register_format(
-    FileFormat("vins-fusion", "VINS-Fusion main config (cam0_calib, body_T_cam0)", (), read_vins, None, _sniff_vins,
-               multi=True, models=("pinhole", "opencv", "mei", "kannala_brandt"), read_rig=read_rig)
+base.register_format(
+    base.FileFormat("vins-fusion", "VINS-Fusion main config (cam0_calib, body_T_cam0)", (), read_vins, None, _sniff_vins,
+                    multi=True, models=("pinhole", "opencv", "mei", "kannala_brandt"), read_rig=read_rig)
 )
