@@ -222,37 +222,31 @@ def accuracy() -> List[Dict[str, Any]]:
             return f"{e:.1e}{note}"
         return run
 
-    def xz_rt(proj: Callable, unproj: Callable) -> Callable[[np.ndarray], str]:
+    def external_rt(proj: Callable, unproj: Callable, xz: bool) -> Callable[[np.ndarray], str]:
+        """Round trip through another library: ``unproj`` gives x/z points (``xz``, sentinels
+        beyond 1e5 count as failures) or unit rays."""
         def run(d: np.ndarray) -> str:
             uv = proj(d)
             fin = np.isfinite(uv).all(axis=-1)
             if not fin.any():
                 return "no pixel (rejected)"
-            xy = unproj(uv[fin])
-            good = np.isfinite(xy).all(axis=-1) & (np.abs(xy) < 1e5).all(axis=-1)
+            out = unproj(uv[fin])
+            good = np.isfinite(out).all(axis=-1)
+            if xz:
+                good &= (np.abs(out) < 1e5).all(axis=-1)
             if not good.any():
-                return "no ray (sentinel)"
-            e = angle_err_deg(rays_from_xz(xy[good]), d[fin][good]).max()
+                return "no ray (sentinel)" if xz else "no ray"
+            rays = rays_from_xz(out[good]) if xz else out[good]
+            e = angle_err_deg(rays, d[fin][good]).max()
             note = "" if fin.all() and good.all() else f" ({int((~fin).sum() + (~good).sum())} failed)"
             return f"{e:.3g}{note}"
         return run
+
+    def xz_rt(proj: Callable, unproj: Callable) -> Callable[[np.ndarray], str]:
+        return external_rt(proj, unproj, xz=True)
 
     def colmap_rt(pair: Tuple[Callable, Callable]) -> Callable[[np.ndarray], str]:
-        proj, unproj = pair
-
-        def run(d: np.ndarray) -> str:
-            uv = proj(d)
-            fin = np.isfinite(uv).all(axis=-1)
-            if not fin.any():
-                return "no pixel (rejected)"
-            r = unproj(uv[fin])
-            good = np.isfinite(r).all(axis=-1)
-            if not good.any():
-                return "no ray"
-            e = angle_err_deg(r[good], d[fin][good]).max()
-            note = "" if fin.all() and good.all() else f" ({int((~fin).sum() + (~good).sum())} failed)"
-            return f"{e:.3g}{note}"
-        return run
+        return external_rt(*pair, xz=False)
 
     kbp, kbu = cv_kb(kb)
     mp, mu = cv_mei(mei)

@@ -15,6 +15,7 @@ No library module imports this one; it is for the CLI modules.
 from __future__ import annotations
 
 import argparse
+import math
 import os
 import sys
 import warnings
@@ -60,34 +61,29 @@ class ArgumentParser(argparse.ArgumentParser):
         self.exit(2, usage_line(self.prog, message) + "\n")
 
 
-def positive_finite(name: str) -> Callable[[str], float]:
-    """An ``argparse`` ``type=`` for a finite number > 0 (``nan``, ``inf``, ``-1`` are usage errors)."""
+def _float_type(name: str, ok: Callable[[float], bool], wanted: str) -> Callable[[str], float]:
+    """An ``argparse`` ``type=`` for a number for which ``ok`` holds (else "``name`` must be ``wanted``")."""
 
     def parse(text: str) -> float:
         try:
             v = float(text)
         except ValueError:
             raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        if not (v > 0 and v < float("inf")):
-            raise argparse.ArgumentTypeError(f"{name} must be a finite number > 0, got {text!r}")
+        if not ok(v):
+            raise argparse.ArgumentTypeError(f"{name} must be {wanted}, got {text!r}")
         return v
 
     return parse
+
+
+def positive_finite(name: str) -> Callable[[str], float]:
+    """An ``argparse`` ``type=`` for a finite number > 0 (``nan``, ``inf``, ``-1`` are usage errors)."""
+    return _float_type(name, lambda v: 0 < v < math.inf, "a finite number > 0")
 
 
 def finite_float(name: str) -> Callable[[str], float]:
     """An ``argparse`` ``type=`` for a finite number (``nan`` / ``inf`` are usage errors)."""
-
-    def parse(text: str) -> float:
-        try:
-            v = float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{name} must be a number, got {text!r}") from None
-        if v != v or v in (float("inf"), float("-inf")):
-            raise argparse.ArgumentTypeError(f"{name} must be finite, got {text!r}")
-        return v
-
-    return parse
+    return _float_type(name, math.isfinite, "finite")
 
 
 def int_in_range(name: str, lo: int, hi: int) -> Callable[[str], int]:

@@ -13,6 +13,11 @@ Helpers importable from tests as ``from conftest import ...`` (``tests/`` has no
 * ``requires_torch`` / ``requires_cv2`` / ``requires_pycolmap`` / ``requires_cuda`` --
   ``pytest.mark.skipif`` markers.
 * ``torch_or_skip()`` -- ``import torch`` or skip the calling test.
+* ``assert_pixel_round_trip(cam, uv)`` -- ``uv`` unprojects to a valid unit ray that
+  projects back onto ``uv``; ``assert_matches_pycolmap(cam, pc, pts)`` -- projection and
+  unit rays equal pycolmap's (shifted by its half pixel) at ``pts``;
+  ``assert_file_error(load, path, text, match, **load_kw)`` -- a file holding ``text`` is
+  refused by ``load`` with a ``CameraFileError`` matching ``match``.
 * fixtures ``rng`` (seeded ``numpy.random.Generator``), ``torch_mod`` (the torch
   module, skipping without it), ``device`` (parametrised over ``cpu`` and, when
   present, ``cuda``), ``tmp_cwd`` (run inside a temporary directory).
@@ -133,3 +138,34 @@ def one_torch_thread() -> Iterator[None]:
     torch.set_num_threads(1)
     yield
     torch.set_num_threads(n)
+
+
+# ---------------------------------------------------------------- shared checks
+def assert_pixel_round_trip(cam: Any, uv: np.ndarray, tol: float = 1e-6) -> None:
+    """``uv`` unprojects to a valid unit ray that projects back onto ``uv`` (within ``tol`` px)."""
+    rays, ok = cam.unproject(uv)
+    assert ok
+    assert abs(np.linalg.norm(rays) - 1) < 1e-12
+    uv2, ok2 = cam.project(rays)
+    assert ok2
+    assert np.abs(uv2 - uv).max() < tol
+
+
+def assert_matches_pycolmap(cam: Any, pc: Any, pts: np.ndarray, tol: float = 1e-9) -> None:
+    """Projection of ``pts`` and unit rays of the pixels agree with the pycolmap camera ``pc``
+    (COLMAP's pixel centres are at +0.5)."""
+    uv, ok = cam.project(pts)
+    assert ok.all()
+    assert np.abs(uv - (pc.img_from_cam(pts) - 0.5)).max() < tol
+    rays, ok = cam.unproject(uv)
+    assert ok.all()
+    assert np.abs(rays - pc.cam_ray_from_img(uv + 0.5)).max() < tol
+
+
+def assert_file_error(load: Any, path: Any, text: str, match: str, **load_kw: Any) -> None:
+    """``load(path, **load_kw)`` of a file holding ``text`` raises a ``CameraFileError`` matching ``match``."""
+    from camgeo.io import CameraFileError
+
+    path.write_text(text)
+    with pytest.raises(CameraFileError, match=match):
+        load(path, **load_kw)

@@ -32,6 +32,16 @@ def _check_features(bb, x):
     return feats
 
 
+def assert_same_features(full, bb) -> None:
+    """The backbone's feature maps are the timm model's last four intermediates."""
+    x = torch.randn(1, 3, 64, 64)
+    with torch.no_grad():
+        ref = full.forward_intermediates(x, indices=4, intermediates_only=True)
+        got = bb(x)
+    for r, g in zip(ref[-4:], got):
+        torch.testing.assert_close(g, r)
+
+
 @pytest.mark.parametrize("name", [e.name for e in get_registry().entries("backbone")])
 def test_registered_backbone_tiny_variant(name):
     torch.manual_seed(0)
@@ -136,12 +146,7 @@ def test_pretrained_from_local_safetensors(no_network, tmp_path):
     path = tmp_path / "w.safetensors"
     save_file({k: v.contiguous() for k, v in full.state_dict().items()}, str(path))
     bb = dac_models.create_backbone("resnet101", model_name="test_resnet", pretrained=str(path)).eval()
-    x = torch.randn(1, 3, 64, 64)
-    with torch.no_grad():
-        ref = full.forward_intermediates(x, indices=4, intermediates_only=True)
-        got = bb(x)
-    for r, g in zip(ref[-4:], got):
-        torch.testing.assert_close(g, r)
+    assert_same_features(full, bb)
 
 
 def test_pretrained_refuses_arbitrary_pickle(no_network, tmp_path):
@@ -184,9 +189,4 @@ def test_pretrained_true_uses_local_hf_cache(no_network, tmp_path, monkeypatch):
     monkeypatch.setenv("HF_HUB_OFFLINE", "1")
     monkeypatch.setattr(hfc, "HF_HUB_CACHE", str(cache))
     bb = dac_models.create_backbone("timm:test_resnet", pretrained=True).eval()
-    x = torch.randn(1, 3, 64, 64)
-    with torch.no_grad():
-        ref = full.forward_intermediates(x, indices=4, intermediates_only=True)
-        got = bb(x)
-    for r, g in zip(ref[-4:], got):
-        torch.testing.assert_close(g, r)
+    assert_same_features(full, bb)

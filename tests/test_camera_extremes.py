@@ -22,9 +22,10 @@ from typing import Any
 
 import numpy as np
 import pytest
+import test_camera_battery as battery
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
-from test_camera_battery import CASES, MODELS, Case, directions, valid_inner_points
+from test_camera_battery import CASES, Case, directions, valid_inner_points
 
 import camgeo
 from camgeo import CameraModel
@@ -40,15 +41,9 @@ requires_torch = pytest.mark.skipif(torch is None, reason="torch is not installe
 EXTREME_SCALES = [1e-300, 3.7e-200, 1e-150, 1e-20, 1e20, 1e150, 2.9e200, 1e300]
 _FIXTURE = [HealthCheck.function_scoped_fixture]
 
-
-@pytest.fixture(params=MODELS)
-def case(request: pytest.FixtureRequest) -> Case:
-    return CASES[request.param]
-
-
-@pytest.fixture
-def cam(case: Case) -> CameraModel:
-    return case.make()
+# the battery's fixtures: ``case`` runs every test over every registered model, ``cam`` is its camera
+case = battery.case
+cam = battery.cam
 
 
 def _probe_points(case: Case) -> np.ndarray:

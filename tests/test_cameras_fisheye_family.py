@@ -16,6 +16,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import assert_matches_pycolmap
 from hypothesis import given, settings
 from hypothesis import strategies as st
 from hypothesis.extra import numpy as hnp
@@ -194,14 +195,7 @@ def test_matches_pycolmap_in_front(key: str, rng: np.random.Generator) -> None:
     pc = colmap_of(cam)
     max_deg = min(CASES[key][1], 88.0)
     pts = directions(rng, 2000, max_deg) * rng.uniform(0.5, 20.0, (2000, 1))
-    uv, ok = cam.project(pts)
-    assert ok.all()
-    ref = pc.img_from_cam(pts) - 0.5
-    assert np.abs(uv - ref).max() < 1e-9
-    rays, ok2 = cam.unproject(uv)
-    assert ok2.all()
-    ref_rays = pc.cam_ray_from_img(uv + 0.5)
-    assert np.abs(rays - ref_rays).max() < 1e-9
+    assert_matches_pycolmap(cam, pc, pts)
 
 
 def test_simple_division_matches_pycolmap(rng: np.random.Generator) -> None:

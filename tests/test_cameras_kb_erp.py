@@ -7,7 +7,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import requires_cv2, requires_pycolmap, requires_torch
+from conftest import assert_pixel_round_trip, requires_cv2, requires_pycolmap, requires_torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -170,12 +170,7 @@ def test_kb_roundtrip_pixels(name, frac, phi):
     cam = kb(name)
     r = cam.rho_max * frac
     uv = np.array([K4["cx"] + K4["fx"] * r * math.cos(phi), K4["cy"] + K4["fy"] * r * math.sin(phi)])
-    rays, ok = cam.unproject(uv)
-    assert ok
-    assert abs(np.linalg.norm(rays) - 1) < 1e-12
-    uv2, ok2 = cam.project(rays)
-    assert ok2
-    assert np.abs(uv2 - uv).max() < 1e-6
+    assert_pixel_round_trip(cam, uv)
 
 
 # ---------------------------------------------------------------- Equirectangular

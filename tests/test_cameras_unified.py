@@ -8,7 +8,7 @@ import math
 
 import numpy as np
 import pytest
-from conftest import requires_cv2, requires_pycolmap, requires_torch
+from conftest import assert_pixel_round_trip, requires_cv2, requires_pycolmap, requires_torch
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -416,12 +416,7 @@ def test_roundtrip_pixels(name, frac, phi):
     # the whole of Theta, up to 20 focal lengths from the centre (far beyond any image)
     r = min(rlim, 20.0) * frac
     uv = np.array([K4["cx"] + K4["fx"] * r * math.cos(phi), K4["cy"] + K4["fy"] * r * math.sin(phi)])
-    rays, ok = cam.unproject(uv)
-    assert ok
-    assert abs(np.linalg.norm(rays) - 1) < 1e-12
-    uv2, ok2 = cam.project(rays)
-    assert ok2
-    assert np.abs(uv2 - uv).max() < 1e-6
+    assert_pixel_round_trip(cam, uv)
 
 
 @pytest.mark.parametrize("name", ["mei_radtan_a", "mei_radtan_b", "mei_pinhole_radtan", "ds_one"])

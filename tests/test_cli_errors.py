@@ -109,16 +109,20 @@ def camgeo_cases(f: dict) -> List[Tuple[List[object], int, str]]:
     ]
 
 
-def test_camgeo_every_subcommand_bad_arguments(files: dict, capsys: pytest.CaptureFixture) -> None:
-    from camgeo.cli import build_parser, main
-
-    cases = camgeo_cases(files)
+def check_every_subcommand(build_parser: Callable, main: Callable, cases: list, capsys: pytest.CaptureFixture) -> None:
+    """Every subcommand of the parser has a case; every case fails with its code and one line."""
     commands = {c for argv, _, _ in cases for c in argv[:1] if isinstance(c, str)}
     subparsers = next(a for a in build_parser()._actions if a.dest == "command")
     assert set(subparsers.choices) <= commands, "every subcommand needs a bad-argument case"
     for argv, want_rc, want in cases:
         rc, err = call(main, argv, capsys)
         assert_one_line(rc, err, want_rc, want, argv)
+
+
+def test_camgeo_every_subcommand_bad_arguments(files: dict, capsys: pytest.CaptureFixture) -> None:
+    from camgeo.cli import build_parser, main
+
+    check_every_subcommand(build_parser, main, camgeo_cases(files), capsys)
     assert not (files["root"] / "o.zzz").exists()
 
 
@@ -242,13 +246,7 @@ def dac_cases(f: dict) -> List[Tuple[List[object], int, str]]:
 def test_dac_every_subcommand_bad_arguments(dac_files: dict, capsys: pytest.CaptureFixture) -> None:
     from dac_models.cli import build_parser, main
 
-    cases = dac_cases(dac_files)
-    commands = {c for argv, _, _ in cases for c in argv[:1] if isinstance(c, str)}
-    subparsers = next(a for a in build_parser()._actions if a.dest == "command")
-    assert set(subparsers.choices) <= commands, "every subcommand needs a bad-argument case"
-    for argv, want_rc, want in cases:
-        rc, err = call(main, argv, capsys)
-        assert_one_line(rc, err, want_rc, want, argv)
+    check_every_subcommand(build_parser, main, dac_cases(dac_files), capsys)
     assert not (dac_files["d"] / "out").exists(), "nothing is written when the arguments are bad"
 
 

@@ -15,6 +15,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import assert_matches_pycolmap
 
 import camgeo
 from camgeo.colmap import COLMAP_MODELS
@@ -84,14 +85,7 @@ def test_from_colmap_matches_pycolmap(name: str, rng: np.random.Generator) -> No
     assert type(cam).__name__ == EXPECTED_CLASS[name]
     pc = pycolmap.Camera(model=name, width=W, height=H, params=params)
     pts = directions(rng, 1000, max_deg) * rng.uniform(0.5, 20.0, (1000, 1))
-    uv, ok = cam.project(pts)
-    assert ok.all()
-    ref = pc.img_from_cam(pts) - 0.5
-    assert np.abs(uv - ref).max() < 1e-9
-    rays, ok = cam.unproject(uv)
-    assert ok.all()
-    ref_rays = pc.cam_ray_from_img(uv + 0.5)
-    assert np.abs(rays - ref_rays).max() < 1e-9
+    assert_matches_pycolmap(cam, pc, pts)
 
 
 def test_equirectangular_full_sphere_matches_pycolmap(rng: np.random.Generator) -> None:

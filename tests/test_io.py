@@ -9,6 +9,7 @@ import struct
 
 import numpy as np
 import pytest
+from conftest import assert_file_error
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
@@ -401,12 +402,10 @@ def test_errors_name_file_place_and_expectation(tmp_path):
 
 def test_colmap_errors(tmp_path):
     p = tmp_path / "cameras.txt"
-    p.write_text("# comment\n1 PINHOLE 640 480 500 500 320 240\n2 OPENCV 640 480 500 500 320\n")
-    with pytest.raises(CameraFileError, match=r"line 3.*OPENCV has 8 parameters, got 3"):
-        load_cameras(p)
-    p.write_text("1 NOT_A_MODEL 640 480 1 2 3\n")
-    with pytest.raises(CameraFileError, match=r"line 1.*unknown COLMAP model"):
-        load_cameras(p, format="colmap-text")
+    assert_file_error(load_cameras, p, "# comment\n1 PINHOLE 640 480 500 500 320 240\n2 OPENCV 640 480 500 500 320\n",
+                      r"line 3.*OPENCV has 8 parameters, got 3")
+    assert_file_error(load_cameras, p, "1 NOT_A_MODEL 640 480 1 2 3\n", r"line 1.*unknown COLMAP model",
+                      format="colmap-text")
     b = tmp_path / "cameras.bin"
     b.write_bytes(struct.pack("<Q", 2) + struct.pack("<iiQQ", 1, 1, 640, 480) + struct.pack("<4d", 1, 1, 1, 1))
     with pytest.raises(CameraFileError, match=r"camera record 1.*ends inside a camera header"):

@@ -9,6 +9,7 @@ import math
 
 import numpy as np
 import pytest
+from conftest import assert_file_error
 
 import camgeo
 from camgeo.io import CameraFileError, detect_format, load_camera, load_cameras, save_camera, save_cameras
@@ -601,12 +602,10 @@ def test_huge_files_refused_before_parsing(tmp_path):
 
 def test_unknown_files_say_what_they_look_like(tmp_path):
     p = tmp_path / "imu.yaml"
-    p.write_text("imu0:\n  accelerometer_noise_density: 0.01\n  rostopic: /imu0\n  update_rate: 200.0\n")
-    with pytest.raises(CameraFileError, match=r"looks like a Kalibr IMU file.*supported: .*orbslam3.*ros"):
-        load_camera(p)
-    p.write_text("%YAML:1.0\nfoo: 1\nbar: [1, 2]\n")
-    with pytest.raises(CameraFileError, match=r"looks like an OpenCV FileStorage YAML file with top-level keys foo, bar"):
-        load_camera(p)
+    assert_file_error(load_camera, p, "imu0:\n  accelerometer_noise_density: 0.01\n  rostopic: /imu0\n  update_rate: 200.0\n",
+                      r"looks like a Kalibr IMU file.*supported: .*orbslam3.*ros")
+    assert_file_error(load_camera, p, "%YAML:1.0\nfoo: 1\nbar: [1, 2]\n",
+                      r"looks like an OpenCV FileStorage YAML file with top-level keys foo, bar")
 
 
 # ------------------------------------------------------------ rig geometry
