@@ -1,7 +1,7 @@
 """Evaluate a DAC model on synthetic test views from scenes never used in training.
 
 Usage:  python benchmarks/eval_default_model.py [--weights default|PATH|RUN_DIR] [--views 32]
-        [--cache indoor_v1] [--json out.json] [--sets pinhole kb200 ...]
+        [--cache indoor_v1:5200 indoor_v2 indoor_v3] [--json out.json] [--sets pinhole kb200 ...]
 
 Test sets (``dac_models.evaluate.evaluate``, pooled over pixels, gravity given, pitch
 +-20 deg, roll +-5 deg, 0.01 m < gt < 80 m; each set has its own scene seed, and the script
@@ -86,8 +86,9 @@ def main(argv: Any = None) -> int:
     ap.add_argument("--ema", action="store_true", help="with a run folder: its EMA weights")
     ap.add_argument("--views", type=int, default=32)
     ap.add_argument("--sets", nargs="+", default=None)
-    ap.add_argument("--cache", default=None, help="training view cache to check the test seeds against")
-    ap.add_argument("--cache-length", type=int, default=None, help="views of the cache used in training")
+    ap.add_argument("--cache", nargs="+", default=None, metavar="NAME[:VIEWS]",
+                    help="training view caches to check the test seeds against (':VIEWS': the first VIEWS "
+                         "views were used, for a cache whose rendering was stopped early)")
     ap.add_argument("--threads", type=int, default=2)
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
@@ -109,9 +110,10 @@ def main(argv: Any = None) -> int:
     sets = test_sets(args.views)
     if args.sets:
         sets = {k: v for k, v in sets.items() if k in args.sets}
-    if args.cache:
-        n = _check_unseen(sets, args.cache, args.cache_length)
-        print(f"test scene seeds also in the training cache: {n}")
+    for spec in args.cache or []:
+        name, _, views = spec.partition(":")
+        n = _check_unseen(sets, name, int(views) if views else None)
+        print(f"test scene seeds also in the training cache {name}: {n}")
         if n:
             return 1
     rows: List[Dict[str, Any]] = []

@@ -61,12 +61,12 @@ def _metrics(predictor, camera):
     return evaluate(predictor, _views(camera), use_gravity=True, invalid_pred="clip").metrics
 
 
-# Floors about 15 % below what the shipped weights score on these eight views (pinhole d1 0.456,
-# SILog 25.9; fisheye d1 0.493, AbsRel 0.319) and far above the same network untrained
+# Floors about 15 % below what the shipped weights score on these eight views (pinhole d1 0.542,
+# SILog 25.8; fisheye d1 0.548, AbsRel 0.273) and far above the same network untrained
 # (pinhole d1 0.24, SILog 33; fisheye d1 0.05, AbsRel 0.60).
 @pytest.mark.parametrize(
     "camera, floor",
-    [(PINHOLE, {"d1": 0.38, "silog": 30.0}), (FISHEYE, {"d1": 0.40, "abs_rel": 0.40})],
+    [(PINHOLE, {"d1": 0.46, "silog": 29.7}), (FISHEYE, {"d1": 0.47, "abs_rel": 0.31})],
     ids=["pinhole", "fisheye200"],
 )
 def test_quality_floor_on_fixed_views(default: dac_models.DepthAnyCamera, camera, floor) -> None:
