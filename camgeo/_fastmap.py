@@ -11,7 +11,15 @@ This module computes the same map for NumPy float32 maps about 3-4x faster:
   cost two passes per component instead of a trigonometric pass and a matrix
   product;
 * the map is built in row blocks that stay in the CPU cache, with in-place
-  float32 operations and no ``where``;
+  float32 operations on contiguous block buffers and no ``where``; terms of
+  the rotated rays that are identically zero (no rotation, pitch only) are
+  skipped;
+* for radially symmetric sources, each block computes only the rectangle that
+  the factors' ranges allow to reach the image (:func:`_block_rects`, from
+  O(H + W) values; the rest is invalid without being evaluated);
+* the remap-ready maps of :func:`camgeo.warp` are written into a per-thread
+  scratch buffer instead of fresh arrays, whose page faults cost as much as a
+  fifth of the map;
 * the source models with a kernel here (Kannala-Brandt, Mei, pinhole) project
   the unit rays with their closed forms written for this case; every other
   model is evaluated through its own ``_project_normalized`` per block.
@@ -386,13 +394,20 @@ def erp_source_map(src: CameraModel, dst: Any, R: Any, sampling: bool = False,
     # contiguous block buffers: the three ray components, the kernel writing u, v over x, y;
     # two masks
     buf = [np.empty(step * w, np.float32) for _ in range(3)] + [np.empty(step * w, bool) for _ in range(2)]
+    # which ray terms are not identically zero (the identity or a pitch-only rotation has
+    # some that are: skipping them changes no value)
+    terms = [(bool(np.any(c)), bool(np.any(r))) for c, r in zip(cols, rows)]
     with np.errstate(all="ignore"):
         for r0, r1, c0, c1 in rects:
             n = (r1 - r0) * (c1 - c0)
             x, y, z, okc, tmp = (b[:n].reshape(r1 - r0, c1 - c0) for b in buf)
             for i, a in enumerate((x, y, z)):
+                if not terms[i][0]:
+                    a[...] = rows[i][r0:r1, None]
+                    continue
                 np.multiply(cl[r0:r1, None], cols[i][None, c0:c1], out=a)
-                a += rows[i][r0:r1, None]
+                if terms[i][1]:
+                    a += rows[i][r0:r1, None]
             (_generic if kernel is None else kernel)(src, x, y, z, x, y, okc)
             _finish(src, x, y, okc, tmp, (u[r0:r1, c0:c1], v[r0:r1, c0:c1], ok[r0:r1, c0:c1]),
                     far32 if sampling else None)
@@ -404,12 +419,14 @@ def _finish(src: CameraModel, u: np.ndarray, v: np.ndarray, ok: np.ndarray, tmp:
     """``ok &=`` the image rectangle and store the block in ``out``; with ``far``, ``u, v``
     remap-ready: valid ones clamped to the outer pixel centres (the edge is replicated),
     invalid ones ``far``."""
-    for a, lo, hi in ((u, -0.5, src.width - 0.5), (v, -0.5, src.height - 0.5)):
-        np.greater_equal(a, np.float32(lo), out=tmp)
-        ok &= tmp
-        np.less_equal(a, np.float32(hi), out=tmp)
-        ok &= tmp
-    out[2][...] = ok
+    np.greater_equal(u, np.float32(-0.5), out=tmp)
+    ok &= tmp
+    np.less_equal(u, np.float32(src.width - 0.5), out=tmp)
+    ok &= tmp
+    np.greater_equal(v, np.float32(-0.5), out=tmp)
+    ok &= tmp
+    np.less_equal(v, np.float32(src.height - 0.5), out=tmp)
+    ok = np.logical_and(ok, tmp, out=out[2])
     if far is None:
         out[0][...] = u
         out[1][...] = v
