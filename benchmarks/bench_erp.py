@@ -18,6 +18,10 @@ public API (``dst.unproject -> R -> src.project``) over the pixels both call val
 (tracemalloc) of a cold NumPy conversion is compared with the full 1400x2800 ERP.
 
 Run:  python benchmarks/bench_erp.py [--repeat 30] [--threads 1] [--no-torch] [--authors PATH]
+                                    [--before FILE]
+
+``--before FILE`` (e.g. ``git show 4f900ab:camgeo/_fastmap.py > /tmp/old_fastmap.py``) also
+times cold ``image_to_erp`` with that older fast-map module swapped in, in the same rounds.
 
 ``--authors PATH`` also times the official DAC conversion (a checkout of
 yuliangguo/depth_any_camera kept outside this repository) on its two fisheye demo images.
@@ -157,6 +161,44 @@ def authors_comparison(repo: str, repeat: int) -> None:
         print(f"| {label} | {t_theirs:.1f} ms | {t_ours:.2f} ms | {t_theirs / t_ours:.1f}x |")
 
 
+def before_after(path: str, repeat: int) -> None:
+    """Cold ``image_to_erp`` with an older ``camgeo/_fastmap.py`` swapped into ``camgeo.warping``
+    against the current one, alternately with the floor, on the two fisheye cases."""
+    import types
+
+    import camgeo.warping as warping
+
+    old = types.ModuleType("old_fastmap")
+    with open(path, encoding="utf-8") as f:
+        exec(compile(f.read().replace("from .", "from camgeo."), path, "exec"), old.__dict__)
+    current = warping.erp_source_map
+    print()
+    print(f"Cold image_to_erp, before ({path}) and after, same rounds:")
+    print()
+    print("| case | one cv2.remap | before | after |")
+    print("|---|---|---|---|")
+    rng = np.random.default_rng(0)
+    for label, cam, patch in cases()[:2]:
+        img = rng.integers(0, 255, (cam.height, cam.width, 3), dtype=np.uint8)
+        w = camgeo.Warper(cam, patch)
+
+        def before(img: Any = img, cam: Any = cam, patch: Any = patch) -> Any:
+            warping.erp_source_map = old.erp_source_map  # type: ignore[attr-defined]
+            try:
+                return camgeo.image_to_erp(img, cam, patch)
+            finally:
+                warping.erp_source_map = current
+
+        def floor(img: Any = img, w: Any = w) -> Any:
+            return cv2.remap(img, w._u, w._v, cv2.INTER_LINEAR, borderMode=cv2.BORDER_CONSTANT)
+
+        def after(img: Any = img, cam: Any = cam, patch: Any = patch) -> Any:
+            return camgeo.image_to_erp(img, cam, patch)
+
+        fl, b, a = interleaved([floor, before, after], repeat)
+        print(f"| {label[4:]} | {fl:.2f} ms | {b:.2f} ms ({b / fl:.2f}x) | {a:.2f} ms ({a / fl:.2f}x) |")
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--repeat", type=int, default=30)
@@ -165,6 +207,8 @@ def main() -> None:
     ap.add_argument("--no-torch", action="store_true", help="skip the Torch columns")
     ap.add_argument("--authors", metavar="PATH", help="a checkout of the official DAC code "
                     "(yuliangguo/depth_any_camera, outside this repository) to time its conversion too")
+    ap.add_argument("--before", metavar="FILE", help="an older camgeo/_fastmap.py to time cold "
+                    "image_to_erp with, against the current one")
     ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu",
                     help="cpu: process CPU time (robust on a shared machine; with one thread it is the "
                          "call's own time), wall: elapsed time")
@@ -194,6 +238,8 @@ def main() -> None:
     print()
     print(f"a full 1400x2800 ERP (uint8 RGB + float32 rays) would need {full_mb:.0f} MiB; "
           "it is never built (patch-only maps).")
+    if args.before:
+        before_after(args.before, args.repeat)
     if args.authors:
         authors_comparison(args.authors, args.repeat)
 
