@@ -68,6 +68,7 @@ nav:
       - ERP patches: geometry/erp.md
       - Warping: geometry/warp.md
       - Depth: geometry/depth.md
+      - Batched and differentiable cameras: geometry/batched.md
   - Camera files: io.md
   - Command line: cli.md
   - Depth Any Camera:

@@ -19,6 +19,7 @@ from .cameras import (
     list_camera_models,
     model_class,
     register_model,
+    stack,
 )
 
 __version__ = "0.1.0"
@@ -82,6 +83,7 @@ __all__ = [
     "list_camera_models",
     "model_class",
     "register_model",
+    "stack",
     *_CAMERA_CLASSES,
     *_LAZY,
 ]

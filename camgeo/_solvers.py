@@ -388,3 +388,53 @@ def solve_2d(
     x = x - (d * rx - b * ry) / det
     y = y - (a * ry - c * rx) / det
     return x, y, converged
+
+
+def refine_rays(xp: Any, project: Callable[[Any], Tuple[Any, Any]], uv: Any, rays: Any, valid: Any) -> Any:
+    """One differentiable Newton step of ``project(ray) = uv`` from converged unit ``rays`` (Torch).
+
+    The inverse of a camera whose parameters are tensors is solved without autograd
+    (``rays``, ``valid``); this step, taken with ``project`` evaluated on the parameter
+    tensors, is where gradients enter.  The ray moves in its tangent plane,
+    ``ray(a, b) = ray0 + a e1 + b e2``; with ``J = d project / d(a, b)`` at ``(0, 0)``
+    the step is ``(a, b) = J^-1 (uv - project(ray0))`` -- zero in value at a converged
+    ray, and with the implicit-function derivatives ``J^-1`` with respect to ``uv``
+    and ``-J^-1 d project / d params`` with respect to the parameters.
+    Returns unit rays, zero where ``valid`` is False.
+    """
+    import torch
+
+    r0 = detach(rays)
+    okv = valid[..., None]
+    axis = torch.zeros_like(r0)
+    axis[..., 2] = 1.0
+    r0 = torch.where(okv, r0, axis)
+    # a helper axis far from the ray gives a well-conditioned tangent basis
+    helper = torch.zeros_like(r0)
+    use_z = r0[..., 2].abs() < 0.9
+    helper[..., 2] = use_z.to(r0.dtype)
+    helper[..., 0] = (~use_z).to(r0.dtype)
+    e1 = torch.linalg.cross(helper, r0)
+    e1 = e1 / torch.linalg.vector_norm(e1, dim=-1, keepdim=True)
+    e2 = torch.linalg.cross(r0, e1)
+    shape = tuple(r0.shape[:-1])
+    with torch.enable_grad():
+        a = torch.zeros(shape, dtype=r0.dtype, device=r0.device, requires_grad=True)
+        b = torch.zeros(shape, dtype=r0.dtype, device=r0.device, requires_grad=True)
+        f, _ = project(r0 + a[..., None] * e1 + b[..., None] * e2)
+        jac = []
+        for k in range(2):
+            g = torch.autograd.grad(f[..., k].sum(), (a, b), retain_graph=True, allow_unused=True)
+            jac.append([torch.zeros_like(a) if gi is None else gi.detach() for gi in g])
+    (j00, j01), (j10, j11) = jac
+    finite = torch.isfinite(uv).all(dim=-1)
+    safe_uv = torch.where(finite[..., None], uv, f.detach())
+    ru, rv = safe_uv[..., 0] - f[..., 0], safe_uv[..., 1] - f[..., 1]
+    det = j00 * j11 - j01 * j10
+    good = valid & (det.abs() > 1e-300) & torch.isfinite(det)
+    det = torch.where(good, det, torch.ones_like(det))
+    da = torch.where(good, (j11 * ru - j01 * rv) / det, torch.zeros_like(det))
+    db = torch.where(good, (j00 * rv - j10 * ru) / det, torch.zeros_like(det))
+    r = r0 + da[..., None] * e1 + db[..., None] * e2
+    r = r / torch.linalg.vector_norm(r, dim=-1, keepdim=True)
+    return torch.where(okv, r, torch.zeros_like(r))

@@ -26,6 +26,7 @@ __all__ = [
     "scalar",
     "to_numpy",
     "real_scalar",
+    "zero_grad_where",
 ]
 
 
@@ -129,3 +130,19 @@ def real_scalar(x: Any, name: str, what: str = "a real number") -> float:
 def all_true(xp: Any, mask: Any) -> bool:
     """Python bool: whether every element of ``mask`` is true."""
     return bool(xp.all(mask))
+
+
+def zero_grad_where(x: Any, valid: Any) -> None:
+    """Make the gradient reaching ``x`` zero where ``valid`` is False (Torch autograd).
+
+    Invalid entries are replaced by sentinels, but the model math may still have
+    overflowed there (a pixel at 1e200), and ``0 * inf`` in the backward pass would
+    put NaN into the caller's gradient.  No-op for NumPy and without autograd.
+    """
+    if is_torch(x) and x.requires_grad:
+        import torch
+
+        def hook(g: Any) -> Any:
+            return None if g is None else torch.where(valid, g, torch.zeros_like(g))
+
+        x.register_hook(hook)

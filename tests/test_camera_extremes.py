@@ -8,7 +8,7 @@
   non-unit ray marked valid, and a valid ray projects back onto its pixel: pixels
   beyond the radius a model can reach are invalid.
 * Parameters outside a model's domain are refused with a ``ValueError`` /
-  ``TypeError`` naming the parameter (batched parameters are not supported yet).
+  ``TypeError`` naming the parameter (per batch element, with its index, for batched ones).
 
 The cameras are the battery's representative ones (``test_camera_battery.CASES``),
 so every model registered there is covered.  Property tests are derandomized under
@@ -176,16 +176,26 @@ def test_huge_parameters_refused(cam: CameraModel, value: float) -> None:
 
 
 @requires_torch
-def test_multi_element_parameters_refused(cam: CameraModel) -> None:
-    """A 2-element tensor or array is a batch of cameras: not supported yet, a clear error."""
+def test_multi_element_parameters_are_batches(cam: CameraModel) -> None:
+    """A 2-element tensor or array is a batch of two cameras (issue 17); an empty one is refused."""
     for name in cam.param_names:
         v = cam.params[name]
-        for batch in (torch.tensor([v, v]), np.array([v, v]), np.zeros((0,))):
-            with pytest.raises(ValueError, match=rf"parameter {name} must be a single number"):
-                cam.replace(**{name: batch})
-        # one-element tensors and arrays are scalars
-        assert cam.replace(**{name: torch.tensor([v], dtype=torch.float64)}) == cam
+        for batch in (torch.tensor([v, v], dtype=torch.float64), np.array([v, v])):
+            two = cam.replace(**{name: batch})
+            assert two.batch_shape == (2,) and two[1].params == pytest.approx(cam.params, rel=0, abs=0)
+        with pytest.raises(ValueError, match=rf"parameter {name} is an empty batch"):
+            cam.replace(**{name: np.zeros((0,))})
+        # 0-d arrays and NumPy scalars are scalars
         assert cam.replace(**{name: np.float64(v)}) == cam
+        assert hash(cam.replace(**{name: np.array(v)})) == hash(cam)
+
+
+def test_batched_parameters_validated_per_element(cam: CameraModel) -> None:
+    """Every element is checked like a scalar camera; the error names the parameter and the index."""
+    for name in cam.param_names:
+        v = cam.params[name]
+        with pytest.raises(ValueError, match=rf"\b{name}\b.*\(batch index 2\)"):
+            cam.replace(**{name: np.array([v, v, MAX_PARAM * 10])})
 
 
 @pytest.mark.parametrize("bad", ["0.1", b"1", None, [0.1], True, 1 + 2j])

@@ -9,6 +9,7 @@ from .base import (
     list_camera_models,
     model_class,
     register_model,
+    stack,
 )
 
 __all__ = [
@@ -19,6 +20,7 @@ __all__ = [
     "list_camera_models",
     "model_class",
     "register_model",
+    "stack",
 ]
 
 

@@ -48,10 +48,16 @@ def incidence(xp: Any, points: Any) -> Tuple[Any, Any, Any, Any, Any]:
     return x, y, z, r, theta
 
 
-def odd_poly_value(theta: Any, coeffs: Sequence[float]) -> Any:
+def _zero(c: Any) -> bool:
+    """Whether a coefficient is a number equal to zero (array coefficients -- batched or
+    tensor cameras -- never are: their terms stay, so each gets its gradient)."""
+    return isinstance(c, (int, float)) and c == 0
+
+
+def odd_poly_value(theta: Any, coeffs: Sequence[Any]) -> Any:
     """``d(t) = t (1 + c1 t^2 + c2 t^4 + ...)`` alone (forward projection needs no derivative)."""
     n = len(coeffs)
-    while n > 0 and coeffs[n - 1] == 0:
+    while n > 0 and _zero(coeffs[n - 1]):
         n -= 1
     if n == 0:
         return theta * 1.0

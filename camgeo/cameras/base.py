@@ -23,7 +23,10 @@ Adding a camera model (the checklist of ``docs/contributing.md``):
    one exists, else ``camgeo._solvers``.
 3. Ranges in ``_validate_params`` (ValueError naming the parameter), derived
    constants in ``_setup``; shared math from ``cameras/_common.py``, never a
-   private helper of another camera module.
+   private helper of another camera module.  ``_project_normalized`` must also
+   work with array parameters (batched cameras, ``cameras/_batched.py``): no
+   Python ``if`` on a parameter there, and shortcuts taken for particular values
+   (``_radial_only``, ...) switched off in ``_bind_constants``.
 4. ``@register_model`` and an import in ``cameras/_builtin.py``.
 5. A case in ``tests/test_camera_battery.py::CASES`` plus an oracle test
    (OpenCV / pycolmap where they are right, closed forms or round trips beyond).
@@ -36,11 +39,14 @@ from __future__ import annotations
 
 import difflib
 import math
-from typing import Any, ClassVar, Dict, Mapping, NamedTuple, Tuple, Type
+from typing import Any, ClassVar, Dict, Mapping, Tuple, Type
 
 import numpy as np
 
-from ..backend import all_true, as_float_array, detach, is_torch, namespace, real_scalar
+from ..backend import all_true, as_float_array, detach, is_torch, namespace, real_scalar, to_numpy
+from ..backend import zero_grad_where as _zero_grad_where_invalid
+from . import _batched
+from ._fov import FovExtent, compute_fov
 
 __all__ = [
     "CameraModel",
@@ -49,6 +55,7 @@ __all__ = [
     "camera_from_dict",
     "model_class",
     "list_camera_models",
+    "stack",
     "INVALID_PIXEL",
     "MAX_IMAGE_SIDE",
     "MAX_PARAM",
@@ -106,21 +113,19 @@ def camera_from_dict(d: Mapping[str, Any]) -> CameraModel:
     params = d["params"]
     if not isinstance(params, Mapping):
         raise TypeError(f"camera dict 'params' must be a mapping, got {type(params).__name__}")
-    return cls(width=d["width"], height=d["height"], **dict(params))
+    # a batched camera's to_dict() holds lists (one value per camera)
+    kw = {k: np.asarray(v, dtype=np.float64) if isinstance(v, list) else v for k, v in params.items()}
+    return cls(width=d["width"], height=d["height"], **kw)
 
 
-class FovExtent(NamedTuple):
-    """Angular extent of a camera image, radians.
+def stack(cameras: Any) -> CameraModel:
+    """One batched camera from cameras of one model, image size and batch shape.
 
-    ``horizontal`` / ``vertical``: the largest incidence angle (from the optical
-    axis +z) of a valid pixel on the principal row / column, left plus right
-    (top plus bottom) -- so a 200 degree fisheye reports more than pi.
-    ``max_angle``: the largest incidence angle of any valid image pixel.
+    The result has batch shape ``(len(cameras), *batch_shape)``; its parameters are
+    Torch tensors when any input's are (promoted to one dtype), else NumPy arrays.
+    See ``docs/geometry/batched.md``.
     """
-
-    horizontal: float
-    vertical: float
-    max_angle: float
+    return _batched.stack(cameras)
 
 
 #: Largest image width or height (pixels) of a camera: 2**20 = 1,048,576.
@@ -213,22 +218,6 @@ def _unit_scale(xp: Any, points: Any) -> Any:
     return xp.ldexp(xp.ones_like(m), xp.clip(-e, -lim, lim))
 
 
-def _zero_grad_where_invalid(x: Any, valid: Any) -> None:
-    """Make the gradient reaching ``x`` zero where ``valid`` is False (Torch autograd).
-
-    Invalid entries are replaced by sentinels, but the model math may still have
-    overflowed there (a pixel at 1e200), and ``0 * inf`` in the backward pass would
-    put NaN into the caller's gradient.  No-op for NumPy and without autograd.
-    """
-    if is_torch(x) and x.requires_grad:
-        import torch
-
-        def hook(g: Any) -> Any:
-            return None if g is None else torch.where(valid, g, torch.zeros_like(g))
-
-        x.register_hook(hook)
-
-
 class CameraModel:
     """Base class of every camera model.
 
@@ -237,15 +226,19 @@ class CameraModel:
     implement ``_project_normalized`` / ``_unproject_normalized``, which work on
     the normalised image plane ``m = ((u - cx) / fx, (v - cy) / fy)``.
 
-    Cameras are immutable: parameters are plain floats, and :meth:`scaled` /
-    :meth:`cropped` / :meth:`replace` return new cameras.
+    Cameras are immutable: :meth:`scaled` / :meth:`cropped` / :meth:`replace` return
+    new cameras.  Parameters are plain floats -- or, for a *batched* (or tensor)
+    camera, NumPy arrays / Torch tensors of one batch shape (scalars broadcast;
+    ``requires_grad`` kept, so gradients reach them): see :attr:`batch_shape`,
+    :func:`stack`, ``cam[i]``, :meth:`to` and ``docs/geometry/batched.md``.
+    Scalar cameras are hashable; batched ones are not (``TypeError``).
     """
 
     model: ClassVar[str] = ""
     param_names: ClassVar[Tuple[str, ...]] = ()
     defaults: ClassVar[Dict[str, float]] = {}
 
-    __slots__ = ("_width", "_height", "_params", "_fov_memo", "__weakref__")
+    __slots__ = ("_width", "_height", "_params", "_fov_memo", "_batch", "__weakref__")
 
     def __init__(self, width: int, height: int, **params: Any) -> None:
         object.__setattr__(self, "_width", _check_size("width", width))
@@ -256,21 +249,38 @@ class CameraModel:
                 f"{type(self).__name__} got unknown parameter(s) {unknown}; "
                 f"its parameters are {list(self.param_names)}"
             )
-        values: Dict[str, float] = {}
+        raws: Dict[str, Any] = {}
         for name in self.param_names:
             if name in params:
-                raw = params[name]
+                raws[name] = params[name]
             elif name in self.defaults:
-                raw = self.defaults[name]
+                raws[name] = self.defaults[name]
             else:
                 raise TypeError(f"{type(self).__name__} missing required parameter {name!r}")
-            values[name] = _check_param(name, raw)
-        object.__setattr__(self, "_params", values)
+        if any(_batched.is_batch_value(v) for v in raws.values()):
+            self._init_batched(raws)
+            return
+        object.__setattr__(self, "_batch", None)
+        object.__setattr__(self, "_params", {name: _check_param(name, raw) for name, raw in raws.items()})
         self._validate_params()
         self._setup()
         self._check_centre()
 
+    def _init_batched(self, raws: Dict[str, Any]) -> None:
+        params, shape, _ = _batched.prepare_params(type(self), raws)
+        batch = _batched.build_elements(type(self), self._width, self._height, params, shape)
+        object.__setattr__(self, "_params", params)
+        object.__setattr__(self, "_batch", batch)
+        for key, value in batch.derived.items():  # domain constants per element (theta_max, ...)
+            object.__setattr__(self, key, value)
+
     # ------------------------------------------------------------------ hooks
+    def _bind_constants(self) -> None:
+        """On the private *bound* copy of a batched camera (parameters and domain constants
+        are arrays there): replace shortcuts taken for particular parameter values (zero
+        distortion terms) by the general formulas, so every parameter gets its gradient
+        (subclass hook; see ``cameras/_batched.py``)."""
+
     def _validate_params(self) -> None:
         """Raise ValueError naming a parameter outside its range (subclass hook)."""
 
@@ -326,7 +336,39 @@ class CameraModel:
         raise AttributeError(f"{type(self).__name__} has no attribute {key!r}")
 
     def __reduce__(self) -> Any:
+        if self._batch is not None and self._batch.torch:  # (detached: a pickle holds no graph)
+            params = {k: v.detach() for k, v in self._params.items()}
+            return (_rebuild, (self.model, self._width, self._height, params))
         return (camera_from_dict, (self.to_dict(),))
+
+    # ------------------------------------------------------------- batches
+    @property
+    def batch_shape(self) -> Tuple[int, ...]:
+        """Shape of the camera batch: ``()`` for a scalar camera (and a 0-d tensor one)."""
+        return () if self._batch is None else self._batch.shape
+
+    def __len__(self) -> int:
+        if not self.batch_shape:
+            raise TypeError(f"len() of an unbatched {type(self).__name__} (batch shape ())")
+        return self.batch_shape[0]
+
+    def __getitem__(self, idx: Any) -> CameraModel:
+        """The ``idx``-th camera of a batch (a float camera for NumPy parameters and an integer
+        index; Torch parameters stay tensors, 0-d for an integer index) or a sub-batch."""
+        if self._batch is None:
+            raise TypeError(f"an unbatched {type(self).__name__} cannot be indexed")
+        return _batched.index(self, idx)
+
+    def to(self, device: Any = None, dtype: Any = None) -> CameraModel:
+        """The camera with Torch tensor parameters on ``device`` and of ``dtype``
+        (floats become float64 tensors unless ``dtype`` says otherwise; differentiable)."""
+        return _batched.to(self, device, dtype)
+
+    def detach(self) -> CameraModel:
+        """The camera with its tensor parameters detached from autograd (itself if it has none)."""
+        if self._batch is None or not self._batch.torch:
+            return self
+        return self.replace(**{k: v.detach() for k, v in self._params.items()})
 
     # ------------------------------------------------------------ properties
     @property
@@ -343,17 +385,24 @@ class CameraModel:
         return (self._width, self._height)
 
     @property
-    def params(self) -> Dict[str, float]:
-        """A copy of the parameters, in ``param_names`` order."""
+    def params(self) -> Dict[str, Any]:
+        """A copy of the parameters, in ``param_names`` order (arrays / tensors when batched)."""
         return dict(self._params)
 
     @property
-    def K(self) -> np.ndarray:
-        """3x3 intrinsic matrix ``[[fx, 0, cx], [0, fy, cy], [0, 0, 1]]``."""
+    def K(self) -> Any:
+        """3x3 intrinsic matrix ``[[fx, 0, cx], [0, fy, cy], [0, 0, 1]]`` (``(*batch_shape, 3, 3)``
+        in the parameters' framework when batched)."""
         p = self._params
+        if self._batch is not None:
+            return _batched.stacked_K(self)
         return np.array([[p["fx"], 0.0, p["cx"]], [0.0, p["fy"], p["cy"]], [0.0, 0.0, 1.0]])
 
     def __repr__(self) -> str:
+        if self._batch is not None:
+            shown = ", ".join(f"{k}={np.array2string(to_numpy(v), precision=6)}" for k, v in self._params.items())
+            return (f"{type(self).__name__}(width={self._width}, height={self._height}, "
+                    f"batch_shape={self.batch_shape}, {shown})")
         shown = ", ".join(
             f"{k}={v:.10g}" for k, v in self._params.items()
             if k not in self.defaults or v != self.defaults[k]
@@ -361,6 +410,8 @@ class CameraModel:
         return f"{type(self).__name__}(width={self._width}, height={self._height}, {shown})"
 
     def __eq__(self, other: object) -> bool:
+        if self._batch is not None or getattr(other, "_batch", None) is not None:
+            return _batched.equal(self, other)
         return (
             type(other) is type(self)
             and self.size == other.size  # type: ignore[attr-defined]
@@ -368,6 +419,11 @@ class CameraModel:
         )
 
     def __hash__(self) -> int:
+        if self._batch is not None:
+            raise TypeError(
+                f"a {type(self).__name__} with array or tensor parameters (batch shape {self.batch_shape}) is not "
+                "hashable; use a scalar camera (float parameters) or to_dict() as a key"
+            )
         return hash((type(self).__name__, self.size, tuple(self._params.items())))
 
     # ------------------------------------------------------------- core ops
@@ -378,6 +434,8 @@ class CameraModel:
         framework, dtype and device, and a boolean ``valid`` of shape ``(...)``.
         The scale of the points does not matter (central camera).
         """
+        if self._batch is not None:
+            return _batched.project(self, points, _CHUNK)
         points = as_float_array(points, "points", last_dim=3)
         xp = namespace(points)
         if _use_chunks(points):
@@ -402,7 +460,15 @@ class CameraModel:
         return uv, valid
 
     def unproject(self, uv: Any) -> Tuple[Any, Any]:
-        """Unit rays ``(..., 3)`` for pixels ``(..., 2)``; returns ``(rays, valid)``."""
+        """Unit rays ``(..., 3)`` for pixels ``(..., 2)``; returns ``(rays, valid)``.
+
+        A batched camera of batch shape ``S`` takes ``points`` / ``uv`` of shape
+        ``(*S, ..., k)`` (one set per camera; leading dimensions of size 1 broadcast) or
+        with at most ``len(S)`` dimensions before ``k`` (shared by every camera, e.g.
+        ``(N, k)`` -> results ``(*S, N, .)``); see ``docs/geometry/batched.md``.
+        """
+        if self._batch is not None:
+            return _batched.unproject(self, uv)
         uv = as_float_array(uv, "uv", last_dim=2)
         xp = namespace(uv)
         if _use_chunks(uv):
@@ -458,16 +524,22 @@ class CameraModel:
         return grid
 
     def rays(self, like: Any = None) -> Tuple[Any, Any]:
-        """Unit rays of every pixel centre: ``(rays (H, W, 3), valid (H, W))``."""
-        return self.unproject(self.pixel_grid(like))
+        """Unit rays of every pixel centre: ``(rays (H, W, 3), valid (H, W))`` (``(*S, H, W, .)`` batched)."""
+        grid = self.pixel_grid(like)
+        if self.batch_shape:
+            grid = grid.reshape((1,) * len(self.batch_shape) + tuple(grid.shape))
+        return self.unproject(grid)
 
     def to_dict(self) -> Dict[str, Any]:
         """``{"model", "width", "height", "params"}``; see :func:`camera_from_dict`."""
+        params: Dict[str, Any] = dict(self._params)
+        if self._batch is not None:  # JSON-ready lists (detached; camera_from_dict reads them back)
+            params = {k: to_numpy(v).tolist() for k, v in params.items()}
         return {
             "model": self.model,
             "width": self._width,
             "height": self._height,
-            "params": dict(self._params),
+            "params": params,
         }
 
     def replace(self, **changes: Any) -> CameraModel:
@@ -525,41 +597,16 @@ class CameraModel:
             object.__setattr__(self, "_fov_memo", memo)
         fov = memo.get(samples)
         if fov is None:
-            fov = memo[samples] = self._compute_fov(samples)
+            if self._batch is not None:  # per element, as arrays of the batch shape
+                parts = [e.fov(samples) for e in self._batch.elements]
+                h, v, m = (np.array(a).reshape(self.batch_shape) for a in zip(*parts))
+                fov = FovExtent(h, v, m)  # type: ignore[arg-type]
+            else:
+                fov = compute_fov(self, samples)
+            memo[samples] = fov
         return fov
 
-    def _compute_fov(self, samples: int) -> FovExtent:
-        p = self._params
-        w, h = self._width, self._height
 
-        def angles(uv: np.ndarray) -> np.ndarray:
-            rays, valid = self.unproject(uv)
-            theta = np.arccos(np.clip(rays[..., 2], -1.0, 1.0))
-            return np.where(valid, theta, -np.inf)
-
-        us = np.linspace(-0.5, w - 0.5, samples)
-        vs = np.linspace(-0.5, h - 0.5, samples)
-        cy = min(max(p["cy"], -0.5), h - 0.5)
-        cx = min(max(p["cx"], -0.5), w - 0.5)
-        row = angles(np.stack([us, np.full_like(us, cy)], axis=-1))
-        col = angles(np.stack([np.full_like(vs, cx), vs], axis=-1))
-        left, right = row[us <= p["cx"]], row[us >= p["cx"]]
-        top, bottom = col[vs <= p["cy"]], col[vs >= p["cy"]]
-
-        def side(a: np.ndarray) -> float:
-            return float(max(a.max(initial=-np.inf), 0.0))
-
-        border = np.concatenate(
-            [
-                np.stack([us, np.full_like(us, -0.5)], -1),
-                np.stack([us, np.full_like(us, h - 0.5)], -1),
-                np.stack([np.full_like(vs, -0.5), vs], -1),
-                np.stack([np.full_like(vs, w - 0.5), vs], -1),
-            ]
-        )
-        # The largest angle can sit inside the image when the valid region is a
-        # circle smaller than the image (circular fisheye): sample a coarse grid too.
-        gu, gv = np.meshgrid(np.linspace(-0.5, w - 0.5, 201), np.linspace(-0.5, h - 0.5, 201))
-        inner = np.stack([gu, gv], -1).reshape(-1, 2)
-        max_angle = float(max(angles(np.concatenate([border, inner])).max(), 0.0))
-        return FovExtent(side(left) + side(right), side(top) + side(bottom), max_angle)
+def _rebuild(model: str, width: int, height: int, params: Dict[str, Any]) -> CameraModel:
+    """Unpickle a camera with tensor parameters."""
+    return model_class(model)(width=width, height=height, **params)

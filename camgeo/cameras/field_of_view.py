@@ -62,6 +62,8 @@ class FieldOfView(CameraModel):
 
     def _project_normalized(self, xp: Any, points: Any) -> Tuple[Any, Any, Any]:
         x, y, z, r, _ = incidence(xp, points)
+        if not isinstance(self._params["w"], float):
+            return self._project_arrays(xp, x, y, z, r)
         if self._pinhole:
             return safe_div(xp, x, z), safe_div(xp, y, z), z > 0
         w, a = self._params["w"], self._a
@@ -69,6 +71,17 @@ class FieldOfView(CameraModel):
         # on the axis (r = 0, z > 0) the limit of rd / r is a / (w z)
         k = xp.where(r > 0, safe_div(xp, rd, r), safe_div(xp, xp.full_like(z, a / w), z))
         return k * x, k * y, (r > 0) | (z > 0)
+
+    def _project_arrays(self, xp: Any, x: Any, y: Any, z: Any, r: Any) -> Tuple[Any, Any, Any]:
+        """Batched / tensor ``w`` (elements may mix ``w = 0`` and ``w > 0``): both forms, selected."""
+        w = self._params["w"]
+        pin = w == 0
+        ws = xp.where(pin, xp.ones_like(w), w)
+        a = 2.0 * xp.tan(0.5 * ws)
+        rd = xp.atan2(a * r, z) / ws
+        k_fov = xp.where(r > 0, safe_div(xp, rd, r), safe_div(xp, (a / ws) * xp.ones_like(z), z))
+        k = xp.where(pin, safe_div(xp, xp.ones_like(z), z), k_fov)
+        return k * x, k * y, xp.where(pin, z > 0, (r > 0) | (z > 0))
 
     def _unproject_normalized(self, xp: Any, mx: Any, my: Any) -> Tuple[Any, Any]:
         rd = radius(xp, mx, my)

@@ -61,6 +61,9 @@ class Fisheye624(CameraModel):
         self._set("rho_max", float(odd_poly_value(tmax, self._coeffs())))
         self._set("_radial_only", all(self._params[n] == 0.0 for n in _DIST[6:]))
 
+    def _bind_constants(self) -> None:
+        self._set("_radial_only", False)
+
     def _tangential(self, x: Any, y: Any) -> Tuple[Any, Any, Any, Any, Any, Any]:
         """Radially distorted point -> final point and its Jacobian."""
         p = self._params

@@ -53,6 +53,17 @@ def tilt_matrix(tau_x: float, tau_y: float) -> np.ndarray:
     return proj @ r
 
 
+def tilt_entries(tau_x: Any, tau_y: Any) -> list:
+    """:func:`tilt_matrix` as nested lists of arrays (element-wise, differentiable in the angles)."""
+    if hasattr(tau_x, "cos"):  # Torch
+        cx, sx, cy, sy = tau_x.cos(), tau_x.sin(), tau_y.cos(), tau_y.sin()
+    else:
+        cx, sx, cy, sy = np.cos(tau_x), np.sin(tau_x), np.cos(tau_y), np.sin(tau_y)
+    r = [[cy, sy * sx, -sy * cx], [0.0 * cx, cx, sx], [sy, -cy * sx, cy * cx]]  # R_y(tau_y) R_x(tau_x)
+    proj = [[r[2][2], 0.0, -r[0][2]], [0.0, r[2][2], -r[1][2]], [0.0, 0.0, 1.0]]
+    return [[sum(proj[i][k] * r[k][j] for k in range(3)) for j in range(3)] for i in range(3)]
+
+
 def _first_positive_root(poly: np.polynomial.Polynomial) -> float:
     """Smallest real root > 0 of ``poly`` (``inf`` when there is none)."""
     coef = np.trim_zeros(poly.coef, "b")
@@ -95,6 +106,13 @@ class OpenCV(CameraModel):
         for name in ("tau_x", "tau_y"):
             if not abs(p[name]) < math.pi / 2:
                 raise ValueError(f"parameter {name} must lie in (-pi/2, pi/2), got {p[name]}")
+
+    def _bind_constants(self) -> None:
+        p = self._params
+        self._set("_radial_only", False)
+        self._set("_rational", True)
+        self._set("_prism", True)
+        self._set("_tilt", tilt_entries(p["tau_x"], p["tau_y"]))
 
     def dist_coeffs(self) -> np.ndarray:
         """OpenCV ``distCoeffs`` vector (14 entries) for ``cv2.projectPoints``."""
@@ -256,8 +274,13 @@ class OpenCV(CameraModel):
         x = safe_div(xp, points[..., 0], z)
         y = safe_div(xp, points[..., 1], z)
         # evaluate the polynomials only where they can be valid (no overflow, finite gradients)
-        s_lim = min(self._s_max, 1e30)
-        pre = (z > 0) & (xp.abs(x) < math.sqrt(s_lim)) & (xp.abs(y) < math.sqrt(s_lim))
+        if isinstance(self._s_max, float):
+            s_lim = min(self._s_max, 1e30)
+            r_lim = math.sqrt(s_lim)
+        else:  # batched: one limit per camera
+            s_lim = xp.minimum(self._s_max, xp.full_like(self._s_max, 1e30))
+            r_lim = xp.sqrt(s_lim)
+        pre = (z > 0) & (xp.abs(x) < r_lim) & (xp.abs(y) < r_lim)
         x = xp.where(pre, x, xp.zeros_like(x))
         y = xp.where(pre, y, xp.zeros_like(y))
         pre = pre & (x * x + y * y < s_lim)

@@ -61,6 +61,9 @@ class ThinPrismFisheye(CameraModel):
         p = self._params
         self._set("_radial_only", all(p[n] == 0.0 for n in ("p1", "p2", "sx1", "sy1")))
 
+    def _bind_constants(self) -> None:
+        self._set("_radial_only", False)
+
     def _distort(self, a: Any, b: Any) -> Tuple[Any, Any, Any, Any, Any, Any]:
         """Fisheye point ``(a, b)`` -> distorted point and its Jacobian."""
         p = self._params

@@ -26,6 +26,8 @@ from __future__ import annotations
 import math
 from typing import Any, Tuple
 
+import numpy as np
+
 from .._solvers import safe_div, safe_sqrt, solve_2d, solve_monotonic
 from ..backend import detach
 from ._common import odd_poly, odd_poly_inverse, odd_poly_value
@@ -136,10 +138,15 @@ class Mei(CameraModel):
         self._set("_r2_max", r2max)
         self._set("_distorted", any(p[k] != 0.0 for k in ("k1", "k2", "p1", "p2")))
 
+    def _bind_constants(self) -> None:
+        self._set("_distorted", True)
+
     @property
-    def r_max(self) -> float:
-        """Largest undistorted radius ``|(xu, yu)|`` of the monotonic radial part (may be inf)."""
-        return math.sqrt(self._r2_max)
+    def r_max(self) -> Any:
+        """Largest undistorted radius ``|(xu, yu)|`` of the monotonic radial part (may be inf;
+        an array of the batch shape for a batched camera)."""
+        r2 = self._r2_max
+        return math.sqrt(r2) if isinstance(r2, float) else np.sqrt(r2)
 
     def _distort(self, xu: Any, yu: Any) -> Tuple[Any, Any, Any, Any, Any, Any]:
         p = self._params
