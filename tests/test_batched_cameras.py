@@ -183,4 +183,4 @@ def test_focal_length_recovery_by_gradient() -> None:
         loss = ((uv - target)[ok] ** 2).mean()
         loss.backward()
         opt.step()
-    assert math.isclose(float(f), 412.0, rel_tol=1e-4)
+    assert math.isclose(float(f.detach()), 412.0, rel_tol=1e-4)
