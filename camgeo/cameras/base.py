@@ -347,6 +347,9 @@ class CameraModel:
         """Shape of the camera batch: ``()`` for a scalar camera (and a 0-d tensor one)."""
         return () if self._batch is None else self._batch.shape
 
+    def __bool__(self) -> bool:  # (a camera is always true; without this, truth testing would call len())
+        return True
+
     def __len__(self) -> int:
         if not self.batch_shape:
             raise TypeError(f"len() of an unbatched {type(self).__name__} (batch shape ())")
