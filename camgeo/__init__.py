@@ -68,6 +68,7 @@ _LAZY = {
     "load_cameras": "io",
     "save_camera": "io",
     "fit": "fitting",
+    "fit_points": "fitting",
     "FitResult": "fitting",
     "save_cameras": "io",
     "Rig": "rig",

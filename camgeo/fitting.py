@@ -22,7 +22,7 @@ import numpy as np
 
 from .cameras import CameraModel, model_class
 
-__all__ = ["fit", "FitResult", "centre_resolution"]
+__all__ = ["fit", "fit_points", "FitResult", "centre_resolution"]
 
 
 class FitResult(NamedTuple):
@@ -115,46 +115,112 @@ def _samples(src: CameraModel, samples: int, max_angle: Optional[float]):
     return uv[ok], rays[ok], float(theta[ok].max())
 
 
-def _solve(cls, width: int, height: int, starts: Sequence[Dict[str, float]], free: Sequence[str],
-           uv: np.ndarray, rays: np.ndarray):
+def _run_scipy(cls: Any, width: int, height: int, names: Sequence[str], x0: Dict[str, float],
+               rays: np.ndarray, uv: np.ndarray, nfev: int, tol: float) -> Tuple[Dict[str, float], float]:
+    """``scipy.optimize.least_squares`` (trust region, ``x_scale="jac"``) from ``x0``."""
     from scipy.optimize import least_squares
 
-    names = list(free)
+    fixed = {k: v for k, v in x0.items() if k not in names}
+    residual = _residual_fn(cls, width, height, names, fixed, rays, uv)
+    start = np.array([x0[n] for n in names], dtype=np.float64)
+    sol = least_squares(residual, start, method="trf", x_scale="jac", xtol=tol, ftol=tol, gtol=tol, max_nfev=nfev)
+    return {**fixed, **dict(zip(names, (float(v) for v in sol.x)))}, float(sol.cost)
+
+
+def _residual_fn(cls: Any, width: int, height: int, names: Sequence[str], fixed: Dict[str, float],
+                 rays: np.ndarray, uv: np.ndarray) -> Any:
+    """Pixel residuals (flat) of the free parameter vector; invalid projections and cameras get a penalty."""
     penalty = 10.0 * max(width, height)
 
-    def run(x0: Dict[str, float], sel: np.ndarray, nfev: int, tol: float):
-        fixed = {k: v for k, v in x0.items() if k not in names}
-        r_rays, r_uv = rays[sel], uv[sel]
+    def residual(x: np.ndarray) -> np.ndarray:
+        try:
+            cam = cls(width=width, height=height, **fixed, **dict(zip(names, (float(v) for v in x))))
+        except (ValueError, TypeError):
+            return np.full(2 * len(uv), penalty)
+        pr, ok = cam.project(rays)
+        r = pr - uv
+        r[~ok] = penalty
+        return r.ravel()
 
-        def make(x):
-            return cls(width=width, height=height, **fixed, **dict(zip(names, (float(v) for v in x))))
+    return residual
 
-        def residual(x):
-            try:
-                cam = make(x)
-            except (ValueError, TypeError):
-                return np.full(2 * len(r_uv), penalty)
-            pr, ok = cam.project(r_rays)
-            r = pr - r_uv
-            r[~ok] = penalty
-            return r.ravel()
 
-        start = np.array([x0[n] for n in names], dtype=np.float64)
-        sol = least_squares(residual, start, method="trf", x_scale="jac", xtol=tol, ftol=tol, gtol=tol,
-                            max_nfev=nfev)
-        return {**fixed, **dict(zip(names, (float(v) for v in sol.x)))}, float(sol.cost)
+def _run_torch(cls: Any, width: int, height: int, names: Sequence[str], x0: Dict[str, float],
+               rays: np.ndarray, uv: np.ndarray, nfev: int, tol: float) -> Tuple[Dict[str, float], float]:
+    """Torch L-BFGS (strong Wolfe line search) on the same cost, with gradients by autograd through
+    ``project`` of a camera with tensor parameters.  Each parameter is scaled by the inverse norm of
+    its Jacobian column at the start (what ``x_scale="jac"`` does for the SciPy path)."""
+    import torch
 
+    fixed = {k: v for k, v in x0.items() if k not in names}
+    penalty = 10.0 * max(width, height)
+    start = np.array([x0[n] for n in names], dtype=np.float64)
+    residual = _residual_fn(cls, width, height, names, fixed, rays, uv)
+    scale = np.ones_like(start)
+    for j in range(len(start)):
+        h = 1e-6 * max(abs(start[j]), 1e-3)
+        e = np.zeros_like(start)
+        e[j] = h
+        col = float(np.linalg.norm(residual(start + e) - residual(start - e))) / (2 * h)
+        if math.isfinite(col) and col > 0:
+            scale[j] = 1.0 / col
+    p0, sc = torch.from_numpy(start), torch.from_numpy(scale)
+    r_t, uv_t = torch.from_numpy(np.ascontiguousarray(rays, np.float64)), torch.from_numpy(np.ascontiguousarray(uv))
+    z = torch.zeros(len(names), dtype=torch.float64, requires_grad=True)
+    worst = 0.5 * penalty * penalty * uv.size
+
+    def cost() -> Any:
+        p = p0 + sc * z
+        try:
+            cam = cls(width=width, height=height, **fixed, **{n: p[i] for i, n in enumerate(names)})
+        except (ValueError, TypeError):  # a trial step left the model's domain: the line search backs off
+            return (z * 0.0).sum() + worst
+        pr, ok = cam.project(r_t)
+        r = torch.where(ok[:, None], pr - uv_t, torch.full_like(pr, penalty))
+        return 0.5 * (r * r).sum()
+
+    opt = torch.optim.LBFGS([z], lr=1.0, max_iter=nfev, max_eval=2 * nfev, tolerance_grad=tol * 1e-3,
+                            tolerance_change=tol * 1e-6, history_size=max(20, 2 * len(names)),
+                            line_search_fn="strong_wolfe")
+
+    def closure() -> Any:
+        opt.zero_grad()
+        c = cost()
+        c.backward()
+        return c
+
+    opt.step(closure)
+    with torch.no_grad():
+        final = float(cost())
+        p = (p0 + sc * z).tolist()
+    return {**fixed, **dict(zip(names, p))}, final
+
+
+_RUNNERS = {"scipy": _run_scipy, "torch": _run_torch}
+
+
+def _solve(cls: Any, width: int, height: int, starts: Sequence[Dict[str, float]], free: Sequence[str],
+           uv: np.ndarray, rays: np.ndarray, backend: str = "scipy") -> Tuple[CameraModel, np.ndarray]:
+    run = _RUNNERS[backend]
+    names = list(free)
     if len(starts) > 1:  # pick the basin on a coarse subset, then refine on every sample
         step = max(1, len(uv) // 400)
         coarse = np.arange(0, len(uv), step)
-        best = min((run(x0, coarse, 30 * (len(names) + 1), 1e-8) for x0 in starts), key=lambda t: t[1])[0]
+        tries = [run(cls, width, height, names, x0, rays[coarse], uv[coarse], 30 * (len(names) + 1), 1e-8)
+                 for x0 in starts]
+        best = min(tries, key=lambda t: t[1])[0]
     else:
         best = starts[0]
-    params, _ = run(best, np.arange(len(uv)), 400 * (len(names) + 1), 1e-12)
+    params, _ = run(cls, width, height, names, best, rays, uv, 400 * (len(names) + 1), 1e-12)
     cam = cls(width=width, height=height, **params)
     pr, ok = cam.project(rays)
     err = np.where(ok, np.linalg.norm(pr - uv, axis=-1), np.inf)
     return cam, err
+
+
+def _check_backend(backend: str) -> None:
+    if backend not in _RUNNERS:
+        raise ValueError(f"backend must be one of {sorted(_RUNNERS)}, got {backend!r}")
 
 
 def fit(
@@ -166,6 +232,7 @@ def fit(
     fov_deg: Union[None, float, Tuple[float, float]] = None,
     free: Optional[Sequence[str]] = None,
     fixed: Optional[Mapping[str, float]] = None,
+    backend: str = "scipy",
 ) -> FitResult:
     """Fit a camera of another model to ``camera``.
 
@@ -186,6 +253,8 @@ def fit(
         free: parameter names to optimise (default: every parameter of the
             target except the rarely identifiable OpenCV k4..k6, s1..s4, tau).
         fixed: parameter values to hold (also sets starting values).
+        backend: ``"scipy"`` (``least_squares``, trust region) or ``"torch"`` (L-BFGS with
+            gradients by autograd through ``project``; same cost, starts and result).
 
     Returns:
         :class:`FitResult` ``(camera, rms_px, max_px, n_samples, max_angle)``.
@@ -199,6 +268,7 @@ def fit(
     """
     if not isinstance(camera, CameraModel):
         raise TypeError(f"camera must be a camgeo camera, got {camera!r}")
+    _check_backend(backend)
     cls = model_class(model)
     if fov_deg is not None and model != "pinhole":
         raise ValueError(f"fov_deg applies to model='pinhole' only, got model={model!r}")
@@ -230,7 +300,7 @@ def fit(
         if bad:
             raise ValueError(f"free names unknown parameter(s) {bad} of {model!r}; its parameters are "
                              f"{list(cls.param_names)}")
-    cam, err = _solve(cls, camera.width, camera.height, starts, free, uv, rays)
+    cam, err = _solve(cls, camera.width, camera.height, starts, free, uv, rays, backend)
     return FitResult(cam, float(np.sqrt(np.mean(err ** 2))), float(err.max()), int(len(uv)), tmax)
 
 
@@ -257,3 +327,48 @@ def _fit_pinhole_fov(camera: CameraModel, fov_deg: Any, samples: int) -> FitResu
     _, err = _solve(Pinhole, camera.width, camera.height, _starts("pinhole", camera), list(Pinhole.param_names),
                     uv, rays)
     return FitResult(out, float(np.sqrt(np.mean(err ** 2))), float(err.max()), int(len(uv)), tmax)
+
+
+def fit_points(
+    points: Any,
+    uv: Any,
+    init: CameraModel,
+    *,
+    free: Optional[Sequence[str]] = None,
+    backend: str = "scipy",
+) -> FitResult:
+    """Fit a camera's intrinsics and distortion to 2-D <-> 3-D correspondences.
+
+    Args:
+        points: ``(N, 3)`` points in the camera frame (e.g. checkerboard corners at known poses).
+        uv: ``(N, 2)`` their observed pixels.
+        init: a camera of the target model: its image size and starting parameters.
+        free: parameters to optimise (default: all of the model's, except the rarely
+            identifiable OpenCV k4..k6, s1..s4, tau).
+        backend: ``"scipy"`` or ``"torch"`` (as in :func:`fit`).
+
+    Returns:
+        :class:`FitResult`; ``rms_px`` / ``max_px`` over the correspondences (a point that the
+        fitted camera cannot project counts as ``inf`` in ``max_px``).
+    """
+    if not isinstance(init, CameraModel) or init.batch_shape != ():
+        raise TypeError(f"init must be a scalar camgeo camera, got {init!r}")
+    _check_backend(backend)
+    pts = np.asarray(points, dtype=np.float64)
+    pix = np.asarray(uv, dtype=np.float64)
+    if pts.ndim != 2 or pts.shape[1] != 3 or pix.shape != (len(pts), 2):
+        raise ValueError(f"points must be (N, 3) and uv (N, 2), got {pts.shape} and {pix.shape}")
+    if len(pts) < 8:
+        raise ValueError(f"fit_points needs at least 8 correspondences, got {len(pts)}")
+    cls = type(init)
+    names = list(free) if free is not None else [
+        n for n in cls.param_names if n not in _FIXED_BY_DEFAULT.get(init.model, ())
+    ]
+    bad = [n for n in names if n not in cls.param_names]
+    if bad:
+        raise ValueError(f"free names unknown parameter(s) {bad} of {init.model!r}; its parameters are "
+                         f"{list(cls.param_names)}")
+    rays = pts / np.linalg.norm(pts, axis=-1, keepdims=True)
+    cam, err = _solve(cls, init.width, init.height, [dict(init.params)], names, pix, rays, backend)
+    theta = float(np.arccos(np.clip(rays[:, 2], -1.0, 1.0)).max())
+    return FitResult(cam, float(np.sqrt(np.mean(err ** 2))), float(err.max()), int(len(pts)), theta)
