@@ -64,6 +64,7 @@ def scalar_timings(n: int, repeat: int) -> Dict[str, float]:
 
 
 def run_reference(ref: str, n: int, repeat: int, clock: str) -> Dict[str, float]:
+    """:func:`scalar_timings` in a subprocess importing camgeo from the checkout ``ref``."""
     env = dict(os.environ, PYTHONPATH=os.path.abspath(ref))
     cmd = [sys.executable, os.path.abspath(__file__), "--scalar-json", "--n", str(n), "--repeat", str(repeat),
            "--clock", clock]
@@ -146,8 +147,12 @@ def main() -> None:
         return
     new: Dict[str, float] = {}
     ref: Dict[str, float] = {}
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
     for _ in range(args.rounds if args.reference else 1):
-        for k, v in scalar_timings(args.n, args.repeat).items():
+        # both trees timed the same way: a fresh subprocess each, interleaved
+        timed = run_reference(here, args.n, args.repeat, args.clock) if args.reference else scalar_timings(
+            args.n, args.repeat)
+        for k, v in timed.items():
             new[k] = min(new.get(k, math.inf), v)
         if args.reference:
             for k, v in run_reference(args.reference, args.n, args.repeat, args.clock).items():
