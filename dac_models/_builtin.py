@@ -42,7 +42,7 @@ def _official_swin(**kw: Any):
 
 def _pretrained(name: str) -> Callable[[], Any]:
     def config():
-        from .official import pretrained_config
+        from .official_config import pretrained_config
 
         return pretrained_config(name)
 
