@@ -26,20 +26,20 @@ against the data *before* anything is allocated.  Every problem is a
 :class:`CameraFileError` naming the file and line (or key).  Nesting deeper than
 ``MAX_DEPTH`` levels is refused.
 
-The writers emit files in OpenCV's layout (``%YAML:1.0`` + ``---``, three-space
+The writers (:mod:`._filestorage_write`, re-exported here) emit files in OpenCV's layout (``%YAML:1.0`` + ``---``, three-space
 indentation, ``!!opencv-matrix``; ``<?xml ...?><opencv_storage>``) that
 ``cv2.FileStorage`` reads back.
 """
 
 from __future__ import annotations
 
-import json
 import math
 import re
-from typing import Any, Dict, Iterable, List, Optional, Tuple
+from typing import Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
+from ._filestorage_write import dump_json, dump_xml, dump_yaml
 from ._limits import MAX_DEPTH, MAX_MATRIX_ELEMENTS, CameraFileError, decode, is_filestorage, load_json_text
 
 __all__ = ["parse", "parse_yaml", "parse_xml", "parse_json", "dump_yaml", "dump_xml", "dump_json",
@@ -485,134 +485,3 @@ def parse(path: Any, data: bytes) -> Dict[str, Any]:
         return parse_json(path, load_json_text(path, text))
     raise CameraFileError(path, "not an OpenCV FileStorage file (expected a %YAML:1.0 first line, "
                                 "<opencv_storage> XML or a JSON object)")
-
-
-# ------------------------------------------------------------------- writers
-def _num(v: Any) -> str:
-    if isinstance(v, (bool, np.bool_)):
-        return str(int(v))
-    if isinstance(v, (int, np.integer)):
-        return str(int(v))
-    f = float(v)
-    if not math.isfinite(f):
-        return ".Nan" if math.isnan(f) else (".Inf" if f > 0 else "-.Inf")
-    r = repr(f)
-    return r if ("." in r or "e" in r or "n" in r) else r + "."
-
-
-def _qstr(s: str) -> str:
-    return '"' + s.replace("\\", "\\\\").replace('"', '\\"').replace("\n", "\\n") + '"'
-
-
-def _wrap(vals: List[str], lead: str, width: int = 100) -> List[str]:
-    lines, cur = [], ""
-    for v in vals:
-        if cur and len(lead) + len(cur) + len(v) + 2 > width:
-            lines.append(cur + ",")
-            cur = v
-        else:
-            cur = f"{cur}, {v}" if cur else v
-    lines.append(cur)
-    return lines
-
-
-def dump_yaml(entries: Iterable[Tuple[str, Any]], comments: Optional[Dict[str, str]] = None) -> str:
-    """An OpenCV ``%YAML:1.0`` file of ``(key, value)`` pairs.
-
-    Values: numbers, strings, flat lists of numbers, 2-D NumPy arrays
-    (written as ``!!opencv-matrix`` with ``dt: d``), or nested dicts of those.
-    ``comments`` maps a key to a comment line written above it.
-    """
-    out = ["%YAML:1.0", "---"]
-
-    def emit(key: str, v: Any, ind: str) -> None:
-        if comments and key in comments and not ind:
-            out.append(f"# {comments[key]}")
-        if isinstance(v, np.ndarray):
-            m = np.asarray(v, dtype=np.float64)
-            if m.ndim == 1:
-                m = m.reshape(-1, 1)
-            out.append(f"{ind}{key}: !!opencv-matrix")
-            sub = ind + "   "
-            out.extend([f"{sub}rows: {m.shape[0]}", f"{sub}cols: {m.shape[1]}", f"{sub}dt: d"])
-            lines = _wrap([_num(x) for x in m.ravel()], sub + "data: [ ")
-            out.append(f"{sub}data: [ " + lines[0] + (" ]" if len(lines) == 1 else ""))
-            for i, ln in enumerate(lines[1:], 1):
-                out.append(f"{sub}       {ln}" + (" ]" if i == len(lines) - 1 else ""))
-        elif isinstance(v, dict):
-            out.append(f"{ind}{key}:")
-            for k, x in v.items():
-                emit(k, x, ind + "   ")
-        elif isinstance(v, (list, tuple)):
-            if any(isinstance(x, (list, tuple)) for x in v):
-                out.append(f"{ind}{key}:")
-                for row in v:
-                    out.append(f"{ind}   - [ " + ", ".join(_num(x) for x in row) + " ]")
-            else:
-                out.append(f"{ind}{key}: [ " + ", ".join(_qstr(x) if isinstance(x, str) else _num(x) for x in v) + " ]")
-        elif isinstance(v, str):
-            out.append(f"{ind}{key}: {_qstr(v)}")
-        else:
-            out.append(f"{ind}{key}: {_num(v)}")
-
-    for k, v in entries:
-        emit(k, v, "")
-    return "\n".join(out) + "\n"
-
-
-def _xml_str(s: str) -> str:
-    """An XML string value as OpenCV writes it: quoted, with entities for ``& < > "``."""
-    return '"' + s.replace("&", "&amp;").replace("<", "&lt;").replace(">", "&gt;").replace('"', "&quot;") + '"'
-
-
-def dump_xml(entries: Iterable[Tuple[str, Any]]) -> str:
-    """An OpenCV ``<opencv_storage>`` XML file of ``(key, value)`` pairs (values as in :func:`dump_yaml`)."""
-    out = ['<?xml version="1.0"?>', "<opencv_storage>"]
-
-    def emit(key: str, v: Any, ind: str) -> None:
-        if isinstance(v, np.ndarray):
-            m = np.asarray(v, dtype=np.float64)
-            if m.ndim == 1:
-                m = m.reshape(-1, 1)
-            out.append(f'{ind}<{key} type_id="opencv-matrix">')
-            out.extend([f"{ind}  <rows>{m.shape[0]}</rows>", f"{ind}  <cols>{m.shape[1]}</cols>", f"{ind}  <dt>d</dt>"])
-            out.append(f"{ind}  <data>\n{ind}    " + " ".join(_num(x) for x in m.ravel()) + f"</data></{key}>")
-        elif isinstance(v, dict):
-            out.append(f"{ind}<{key}>")
-            for k, x in v.items():
-                emit(k, x, ind + "  ")
-            out.append(f"{ind}</{key}>")
-        elif isinstance(v, (list, tuple)) and any(isinstance(x, (list, tuple)) for x in v):
-            out.append(f"{ind}<{key}>")
-            for row in v:
-                out.append(f"{ind}  <_>" + " ".join(_num(x) for x in row) + "</_>")
-            out.append(f"{ind}</{key}>")
-        elif isinstance(v, (list, tuple)):
-            out.append(f"{ind}<{key}>" + " ".join(_xml_str(x) if isinstance(x, str) else _num(x)
-                                                  for x in v) + f"</{key}>")
-        elif isinstance(v, str):
-            out.append(f"{ind}<{key}>{_xml_str(v)}</{key}>")
-        else:
-            out.append(f"{ind}<{key}>{_num(v)}</{key}>")
-
-    for k, v in entries:
-        emit(k, v, "")
-    out.append("</opencv_storage>")
-    return "\n".join(out) + "\n"
-
-
-def dump_json(entries: Iterable[Tuple[str, Any]]) -> str:
-    """An OpenCV FileStorage JSON file of ``(key, value)`` pairs."""
-
-    def conv(v: Any) -> Any:
-        if isinstance(v, np.ndarray):
-            m = np.asarray(v, dtype=np.float64)
-            if m.ndim == 1:
-                m = m.reshape(-1, 1)
-            return {"type_id": "opencv-matrix", "rows": m.shape[0], "cols": m.shape[1], "dt": "d",
-                    "data": [float(x) for x in m.ravel()]}
-        if isinstance(v, dict):
-            return {k: conv(x) for k, x in v.items()}
-        return v
-
-    return json.dumps({k: conv(v) for k, v in entries}, indent=4) + "\n"
