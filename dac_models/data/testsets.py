@@ -208,10 +208,7 @@ class _TestSet(DatasetAdapter):
             meta["eval_mask"] = crop
         if extra:
             meta.update(extra)
-        return Sample(
-            image=image, depth=depth, depth_kind=kind, valid=valid, camera=camera,
-            R_gravity_from_cam=np.eye(3) if R is None else R, dataset=self.name, depth_cap=self.cap, meta=meta,
-        )
+        return self.make_sample(image, depth, kind, valid, camera, R, meta)
 
 
 # ------------------------------------------------------------------- Pano3D

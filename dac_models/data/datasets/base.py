@@ -123,6 +123,19 @@ class DatasetAdapter:
         """Read one view (subclass hook)."""
         raise NotImplementedError
 
+    def make_sample(self, image: Any, depth: Any, depth_kind: str, valid: Any, camera: Any,
+                    R_gravity_from_cam: Any = None, meta: Optional[Dict[str, Any]] = None,
+                    dataset: Optional[str] = None) -> Sample:
+        """The :class:`Sample` of one view of this adapter: ``dataset`` (default: the registry
+        name) and ``depth_cap`` (``self.cap`` when the adapter set one, else the class
+        ``depth_cap``) filled in; ``R_gravity_from_cam`` ``None`` is the identity (gravity unknown)."""
+        extra: Dict[str, Any] = {} if R_gravity_from_cam is None else {"R_gravity_from_cam": R_gravity_from_cam}
+        return Sample(
+            image=image, depth=depth, depth_kind=depth_kind, valid=valid, camera=camera, **extra,
+            dataset=self.name if dataset is None else dataset, depth_cap=getattr(self, "cap", self.depth_cap),
+            meta={} if meta is None else meta,
+        )
+
     def __repr__(self) -> str:
         root = f", root={str(self.root)!r}" if getattr(self, "root", None) is not None else ""
         return f"{type(self).__name__}(n={len(self)}{root})"

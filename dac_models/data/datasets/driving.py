@@ -172,16 +172,8 @@ class IntrinsicsJsonDataset(DatasetAdapter):
                 f"intrinsics JSON {str(self.intrinsics_path)!r} has no entry for {rel_rgb.as_posix()!r}"
             )
         camera = camera_from_K(K, w, h, where=f"{self.intrinsics_path}[{rel_rgb.as_posix()!r}]")
-        return Sample(
-            image=image,
-            depth=depth,
-            depth_kind="z",
-            valid=valid,
-            camera=camera,
-            dataset=self.name,
-            depth_cap=self.cap,
-            meta={"image_path": str(rgb_path), "depth_path": str(depth_path), "gravity_known": False},
-        )
+        return self.make_sample(image, depth, "z", valid, camera,
+                                meta={"image_path": str(rgb_path), "depth_path": str(depth_path), "gravity_known": False})
 
 
 @register_dataset("ddad")

@@ -176,17 +176,7 @@ class CamgeoFolderDataset(DatasetAdapter):
         else:
             meta["gravity_known"] = False
         try:
-            return Sample(
-                image=image,
-                depth=depth,
-                depth_kind=self.depth_kind,
-                valid=valid,
-                camera=camera,
-                R_gravity_from_cam=R,
-                dataset=self.dataset_name,
-                depth_cap=self.cap,
-                meta=meta,
-            )
+            return self.make_sample(image, depth, self.depth_kind, valid, camera, R, meta, dataset=self.dataset_name)
         except (TypeError, ValueError) as exc:
             raise DatasetFormatError(f"camgeo-folder view {stem!r} in {str(self.root)!r}: {exc}") from None
 

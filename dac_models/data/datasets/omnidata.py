@@ -264,17 +264,7 @@ class OmnidataDataset(DatasetAdapter):
         }
         if "camera_location" in info:
             meta["camera_location_blender"] = [float(x) for x in info["camera_location"]]
-        return Sample(
-            image=image,
-            depth=depth,
-            depth_kind="range",
-            valid=valid,
-            camera=camera,
-            R_gravity_from_cam=R,
-            dataset=self.name,
-            depth_cap=self.cap,
-            meta=meta,
-        )
+        return self.make_sample(image, depth, "range", valid, camera, R, meta)
 
 
 @register_dataset("hm3d")
