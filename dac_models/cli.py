@@ -28,8 +28,6 @@ import sys
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple
 
-import numpy as np
-
 from camgeo._cliutil import (
     ArgumentParser,
     UsageError,
@@ -40,7 +38,7 @@ from camgeo._cliutil import (
     wants_debug,
 )
 
-from .infer.writers import colorize_depth, quantize_depth
+from .infer.writers import colorize_depth, write_prediction
 
 __all__ = ["main", "build_parser", "write_prediction", "colorize_depth", "IMAGE_EXTENSIONS"]
 
@@ -122,60 +120,6 @@ def _expand_images(paths: Sequence[str]) -> List[Path]:
         else:
             raise CLIError(f"image {s!r} does not exist")
     return out
-
-
-def write_prediction(pred: Any, image: np.ndarray, out_dir: Path, stem: str, png_scale: float = 1000.0,
-                     png_kind: str = "range", ply: bool = True, preview: bool = True,
-                     extra: Optional[Dict[str, Any]] = None) -> Dict[str, str]:
-    """Write the files of one prediction into ``out_dir``.
-
-    Files: ``<stem>_depth.png`` (16-bit, ``round(depth * png_scale)``, 0 = no depth; by default
-    millimetres of range), ``<stem>_range.npy`` and ``<stem>_z.npy`` (float32 metres, NaN
-    where undefined), ``<stem>_preview.png`` (input | colour-mapped range), ``<stem>.ply``
-    (coloured points in the camera frame, metres) and ``<stem>_meta.json``.
-
-    Returns:
-        ``{kind: path}`` of the files written.
-    """
-    from camgeo import save_ply
-
-    from .data.io import write_png16, write_rgb
-
-    out_dir.mkdir(parents=True, exist_ok=True)
-    files: Dict[str, str] = {}
-    depth = pred.range if png_kind == "range" else pred.z
-    dvalid = pred.valid if png_kind == "range" else pred.z_valid
-    q, over = quantize_depth(depth, dvalid, png_scale)
-    if over:
-        print(f"dac predict: warning: {stem}: {over} pixels exceed {65535 / png_scale:g} m and are saturated "
-              f"in the 16-bit PNG (the .npy files hold the exact values; use --png-scale)", file=sys.stderr)
-    files["depth_png"] = str(out_dir / f"{stem}_depth.png")
-    write_png16(files["depth_png"], q)
-    for kind, arr, ok in (("range", pred.range, pred.valid), ("z", pred.z, pred.z_valid)):
-        files[f"{kind}_npy"] = str(out_dir / f"{stem}_{kind}.npy")
-        np.save(files[f"{kind}_npy"], np.where(ok, arr, np.nan).astype(np.float32))
-    if preview:
-        files["preview"] = str(out_dir / f"{stem}_preview.png")
-        write_rgb(files["preview"], np.concatenate([image, colorize_depth(pred.range, pred.valid)], axis=1))
-    if ply:
-        files["ply"] = str(out_dir / f"{stem}.ply")
-        save_ply(files["ply"], pred.points, colors=image, valid=pred.valid)
-    meta = {
-        "depth_png": {"file": Path(files["depth_png"]).name, "kind": png_kind, "units_per_metre": png_scale,
-                      "decode": f"depth_m = png / {png_scale:g}; 0 = no depth"},
-        "npy": {"range": Path(files["range_npy"]).name, "z": Path(files["z_npy"]).name,
-                "units": "metres, NaN = no depth"},
-        "camera": pred.camera.to_dict(),
-        "pitch_deg": math.degrees(pred.pitch),
-        "roll_deg": math.degrees(pred.roll),
-        "erp_patch": pred.patch.to_dict(),
-        "scale_factor": pred.scale_factor,
-        "valid_pixels": int(pred.valid.sum()),
-    }
-    meta.update(extra or {})
-    files["meta"] = str(out_dir / f"{stem}_meta.json")
-    Path(files["meta"]).write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
-    return files
 
 
 # ----------------------------------------------------------------- commands
@@ -523,7 +467,16 @@ def build_parser() -> argparse.ArgumentParser:
     ap.add_argument("--debug", action="store_true", help="show the traceback of an error")
     sub = ap.add_subparsers(dest="command", metavar="COMMAND")
     sub.required = True
+    _add_predict(sub)
+    _add_demo(sub)
+    _add_registry_commands(sub)
+    for name, mod in _PASSTHROUGH.items():
+        sp = sub.add_parser(name, help=f"see 'dac {name} --help' ({mod}.main)", add_help=False)
+        sp.add_argument("rest", nargs=argparse.REMAINDER)
+    return ap
 
+
+def _add_predict(sub: Any) -> None:
     p = sub.add_parser("predict", help="predict metric depth for images, videos or frame sequences of one camera",
                        description="Predict metric depth. Per image: a 16-bit depth PNG (mm of range by default), "
                                    "range/z .npy files, a colour preview, a PLY point cloud and a JSON sidecar. Per "
@@ -558,6 +511,8 @@ def build_parser() -> argparse.ArgumentParser:
     g.add_argument("--batch-size", type=int, default=1, help="frames per network call")
     p.set_defaults(func=_cmd_predict)
 
+
+def _add_demo(sub: Any) -> None:
     p = sub.add_parser("demo", help="render synthetic pinhole / 200 deg fisheye / 360 scenes and predict them",
                        description="Render synthetic scenes for a perspective, a 200 degree Kannala-Brandt fisheye "
                                    "and a 360 ERP camera, predict them and write a figure and metrics (needs no "
@@ -582,6 +537,9 @@ def build_parser() -> argparse.ArgumentParser:
                    help="ignore ground truth beyond this many metres (default: the model's depth range)")
     p.set_defaults(func=_cmd_demo)
 
+
+def _add_registry_commands(sub: Any) -> None:
+    """``models``, ``download`` and ``export``: the registry, released weights, shipped weights."""
     p = sub.add_parser("models", help="list backbones, heads, model configs and pretrained weights")
     p.add_argument("--json", action="store_true", help="machine-readable output")
     p.add_argument("--pretrained", action="store_true",
@@ -601,11 +559,6 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", default=None, help="destination .safetensors (default: the shipped default)")
     p.add_argument("--ema", action="store_true", help="export the EMA weights")
     p.set_defaults(func=_cmd_export)
-
-    for name, mod in _PASSTHROUGH.items():
-        sp = sub.add_parser(name, help=f"see 'dac {name} --help' ({mod}.main)", add_help=False)
-        sp.add_argument("rest", nargs=argparse.REMAINDER)
-    return ap
 
 
 def main(argv: Optional[Sequence[str]] = None) -> int:

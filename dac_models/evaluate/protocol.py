@@ -6,7 +6,7 @@ See :mod:`dac_models.evaluate` for the predictor forms and the two spaces (``"im
 from __future__ import annotations
 
 import itertools
-from typing import Any, Iterable, List, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, Iterable, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -80,8 +80,6 @@ def evaluate(
     Returns:
         :class:`EvalReport`.
     """
-
-
     _check_options(space, weighting, output_kind, max_samples)
     acc = MetricAccumulator(aggregation=aggregation, keep_per_image=keep_per_image, min_depth=min_depth,
                             invalid_pred=invalid_pred, silog_ddof=silog_ddof, rmse_eps=rmse_eps)
@@ -123,12 +121,31 @@ def evaluate(
     counts = {k: res[k] for k in ("n_images", "n_empty", "n_pixels", "n_dropped")}
     counts["n_gt_pixels"] = n_gt
     counts["coverage"] = res["n_pixels"] / n_gt if n_gt else float("nan")
+    method, ds_name = _row_names(predictor, method, dataset, dataset_name, names)
+    settings = _settings(
+        caps, max_depth, cropped, space=space, weighting=weighting, aggregation=aggregation, min_depth=min_depth,
+        crop=crop, use_gravity=use_gravity, erp_height=erp_height, output_kind=output_kind,
+        invalid_pred=invalid_pred, silog_ddof=silog_ddof, rmse_eps=rmse_eps, max_samples=max_samples)
+    return EvalReport(str(method), str(ds_name), metrics, counts, settings, list(acc.per_image))
+
+
+def _row_names(predictor: Any, method: Optional[str], dataset: Any, dataset_name: Optional[str],
+               names: List[str]) -> Tuple[str, str]:
+    """The report's method (row) and dataset (column) names."""
     ds_name = dataset_name or (names[0] if names and len(set(names)) == 1 else
                                getattr(dataset, "name", "") or (", ".join(sorted(set(names))) or "unknown"))
     if method is None:
         method = getattr(predictor, "name", None) or getattr(predictor, "__name__", None) or type(predictor).__name__
+    return str(method), str(ds_name)
+
+
+def _settings(caps: List[float], max_depth: Optional[float], cropped: bool, *, space: str,
+              weighting: Optional[str], aggregation: Union[str, int], min_depth: float, crop: bool,
+              use_gravity: bool, erp_height: int, output_kind: str, invalid_pred: str, silog_ddof: int,
+              rmse_eps: float, max_samples: Optional[int]) -> Dict[str, Any]:
+    """The report's ``settings``: what was scored and how (the depth caps actually used)."""
     cap_setting: Any = sorted(set(caps))[0] if len(set(caps)) == 1 else sorted(set(caps))
-    settings = {
+    return {
         "protocol": "camgeo",
         "space": space,
         "weighting": weighting,
@@ -145,7 +162,6 @@ def evaluate(
         "depth": "range",
         "max_samples": max_samples,
     }
-    return EvalReport(str(method), str(ds_name), metrics, counts, settings, list(acc.per_image))
 
 
 def _check_options(space: str, weighting: Optional[str], output_kind: str, max_samples: Optional[int]) -> None:

@@ -1,4 +1,5 @@
-"""Writing predictions: 16-bit depth PNGs, colour-mapped depth, and whole sequences.
+"""Writing predictions: 16-bit depth PNGs, colour-mapped depth, one image's files
+(:func:`write_prediction`, what ``dac predict`` writes per image) and whole sequences.
 
 :class:`SequenceWriter` turns the predictions of :func:`~dac_models.infer.video.predict_video`
 into a folder::
@@ -17,13 +18,14 @@ from __future__ import annotations
 
 import json
 import math
+import sys
 import warnings
 from pathlib import Path
 from typing import Any, Dict, List, Optional, Tuple, Union
 
 import numpy as np
 
-__all__ = ["colorize_depth", "quantize_depth", "SequenceWriter"]
+__all__ = ["colorize_depth", "quantize_depth", "write_prediction", "SequenceWriter"]
 
 
 def colorize_depth(depth: np.ndarray, valid: np.ndarray, lo: Optional[float] = None,
@@ -215,3 +217,57 @@ class SequenceWriter:
         meta.update(self.meta)
         (self.out_dir / "meta.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
         return meta
+
+
+def write_prediction(pred: Any, image: np.ndarray, out_dir: Path, stem: str, png_scale: float = 1000.0,
+                     png_kind: str = "range", ply: bool = True, preview: bool = True,
+                     extra: Optional[Dict[str, Any]] = None) -> Dict[str, str]:
+    """Write the files of one prediction into ``out_dir``.
+
+    Files: ``<stem>_depth.png`` (16-bit, ``round(depth * png_scale)``, 0 = no depth; by default
+    millimetres of range), ``<stem>_range.npy`` and ``<stem>_z.npy`` (float32 metres, NaN
+    where undefined), ``<stem>_preview.png`` (input | colour-mapped range), ``<stem>.ply``
+    (coloured points in the camera frame, metres) and ``<stem>_meta.json``.
+
+    Returns:
+        ``{kind: path}`` of the files written.
+    """
+    from camgeo import save_ply
+
+    from ..data.io import write_png16, write_rgb
+
+    out_dir.mkdir(parents=True, exist_ok=True)
+    files: Dict[str, str] = {}
+    depth = pred.range if png_kind == "range" else pred.z
+    dvalid = pred.valid if png_kind == "range" else pred.z_valid
+    q, over = quantize_depth(depth, dvalid, png_scale)
+    if over:
+        print(f"dac predict: warning: {stem}: {over} pixels exceed {65535 / png_scale:g} m and are saturated "
+              f"in the 16-bit PNG (the .npy files hold the exact values; use --png-scale)", file=sys.stderr)
+    files["depth_png"] = str(out_dir / f"{stem}_depth.png")
+    write_png16(files["depth_png"], q)
+    for kind, arr, ok in (("range", pred.range, pred.valid), ("z", pred.z, pred.z_valid)):
+        files[f"{kind}_npy"] = str(out_dir / f"{stem}_{kind}.npy")
+        np.save(files[f"{kind}_npy"], np.where(ok, arr, np.nan).astype(np.float32))
+    if preview:
+        files["preview"] = str(out_dir / f"{stem}_preview.png")
+        write_rgb(files["preview"], np.concatenate([image, colorize_depth(pred.range, pred.valid)], axis=1))
+    if ply:
+        files["ply"] = str(out_dir / f"{stem}.ply")
+        save_ply(files["ply"], pred.points, colors=image, valid=pred.valid)
+    meta = {
+        "depth_png": {"file": Path(files["depth_png"]).name, "kind": png_kind, "units_per_metre": png_scale,
+                      "decode": f"depth_m = png / {png_scale:g}; 0 = no depth"},
+        "npy": {"range": Path(files["range_npy"]).name, "z": Path(files["z_npy"]).name,
+                "units": "metres, NaN = no depth"},
+        "camera": pred.camera.to_dict(),
+        "pitch_deg": math.degrees(pred.pitch),
+        "roll_deg": math.degrees(pred.roll),
+        "erp_patch": pred.patch.to_dict(),
+        "scale_factor": pred.scale_factor,
+        "valid_pixels": int(pred.valid.sum()),
+    }
+    meta.update(extra or {})
+    files["meta"] = str(out_dir / f"{stem}_meta.json")
+    Path(files["meta"]).write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
+    return files
