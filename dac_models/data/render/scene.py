@@ -11,7 +11,7 @@ from __future__ import annotations
 import dataclasses
 import functools
 import math
-from typing import Any, Dict, Optional, Sequence, Tuple
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -243,82 +243,43 @@ def _to_world(v: np.ndarray, yaw: float) -> np.ndarray:
     return np.stack([c * x + s * z, y, -s * x + c * z], axis=-1)
 
 
+class _Hits:
+    """The nearest hit so far of every ray: distance ``t`` (inf: none) and surface id (-1: none)."""
+
+    def __init__(self, m: int) -> None:
+        self.t = np.full(m, np.inf, dtype=np.float32)
+        self.sid = np.full(m, -1, dtype=np.int16)
+
+    def update(self, t: np.ndarray, ids: Any) -> None:
+        """Keep ``t`` (one per ray) where it is nearer; ``ids``: one surface id or one per ray."""
+        better = t < self.t
+        np.copyto(self.t, t, where=better)
+        if np.isscalar(ids):
+            self.sid[better] = ids
+        else:
+            self.sid[better] = ids[better]
+
+    def update_rows(self, rows: np.ndarray, t: np.ndarray, sid: int) -> None:
+        """Keep ``t`` (one per ray of ``rows``) where it is nearer."""
+        better = t < self.t[rows]
+        r = rows[better]
+        self.t[r] = t[better]
+        self.sid[r] = sid
+
+
 def _intersect(scene: Scene, o: np.ndarray, d: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-    m = d.shape[0]
     f32 = np.float32
-    t_best = np.full(m, np.inf, dtype=f32)
-    sid = np.full(m, -1, dtype=np.int16)
+    hits = _Hits(d.shape[0])
     off = scene._offsets()
     dx, dy, dz = d[:, 0], d[:, 1], d[:, 2]
     with np.errstate(divide="ignore", invalid="ignore", over="ignore"):
         inv = [1.0 / dx, 1.0 / dy, 1.0 / dz]
-
-        def update(t: np.ndarray, ids: Any) -> None:
-            better = t < t_best
-            np.copyto(t_best, t, where=better)
-            if np.isscalar(ids):
-                sid[better] = ids
-            else:
-                sid[better] = ids[better]
-
         if scene.room is not None:
-            lo, hi = scene.room
-            t_exit = None
-            face = None
-            for a in range(3):
-                t_lo = f32(lo[a] - o[a]) * inv[a]
-                t_hi = f32(hi[a] - o[a]) * inv[a]
-                fwd = d[:, a] > 0
-                t_a = np.where(fwd, t_hi, t_lo)
-                t_a = np.where(d[:, a] == 0, f32(np.inf), t_a)
-                f_a = (2 * a + fwd).astype(np.int16)
-                if t_exit is None:
-                    t_exit, face = t_a, f_a
-                else:
-                    closer = t_a < t_exit
-                    t_exit = np.where(closer, t_a, t_exit)
-                    face = np.where(closer, f_a, face)
-            assert t_exit is not None and face is not None
-            t_exit = np.where(t_exit > _EPS_T, t_exit, f32(np.inf))
-            update(t_exit, face + np.int16(off["room"]))
+            t_exit, face = _room_exit(scene.room, o, d, inv)
+            hits.update(t_exit, face + np.int16(off["room"]))
 
         for k, (c, h, yaw) in enumerate(zip(scene.box_centres, scene.box_half, scene.box_yaw)):
-            # bounding-sphere cone test: only rays within the cone of the box's bounding
-            # sphere (seen from the camera) can hit it -- cheap culling of distant boxes
-            oc = c - o
-            dist = float(np.linalg.norm(oc))
-            rb = float(np.linalg.norm(h)) * 1.001 + 1e-6
-            sel: Any = slice(None)
-            if dist > rb:
-                cos_cone = math.sqrt(1.0 - (rb / dist) ** 2)
-                cand = np.flatnonzero(d @ (oc / dist).astype(f32) >= f32(cos_cone - 1e-6))
-                if cand.size == 0:
-                    continue
-                if cand.size < 0.6 * m:
-                    sel = cand
-            ds = d[sel]
-            ol = _to_local((o - c)[None], yaw)[0]
-            cy, sy = f32(math.cos(yaw)), f32(math.sin(yaw))
-            lx = cy * ds[:, 0] - sy * ds[:, 2]
-            lz = sy * ds[:, 0] + cy * ds[:, 2]
-            linv = [1.0 / lx, inv[1][sel], 1.0 / lz]
-            n_sel = ds.shape[0]
-            t_near = np.full(n_sel, -np.inf, dtype=f32)
-            t_far = np.full(n_sel, np.inf, dtype=f32)
-            for a in range(3):
-                t1 = f32(-h[a] - ol[a]) * linv[a]
-                t2 = f32(h[a] - ol[a]) * linv[a]
-                np.maximum(t_near, np.minimum(t1, t2), out=t_near)
-                np.minimum(t_far, np.maximum(t1, t2), out=t_far)
-            hit = (t_near <= t_far) & (t_near > _EPS_T)
-            t_box = np.where(hit, t_near, f32(np.inf))
-            if isinstance(sel, slice):
-                update(t_box, off["box"] + k)
-            else:
-                better = t_box < t_best[sel]
-                rows = sel[better]
-                t_best[rows] = t_box[better]
-                sid[rows] = off["box"] + k
+            _hit_box(hits, o, d, inv, c, h, yaw, off["box"] + k)
 
         for k, (c, r) in enumerate(zip(scene.sphere_centres, scene.sphere_radii)):
             oc = (o - c).astype(f32)
@@ -327,17 +288,80 @@ def _intersect(scene: Scene, o: np.ndarray, d: np.ndarray) -> Tuple[np.ndarray, 
             disc = b * b - cc
             t = -b - np.sqrt(np.maximum(disc, 0))
             ok = (disc >= 0) & (t > _EPS_T)
-            update(np.where(ok, t, f32(np.inf)), off["sphere"] + k)
+            hits.update(np.where(ok, t, f32(np.inf)), off["sphere"] + k)
 
         if scene.ground_y is not None:
             t = f32(scene.ground_y - o[1]) * inv[1]
             ok = (dy > 0) & (t > _EPS_T)
-            update(np.where(ok, t, f32(np.inf)), off["ground"])
+            hits.update(np.where(ok, t, f32(np.inf)), off["ground"])
 
         if scene.sky_radius is not None:
             oc = o.astype(f32)
             b = d @ oc
             cc = f32(oc @ oc - scene.sky_radius**2)
             t = -b + np.sqrt(np.maximum(b * b - cc, 0))
-            update(np.where(t > _EPS_T, t, f32(np.inf)), off["sky"])
-    return t_best, sid
+            hits.update(np.where(t > _EPS_T, t, f32(np.inf)), off["sky"])
+    return hits.t, hits.sid
+
+
+def _room_exit(room: Any, o: np.ndarray, d: np.ndarray, inv: List[np.ndarray]) -> Tuple[np.ndarray, np.ndarray]:
+    """Where each ray leaves the room's box (inf: not ahead) and through which face (``2 axis + forward``)."""
+    f32 = np.float32
+    lo, hi = room
+    t_exit = None
+    face = None
+    for a in range(3):
+        t_lo = f32(lo[a] - o[a]) * inv[a]
+        t_hi = f32(hi[a] - o[a]) * inv[a]
+        fwd = d[:, a] > 0
+        t_a = np.where(fwd, t_hi, t_lo)
+        t_a = np.where(d[:, a] == 0, f32(np.inf), t_a)
+        f_a = (2 * a + fwd).astype(np.int16)
+        if t_exit is None:
+            t_exit, face = t_a, f_a
+        else:
+            closer = t_a < t_exit
+            t_exit = np.where(closer, t_a, t_exit)
+            face = np.where(closer, f_a, face)
+    assert t_exit is not None and face is not None
+    return np.where(t_exit > _EPS_T, t_exit, f32(np.inf)), face
+
+
+def _hit_box(hits: _Hits, o: np.ndarray, d: np.ndarray, inv: List[np.ndarray], c: np.ndarray, h: np.ndarray,
+             yaw: float, sid: int) -> None:
+    """Slab test of the box (centre ``c``, half sizes ``h``, turned by ``yaw``) for the rays that can hit it."""
+    f32 = np.float32
+    m = d.shape[0]
+    # bounding-sphere cone test: only rays within the cone of the box's bounding
+    # sphere (seen from the camera) can hit it -- cheap culling of distant boxes
+    oc = c - o
+    dist = float(np.linalg.norm(oc))
+    rb = float(np.linalg.norm(h)) * 1.001 + 1e-6
+    sel: Any = slice(None)
+    if dist > rb:
+        cos_cone = math.sqrt(1.0 - (rb / dist) ** 2)
+        cand = np.flatnonzero(d @ (oc / dist).astype(f32) >= f32(cos_cone - 1e-6))
+        if cand.size == 0:
+            return
+        if cand.size < 0.6 * m:
+            sel = cand
+    ds = d[sel]
+    ol = _to_local((o - c)[None], yaw)[0]
+    cy, sy = f32(math.cos(yaw)), f32(math.sin(yaw))
+    lx = cy * ds[:, 0] - sy * ds[:, 2]
+    lz = sy * ds[:, 0] + cy * ds[:, 2]
+    linv = [1.0 / lx, inv[1][sel], 1.0 / lz]
+    n_sel = ds.shape[0]
+    t_near = np.full(n_sel, -np.inf, dtype=f32)
+    t_far = np.full(n_sel, np.inf, dtype=f32)
+    for a in range(3):
+        t1 = f32(-h[a] - ol[a]) * linv[a]
+        t2 = f32(h[a] - ol[a]) * linv[a]
+        np.maximum(t_near, np.minimum(t1, t2), out=t_near)
+        np.minimum(t_far, np.maximum(t1, t2), out=t_far)
+    hit = (t_near <= t_far) & (t_near > _EPS_T)
+    t_box = np.where(hit, t_near, f32(np.inf))
+    if isinstance(sel, slice):
+        hits.update(t_box, sid)
+    else:
+        hits.update_rows(sel, t_box, sid)
