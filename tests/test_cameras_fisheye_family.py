@@ -213,6 +213,15 @@ def _fisheye_point(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return theta * pts[:, 0] / r, theta * pts[:, 1] / r
 
 
+def _check_closed_form(cam, pts: np.ndarray, xd: np.ndarray, yd: np.ndarray) -> None:
+    """``cam`` projects ``pts`` onto the distorted normalised point ``(xd, yd)`` and back."""
+    p = cam.params
+    expect = np.stack([p["fx"] * xd + p["cx"], p["fy"] * yd + p["cy"]], -1)
+    uv, ok = cam.project(pts)
+    assert ok.all() and np.abs(uv - expect).max() < 1e-9
+    check_round_trip_rays(cam, pts)
+
+
 def test_thin_prism_closed_form_full_sphere(rng: np.random.Generator) -> None:
     """COLMAP's distortion formula on the atan2 fisheye point, up to 170 degrees."""
     cam = thin_prism()
@@ -223,10 +232,7 @@ def test_thin_prism_closed_form_full_sphere(rng: np.random.Generator) -> None:
     rad = p["k1"] * t + p["k2"] * t**2 + p["k3"] * t**3 + p["k4"] * t**4
     xd = a + a * rad + 2 * p["p1"] * a * b + p["p2"] * (t + 2 * a * a) + p["sx1"] * t
     yd = b + b * rad + 2 * p["p2"] * a * b + p["p1"] * (t + 2 * b * b) + p["sy1"] * t
-    expect = np.stack([p["fx"] * xd + p["cx"], p["fy"] * yd + p["cy"]], -1)
-    uv, ok = cam.project(pts)
-    assert ok.all() and np.abs(uv - expect).max() < 1e-9
-    check_round_trip_rays(cam, pts)
+    _check_closed_form(cam, pts, xd, yd)
 
 
 def test_fisheye624_closed_form_full_sphere(rng: np.random.Generator) -> None:
@@ -241,10 +247,7 @@ def test_fisheye624_closed_form_full_sphere(rng: np.random.Generator) -> None:
     s = x * x + y * y
     xd = x + 2 * p["p1"] * x * y + p["p0"] * (s + 2 * x * x) + p["s0"] * s + p["s1"] * s * s
     yd = y + 2 * p["p0"] * x * y + p["p1"] * (s + 2 * y * y) + p["s2"] * s + p["s3"] * s * s
-    expect = np.stack([p["fx"] * xd + p["cx"], p["fy"] * yd + p["cy"]], -1)
-    uv, ok = cam.project(pts)
-    assert ok.all() and np.abs(uv - expect).max() < 1e-9
-    check_round_trip_rays(cam, pts)
+    _check_closed_form(cam, pts, xd, yd)
 
 
 def test_fov_closed_form_full_sphere(rng: np.random.Generator) -> None:
