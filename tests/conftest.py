@@ -27,7 +27,7 @@ from __future__ import annotations
 
 import importlib.util
 import os
-from typing import Any, Iterator
+from typing import Any, Iterator, Optional
 
 # No test may reach a real host: the Hugging Face client starts offline (read at its import, and by
 # dac_models.hub on every call) and without telemetry; tests/test_hub.py serves a loopback hub instead.
@@ -151,15 +151,31 @@ def assert_pixel_round_trip(cam: Any, uv: np.ndarray, tol: float = 1e-6) -> None
     assert np.abs(uv2 - uv).max() < tol
 
 
-def assert_matches_pycolmap(cam: Any, pc: Any, pts: np.ndarray, tol: float = 1e-9) -> None:
-    """Projection of ``pts`` and unit rays of the pixels agree with the pycolmap camera ``pc``
-    (COLMAP's pixel centres are at +0.5)."""
+def assert_matches_pycolmap(cam: Any, pc: Any, pts: np.ndarray, tol: float = 1e-9,
+                            ray_tol: Optional[float] = None) -> None:
+    """Projection of ``pts`` (pixels, within ``tol``) and unit rays of the pixels (within ``ray_tol``,
+    default ``tol``) agree with the pycolmap camera ``pc`` (COLMAP's pixel centres are at +0.5)."""
     uv, ok = cam.project(pts)
     assert ok.all()
     assert np.abs(uv - (pc.img_from_cam(pts) - 0.5)).max() < tol
     rays, ok = cam.unproject(uv)
     assert ok.all()
-    assert np.abs(rays - pc.cam_ray_from_img(uv + 0.5)).max() < tol
+    assert np.abs(rays - pc.cam_ray_from_img(uv + 0.5)).max() < (tol if ray_tol is None else ray_tol)
+
+
+def assert_gradcheck(cam: Any, X: np.ndarray) -> Any:
+    """torch.autograd.gradcheck of ``project`` at the points ``X`` and of ``unproject`` at their
+    pixels (float64, every point must be valid); returns the pixel tensor (``requires_grad``)."""
+    import torch
+    from torch.autograd import gradcheck
+
+    Xt = torch.tensor(X, dtype=torch.float64, requires_grad=True)
+    uv, ok = cam.project(X)
+    assert ok.all()
+    assert gradcheck(lambda p: cam.project(p)[0], (Xt,), eps=1e-7, atol=1e-6)
+    uvt = torch.tensor(uv, dtype=torch.float64, requires_grad=True)
+    assert gradcheck(lambda q: cam.unproject(q)[0], (uvt,), eps=1e-6, atol=1e-6)
+    return uvt
 
 
 def assert_file_error(load: Any, path: Any, text: str, match: str, **load_kw: Any) -> None:

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import math
 
+import conftest
 import numpy as np
 import pytest
 from conftest import assert_pixel_round_trip, requires_cv2, requires_pycolmap, requires_torch
@@ -106,12 +107,7 @@ def test_kb_matches_pycolmap_opencv_fisheye(name, rng):
     )
     # COLMAP's fisheye uses atan of x/z: right only for rays below 90 deg
     X, _ = random_rays(rng, 3000, math.radians(89.5))
-    uv, ok = cam.project(X)
-    assert ok.all()
-    np.testing.assert_allclose(uv, pc.img_from_cam(X) - 0.5, atol=1e-9)
-    rays, ok2 = cam.unproject(uv)
-    assert ok2.all()
-    np.testing.assert_allclose(rays, pc.cam_ray_from_img(uv + 0.5), atol=1e-9)
+    conftest.assert_matches_pycolmap(cam, pc, X, tol=1e-9)
 
 
 def test_kb_equidistant_closed_form_full_sphere():
@@ -366,17 +362,9 @@ def test_numpy_torch_agree(name, rng, device):
 @requires_torch
 @pytest.mark.parametrize("name", sorted(CAMS))
 def test_gradcheck(name, rng):
-    import torch
-    from torch.autograd import gradcheck
-
     cam = CAMS[name]
     X = _sample(cam, rng, 6) * 2.0
-    Xt = torch.tensor(X, dtype=torch.float64, requires_grad=True)
-    uv, ok = cam.project(X)
-    assert ok.all()
-    assert gradcheck(lambda p: cam.project(p)[0], (Xt,), eps=1e-7, atol=1e-6)
-    uvt = torch.tensor(uv, dtype=torch.float64, requires_grad=True)
-    assert gradcheck(lambda q: cam.unproject(q)[0], (uvt,), eps=1e-6, atol=1e-6)
+    conftest.assert_gradcheck(cam, X)
 
 
 @requires_torch

@@ -6,6 +6,7 @@ from __future__ import annotations
 import functools
 import math
 
+import conftest
 import numpy as np
 import pytest
 from conftest import assert_pixel_round_trip, requires_cv2, requires_pycolmap, requires_torch
@@ -215,12 +216,7 @@ def test_eucm_matches_pycolmap(alpha, beta, rng):
     # COLMAP rejects rays >= 90 deg by default (cheirality): compare below.
     theta = np.radians(89.0) * np.sqrt(rng.uniform(0, 1, 3000))
     X = ray_at(theta, rng.uniform(-math.pi, math.pi, 3000)) * rng.uniform(0.5, 4, (3000, 1))
-    uv, ok = cam.project(X)
-    assert ok.all()
-    np.testing.assert_allclose(uv, pc.img_from_cam(X) - 0.5, atol=1e-9)
-    rays, ok2 = cam.unproject(uv)
-    assert ok2.all()
-    np.testing.assert_allclose(rays, pc.cam_ray_from_img(uv + 0.5), atol=1e-12)
+    conftest.assert_matches_pycolmap(cam, pc, X, tol=1e-9, ray_tol=1e-12)
     if boundary_angle(cam) > math.radians(101):
         # past 90 deg COLMAP answers NaN; ours is valid and round-trips
         X = ray_at(math.radians(100.0), 0.5)
@@ -463,18 +459,12 @@ def test_numpy_torch_agree(name, rng, device):
 @pytest.mark.parametrize("name", sorted(CAMERAS))
 def test_gradcheck(name, rng):
     import torch
-    from torch.autograd import gradcheck
 
     cam = CAMERAS[name]
     X = sample_rays(rng, cam, 6, frac_max=0.9) * 2.0
     # rays off the axis, so the finite differences stay on the smooth part
     X[0] = [1e-2, -2e-2, 1.0]
-    Xt = torch.tensor(X, dtype=torch.float64, requires_grad=True)
-    uv, ok = cam.project(X)
-    assert ok.all()
-    assert gradcheck(lambda p: cam.project(p)[0], (Xt,), eps=1e-7, atol=1e-6)
-    uvt = torch.tensor(uv, dtype=torch.float64, requires_grad=True)
-    assert gradcheck(lambda q: cam.unproject(q)[0], (uvt,), eps=1e-6, atol=1e-6)
+    uvt = conftest.assert_gradcheck(cam, X)
     rays, _ = cam.unproject(uvt)
     rays.sum().backward()
     assert torch.isfinite(uvt.grad).all()
