@@ -16,7 +16,7 @@ requested field of view.
 from __future__ import annotations
 
 import math
-from typing import Any, Dict, Mapping, NamedTuple, Optional, Sequence, Tuple, Union
+from typing import Any, Dict, List, Mapping, NamedTuple, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -127,10 +127,16 @@ def _run_scipy(cls: Any, width: int, height: int, names: Sequence[str], x0: Dict
     return {**fixed, **dict(zip(names, (float(v) for v in sol.x)))}, float(sol.cost)
 
 
+def _penalty(width: int, height: int) -> float:
+    """Residual (pixels) of a point the trial camera cannot project, or of every point when the
+    trial parameters are outside the model's domain."""
+    return 10.0 * max(width, height)
+
+
 def _residual_fn(cls: Any, width: int, height: int, names: Sequence[str], fixed: Dict[str, float],
                  rays: np.ndarray, uv: np.ndarray) -> Any:
     """Pixel residuals (flat) of the free parameter vector; invalid projections and cameras get a penalty."""
-    penalty = 10.0 * max(width, height)
+    penalty = _penalty(width, height)
 
     def residual(x: np.ndarray) -> np.ndarray:
         try:
@@ -153,7 +159,7 @@ def _run_torch(cls: Any, width: int, height: int, names: Sequence[str], x0: Dict
     import torch
 
     fixed = {k: v for k, v in x0.items() if k not in names}
-    penalty = 10.0 * max(width, height)
+    penalty = _penalty(width, height)
     start = np.array([x0[n] for n in names], dtype=np.float64)
     residual = _residual_fn(cls, width, height, names, fixed, rays, uv)
     scale = np.ones_like(start)
@@ -216,6 +222,18 @@ def _solve(cls: Any, width: int, height: int, starts: Sequence[Dict[str, float]]
     pr, ok = cam.project(rays)
     err = np.where(ok, np.linalg.norm(pr - uv, axis=-1), np.inf)
     return cam, err
+
+
+def _free_names(cls: Any, free: Optional[Sequence[str]], fixed: Optional[Mapping[str, float]] = None) -> List[str]:
+    """The parameters to optimise: ``free`` checked against the model, or by default every parameter
+    except the rarely identifiable ones of :data:`_FIXED_BY_DEFAULT` and those in ``fixed``."""
+    if free is None:
+        return [n for n in cls.param_names if n not in _FIXED_BY_DEFAULT.get(cls.model, ()) and n not in (fixed or {})]
+    bad = [n for n in free if n not in cls.param_names]
+    if bad:
+        raise ValueError(f"free names unknown parameter(s) {bad} of {cls.model!r}; its parameters are "
+                         f"{list(cls.param_names)}")
+    return list(free)
 
 
 def _check_backend(backend: str) -> None:
@@ -293,14 +311,7 @@ def fit(
     if unknown:
         raise ValueError(f"fixed names unknown parameter(s) {unknown} of {model!r}; its parameters are "
                          f"{list(cls.param_names)}")
-    if free is None:
-        free = [n for n in cls.param_names if n not in _FIXED_BY_DEFAULT.get(model, ()) and n not in (fixed or {})]
-    else:
-        bad = [n for n in free if n not in cls.param_names]
-        if bad:
-            raise ValueError(f"free names unknown parameter(s) {bad} of {model!r}; its parameters are "
-                             f"{list(cls.param_names)}")
-    cam, err = _solve(cls, camera.width, camera.height, starts, free, uv, rays, backend)
+    cam, err = _solve(cls, camera.width, camera.height, starts, _free_names(cls, free, fixed), uv, rays, backend)
     return FitResult(cam, float(np.sqrt(np.mean(err ** 2))), float(err.max()), int(len(uv)), tmax)
 
 
@@ -361,13 +372,7 @@ def fit_points(
     if len(pts) < 8:
         raise ValueError(f"fit_points needs at least 8 correspondences, got {len(pts)}")
     cls = type(init)
-    names = list(free) if free is not None else [
-        n for n in cls.param_names if n not in _FIXED_BY_DEFAULT.get(init.model, ())
-    ]
-    bad = [n for n in names if n not in cls.param_names]
-    if bad:
-        raise ValueError(f"free names unknown parameter(s) {bad} of {init.model!r}; its parameters are "
-                         f"{list(cls.param_names)}")
+    names = _free_names(cls, free)
     rays = pts / np.linalg.norm(pts, axis=-1, keepdims=True)
     cam, err = _solve(cls, init.width, init.height, [dict(init.params)], names, pix, rays, backend)
     theta = float(np.arccos(np.clip(rays[:, 2], -1.0, 1.0)).max())
