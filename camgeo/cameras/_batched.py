@@ -67,7 +67,7 @@ def _as_array(name: str, v: Any, torch_mod: Any) -> Any:
     return np.asarray(float(v), dtype=np.float64)
 
 
-def prepare_params(cls: Any, raws: Dict[str, Any]) -> Tuple[Dict[str, Any], Tuple[int, ...], bool]:
+def prepare_params(cls: Any, raws: Dict[str, Any]) -> Tuple[Dict[str, Any], Tuple[int, ...]]:
     """Parameters broadcast to one batch shape, in one framework, dtype and device (snapshots)."""
     torch_mod: Any = None
     if any(is_torch(v) for v in raws.values()):
@@ -87,7 +87,7 @@ def prepare_params(cls: Any, raws: Dict[str, Any]) -> Tuple[Dict[str, Any], Tupl
         out = {n: np.broadcast_to(a, shape).copy() for n, a in arrays.items()}
         for a in out.values():
             a.flags.writeable = False  # cameras are immutable
-        return out, shape, False
+        return out, shape
     tensors = {n: a for n, a in arrays.items() if is_torch(a)}
     devices = {str(t.device) for t in tensors.values()}
     if len(devices) > 1:
@@ -103,7 +103,7 @@ def prepare_params(cls: Any, raws: Dict[str, Any]) -> Tuple[Dict[str, Any], Tupl
         # a snapshot (clone is differentiable): later in-place changes of the caller's
         # tensor do not reach this immutable camera, its gradient still does
         out[n] = torch_mod.broadcast_to(t, shape).clone()
-    return out, shape, True
+    return out, shape
 
 
 def build_elements(cls: Any, width: int, height: int, params: Dict[str, Any], shape: Tuple[int, ...]) -> Batch:

@@ -267,7 +267,7 @@ class CameraModel:
         self._check_centre()
 
     def _init_batched(self, raws: Dict[str, Any]) -> None:
-        params, shape, _ = _batched.prepare_params(type(self), raws)
+        params, shape = _batched.prepare_params(type(self), raws)
         batch = _batched.build_elements(type(self), self._width, self._height, params, shape)
         object.__setattr__(self, "_params", params)
         object.__setattr__(self, "_batch", batch)
