@@ -115,6 +115,20 @@ def _mei_safe_r2(cam: Mei) -> float:
     return safe
 
 
+def _rad_tan_axis(a: np.ndarray, g: np.ndarray, r2: np.ndarray, xy: np.ndarray,
+                  q: float, s: float, out: np.ndarray, t: np.ndarray) -> None:
+    """One axis of the radial-tangential distortion, in place (``t`` is scratch):
+    ``out = a (g + 2 q a) + q r2 + 2 s xy`` with the radial factor ``g``, ``r2 = xu^2 + yu^2``
+    and ``xy = xu yu``: ``xd`` for ``(a, q, s) = (xu, p2, p1)``, ``yd`` for ``(yu, p1, p2)``."""
+    np.multiply(a, np.float32(2.0 * q), out=out)
+    out += g
+    out *= a
+    np.multiply(r2, np.float32(q), out=t)
+    out += t
+    np.multiply(xy, np.float32(2.0 * s), out=t)
+    out += t
+
+
 def _mei(cam: Mei, x: np.ndarray, y: np.ndarray, z: np.ndarray,
          u: np.ndarray, v: np.ndarray, ok: np.ndarray) -> None:
     """Mei on unit rays: ``(xu, yu) = (x, y) / (z + xi)``, then radial-tangential distortion."""
@@ -145,21 +159,8 @@ def _mei(cam: Mei, x: np.ndarray, y: np.ndarray, z: np.ndarray,
     g *= r2
     g += np.float32(1.0)
     xy = np.multiply(xu, yu)
-    # xd = xu (g + 2 p2 xu) + p2 r2 + 2 p1 xu yu;  yd = yu (g + 2 p1 yu) + p1 r2 + 2 p2 xu yu
-    np.multiply(xu, np.float32(2.0 * p2), out=u)
-    u += g
-    u *= xu
-    np.multiply(r2, np.float32(p2), out=t)
-    u += t
-    np.multiply(xy, np.float32(2.0 * p1), out=t)
-    u += t
-    np.multiply(yu, np.float32(2.0 * p1), out=v)
-    v += g
-    v *= yu
-    np.multiply(r2, np.float32(p1), out=t)
-    v += t
-    np.multiply(xy, np.float32(2.0 * p2), out=t)
-    v += t
+    _rad_tan_axis(xu, g, r2, xy, p2, p1, u, t)
+    _rad_tan_axis(yu, g, r2, xy, p1, p2, v, t)
     u *= np.float32(p["fx"])
     u += np.float32(p["cx"])
     v *= np.float32(p["fy"])
