@@ -3,7 +3,7 @@
 from __future__ import annotations
 
 import math
-from typing import Any, Sequence, Tuple
+from typing import Any, Callable, Sequence, Tuple
 
 import numpy as np
 
@@ -46,6 +46,19 @@ def incidence(xp: Any, points: Any) -> Tuple[Any, Any, Any, Any, Any]:
     r = radius(xp, x, y)
     theta = xp.atan2(r, z)
     return x, y, z, r, theta
+
+
+def unfolded(distort: Callable[[Any, Any], Tuple[Any, ...]], x: Any, y: Any, identity: bool) -> Any:
+    """Where the plane map ``distort(x, y) -> (xd, yd, j00, j01, j10, j11)`` does not fold:
+    its Jacobian determinant ``j00 j11 - j01 j10`` is positive.
+
+    ``identity``: the map is known to be the identity (no tangential or prism terms), so
+    every point not NaN is unfolded and ``distort`` is not evaluated.
+    """
+    if identity:
+        return (x * x + y * y) >= 0
+    _, _, j00, j01, j10, j11 = distort(x, y)
+    return j00 * j11 - j01 * j10 > 0
 
 
 def _zero(c: Any) -> bool:
@@ -117,3 +130,10 @@ def monotonic_limit(coeffs: Sequence[float], upper: float = math.pi) -> float:
         else:
             hi = mid
     return float(lo)
+
+
+def odd_poly_domain(coeffs: Sequence[float]) -> Tuple[float, float]:
+    """``(theta_max, rho_max)`` of a fisheye whose radial map is :func:`odd_poly`: the fold
+    limit (:func:`monotonic_limit`, at most pi) and the largest image radius ``d(theta_max)``."""
+    theta_max = monotonic_limit(coeffs)
+    return theta_max, float(odd_poly_value(theta_max, coeffs))

@@ -25,7 +25,15 @@ from __future__ import annotations
 from typing import Any, Tuple
 
 from .._solvers import safe_div, solve_2d
-from ._common import incidence, monotonic_limit, odd_poly_inverse, odd_poly_value, radius, ray_from_incidence
+from ._common import (
+    incidence,
+    odd_poly_domain,
+    odd_poly_inverse,
+    odd_poly_value,
+    radius,
+    ray_from_incidence,
+    unfolded,
+)
 from .base import CameraModel, register_model
 
 _RADIAL = ("k0", "k1", "k2", "k3", "k4", "k5")
@@ -56,9 +64,9 @@ class Fisheye624(CameraModel):
         return tuple(self._params[n] for n in _RADIAL)
 
     def _setup(self) -> None:
-        tmax = monotonic_limit(self._coeffs())
-        self._set("theta_max", tmax)
-        self._set("rho_max", float(odd_poly_value(tmax, self._coeffs())))
+        theta_max, rho_max = odd_poly_domain(self._coeffs())
+        self._set("theta_max", theta_max)
+        self._set("rho_max", rho_max)
         self._set("_radial_only", all(self._params[n] == 0.0 for n in _DIST[6:]))
 
     def _bind_constants(self) -> None:
@@ -80,10 +88,7 @@ class Fisheye624(CameraModel):
         return xd, yd, j00, j01, j10, j11
 
     def _no_fold(self, x: Any, y: Any) -> Any:
-        if self._radial_only:
-            return (x * x + y * y) >= 0
-        _, _, j00, j01, j10, j11 = self._tangential(x, y)
-        return j00 * j11 - j01 * j10 > 0
+        return unfolded(self._tangential, x, y, self._radial_only)
 
     def _project_normalized(self, xp: Any, points: Any) -> Tuple[Any, Any, Any]:
         x, y, z, r, theta = incidence(xp, points)

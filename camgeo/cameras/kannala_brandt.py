@@ -19,7 +19,7 @@ import numpy as np
 
 from .._solvers import safe_div, safe_sqrt
 from ..backend import all_true
-from ._common import incidence, monotonic_limit, odd_poly_inverse, odd_poly_value, ray_from_incidence
+from ._common import incidence, odd_poly_domain, odd_poly_inverse, odd_poly_value, ray_from_incidence
 from .base import CameraModel, register_model
 
 
@@ -41,9 +41,9 @@ class KannalaBrandt(CameraModel):
 
     def _setup(self) -> None:
         coeffs = self._coeffs()
-        tmax = monotonic_limit(coeffs)
-        self._set("theta_max", tmax)
-        self._set("rho_max", float(odd_poly_value(tmax, coeffs)))
+        theta_max, rho_max = odd_poly_domain(coeffs)
+        self._set("theta_max", theta_max)
+        self._set("rho_max", rho_max)
 
     def _coeffs(self) -> Tuple[float, ...]:
         p = self._params

@@ -21,7 +21,7 @@ from __future__ import annotations
 from typing import Any, Tuple
 
 from .._solvers import safe_div, solve_2d
-from ._common import incidence, monotonic_limit, odd_poly_inverse, odd_poly_value, radius, ray_from_incidence
+from ._common import incidence, odd_poly_domain, odd_poly_inverse, radius, ray_from_incidence, unfolded
 from .base import CameraModel, register_model
 
 _DIST = ("k1", "k2", "p1", "p2", "k3", "k4", "sx1", "sy1")
@@ -55,9 +55,9 @@ class ThinPrismFisheye(CameraModel):
         return (p["k1"], p["k2"], p["k3"], p["k4"])
 
     def _setup(self) -> None:
-        tmax = monotonic_limit(self._coeffs())
-        self._set("theta_max", tmax)
-        self._set("rho_max", float(odd_poly_value(tmax, self._coeffs())))
+        theta_max, rho_max = odd_poly_domain(self._coeffs())
+        self._set("theta_max", theta_max)
+        self._set("rho_max", rho_max)
         p = self._params
         self._set("_radial_only", all(p[n] == 0.0 for n in ("p1", "p2", "sx1", "sy1")))
 
@@ -81,10 +81,7 @@ class ThinPrismFisheye(CameraModel):
         return xd, yd, j00, j01, j10, j11
 
     def _no_fold(self, a: Any, b: Any) -> Any:
-        if self._radial_only:
-            return (a * a + b * b) >= 0
-        _, _, j00, j01, j10, j11 = self._distort(a, b)
-        return j00 * j11 - j01 * j10 > 0
+        return unfolded(self._distort, a, b, self._radial_only)
 
     def _project_normalized(self, xp: Any, points: Any) -> Tuple[Any, Any, Any]:
         x, y, z, r, theta = incidence(xp, points)
