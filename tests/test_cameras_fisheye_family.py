@@ -213,41 +213,40 @@ def _fisheye_point(pts: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return theta * pts[:, 0] / r, theta * pts[:, 1] / r
 
 
-def _check_closed_form(cam, pts: np.ndarray, xd: np.ndarray, yd: np.ndarray) -> None:
-    """``cam`` projects ``pts`` onto the distorted normalised point ``(xd, yd)`` and back."""
-    p = cam.params
-    expect = np.stack([p["fx"] * xd + p["cx"], p["fy"] * yd + p["cy"]], -1)
-    uv, ok = cam.project(pts)
-    assert ok.all() and np.abs(uv - expect).max() < 1e-9
-    check_round_trip_rays(cam, pts)
-
-
-def test_thin_prism_closed_form_full_sphere(rng: np.random.Generator) -> None:
-    """COLMAP's distortion formula on the atan2 fisheye point, up to 170 degrees."""
-    cam = thin_prism()
-    p = cam.params
-    pts = directions(rng, 1000, 170.0, 1.0)
-    a, b = _fisheye_point(pts)
+def _thin_prism_form(p: dict, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    """COLMAP's THIN_PRISM_FISHEYE distortion of the fisheye point ``(a, b)``."""
     t = a * a + b * b
     rad = p["k1"] * t + p["k2"] * t**2 + p["k3"] * t**3 + p["k4"] * t**4
     xd = a + a * rad + 2 * p["p1"] * a * b + p["p2"] * (t + 2 * a * a) + p["sx1"] * t
     yd = b + b * rad + 2 * p["p2"] * a * b + p["p1"] * (t + 2 * b * b) + p["sy1"] * t
-    _check_closed_form(cam, pts, xd, yd)
+    return xd, yd
 
 
-def test_fisheye624_closed_form_full_sphere(rng: np.random.Generator) -> None:
+def _fisheye624_form(p: dict, a: np.ndarray, b: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     """Aria/COLMAP order: tangential and prism act on the radially distorted point."""
-    cam = fisheye624()
-    p = cam.params
-    pts = directions(rng, 1000, 170.0, 1.0)
-    a, b = _fisheye_point(pts)
     th2 = a * a + b * b
     g = 1 + sum(p[f"k{i}"] * th2 ** (i + 1) for i in range(6))
     x, y = g * a, g * b
     s = x * x + y * y
     xd = x + 2 * p["p1"] * x * y + p["p0"] * (s + 2 * x * x) + p["s0"] * s + p["s1"] * s * s
     yd = y + 2 * p["p0"] * x * y + p["p1"] * (s + 2 * y * y) + p["s2"] * s + p["s3"] * s * s
-    _check_closed_form(cam, pts, xd, yd)
+    return xd, yd
+
+
+@pytest.mark.parametrize(
+    "make, form", [(thin_prism, _thin_prism_form), (fisheye624, _fisheye624_form)], ids=["thin_prism", "fisheye624"]
+)
+def test_closed_form_full_sphere(make, form, rng: np.random.Generator) -> None:
+    """The model's distortion formula on the atan2 fisheye point up to 170 degrees (pixels to
+    1e-9 px, every point valid), and the rays back."""
+    cam = make()
+    p = cam.params
+    pts = directions(rng, 1000, 170.0, 1.0)
+    xd, yd = form(p, *_fisheye_point(pts))
+    expect = np.stack([p["fx"] * xd + p["cx"], p["fy"] * yd + p["cy"]], -1)
+    uv, ok = cam.project(pts)
+    assert ok.all() and np.abs(uv - expect).max() < 1e-9
+    check_round_trip_rays(cam, pts)
 
 
 def test_fov_closed_form_full_sphere(rng: np.random.Generator) -> None:
