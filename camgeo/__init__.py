@@ -11,22 +11,14 @@ from __future__ import annotations
 import importlib
 from typing import Any
 
-from .cameras import (
-    INVALID_PIXEL,
-    CameraModel,
-    FovExtent,
-    camera_from_dict,
-    list_camera_models,
-    model_class,
-    register_model,
-    stack,
-)
+from . import cameras
+from .cameras import *  # noqa: F403  (the camera API, listed once: camgeo.cameras.__all__)
 
 __version__ = "0.1.0"
 
 #: Camera classes by class name (``camgeo.Pinhole``), built from the model registry: the
 #: built-in camera modules are imported with :mod:`camgeo.cameras` anyway.
-_CAMERA_CLASSES = {model_class(name).__name__: model_class(name) for name in list_camera_models()}
+_CAMERA_CLASSES = {cls.__name__: cls for cls in map(cameras.model_class, cameras.list_camera_models())}
 globals().update(_CAMERA_CLASSES)
 
 # Other public names, served lazily: name -> module (relative to camgeo).
@@ -76,18 +68,7 @@ _LAZY = {
     "save_rig": "rig",
 }
 
-__all__ = [
-    "CameraModel",
-    "FovExtent",
-    "INVALID_PIXEL",
-    "camera_from_dict",
-    "list_camera_models",
-    "model_class",
-    "register_model",
-    "stack",
-    *_CAMERA_CLASSES,
-    *_LAZY,
-]
+__all__ = [*cameras.__all__, *_CAMERA_CLASSES, *_LAZY]
 
 
 #: Subpackages reachable as attributes without an explicit import (``camgeo.io.CameraFileError``).
