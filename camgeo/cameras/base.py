@@ -190,6 +190,16 @@ def _finite_rows(xp: Any, a: Any) -> Any:
     return ok
 
 
+def _pointwise(fn: Any, x: Any, name: str, in_dim: int, out_dim: int) -> Tuple[Any, Any]:
+    """``fn(xp, x) -> (values, valid)`` on ``x`` checked as floats ``(..., in_dim)`` (``name``
+    in errors); large CPU batches piecewise (:func:`_chunked`)."""
+    x = as_float_array(x, name, last_dim=in_dim)
+    xp = namespace(x)
+    if _use_chunks(x):
+        return _chunked(xp, fn, x, out_dim)
+    return fn(xp, x)
+
+
 def _chunked(xp: Any, fn: Any, x: Any, out_dim: int) -> Tuple[Any, Any]:
     """Apply ``fn(xp, flat_chunk) -> (values, valid)`` piecewise over the batch of ``x``."""
     batch = tuple(x.shape)[:-1]
@@ -439,11 +449,7 @@ class CameraModel:
         """
         if self._batch is not None:
             return _batched.project(self, points, _CHUNK)
-        points = as_float_array(points, "points", last_dim=3)
-        xp = namespace(points)
-        if _use_chunks(points):
-            return _chunked(xp, self._project_flat, points, 2)
-        return self._project_flat(xp, points)
+        return _pointwise(self._project_flat, points, "points", 3, 2)
 
     def _project_flat(self, xp: Any, points: Any) -> Tuple[Any, Any]:
         finite = _finite_rows(xp, points)
@@ -472,11 +478,7 @@ class CameraModel:
         """
         if self._batch is not None:
             return _batched.unproject(self, uv)
-        uv = as_float_array(uv, "uv", last_dim=2)
-        xp = namespace(uv)
-        if _use_chunks(uv):
-            return _chunked(xp, self._unproject_flat, uv, 3)
-        return self._unproject_flat(xp, uv)
+        return _pointwise(self._unproject_flat, uv, "uv", 2, 3)
 
     def _unproject_flat(self, xp: Any, uv: Any) -> Tuple[Any, Any]:
         finite = _finite_rows(xp, uv)
