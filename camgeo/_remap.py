@@ -140,14 +140,19 @@ def _grid_sample(image: Any, grid: Any, valid: Any, interpolation: str, border: 
     x = image[None] if squeeze else image
     work = x if x.is_floating_point() else x.to(grid.dtype)
     g = grid.to(dtype=work.dtype, device=work.device)
-    g = g[None].expand(work.shape[0], *g.shape)
+    if g.ndim == 3:  # one map for every image
+        g = g[None].expand(work.shape[0], *g.shape)
+        vm = valid.to(device=work.device)[None, None]
+    else:  # one map per image (a batch warp); a single image is shared by the batch
+        if work.shape[0] != g.shape[0]:
+            work = work.expand(g.shape[0], *work.shape[1:])
+        vm = valid.to(device=work.device)[:, None]
     out = F.grid_sample(work, g, mode=interpolation, padding_mode="zeros", align_corners=False)
     b = torch.as_tensor(np.asarray(border, dtype=np.float64), dtype=out.dtype, device=out.device)
     if b.ndim == 1:
         if b.numel() not in (1, out.shape[1]):
             raise ValueError(f"border must be a scalar or one value per channel, got {border!r}")
         b = b.reshape(1, -1, 1, 1)
-    vm = valid.to(device=out.device)[None, None]
     out = torch.where(vm, out, b.expand_as(out) if b.ndim else b)
     if not x.is_floating_point():
         if x.dtype == torch.bool:

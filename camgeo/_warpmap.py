@@ -18,10 +18,9 @@ import numpy as np
 
 from ._fastmap import erp_source_map
 from .backend import is_torch, namespace
-from .cameras.base import INVALID_PIXEL, CameraModel
-from .depth import _check_camera
+from .cameras.base import CameraModel
 
-__all__ = ["sampling_map", "check_mask"]
+__all__ = ["check_mask"]
 
 _INTERP = ("bilinear", "nearest")
 # invalid map entries are sent this far outside the source image, so that a
@@ -118,56 +117,6 @@ def _compute_map_reference(src: CameraModel, dst: CameraModel, R: Any, like: Any
         rays = rays @ Rm
     uv, ok_src = src.project(rays)
     valid = ok_dst & ok_src & src.contains(uv)
-    return uv, valid
-
-
-def sampling_map(
-    src: CameraModel, dst: CameraModel, R: Any = None, like: Any = None, dtype: Any = None
-) -> Tuple[Any, Any]:
-    """Where every destination pixel samples the source image.
-
-    Args:
-        src: camera of the source image.
-        dst: camera of the output image.
-        R: ``R_dst_from_src`` (3x3), ``None`` for the identity.
-        like: a Torch tensor to compute the map in Torch (its dtype and device);
-            ``None`` computes in NumPy.
-        dtype: NumPy float dtype of the computation when ``like`` is None
-            (default float64).
-
-    Returns:
-        ``(map_uv, valid)``: ``map_uv`` ``(H_dst, W_dst, 2)`` source pixel
-        coordinates (``-1`` where invalid) and the boolean ``valid`` ``(H_dst, W_dst)``
-        (ray valid in both cameras and inside the source image rectangle).
-
-    Example:
-        >>> import camgeo
-        >>> cam = camgeo.Pinhole(width=4, height=3, fx=2, fy=2, cx=1.5, cy=1)
-        >>> uv, ok = sampling_map(cam, cam)
-        >>> bool(ok.all()), uv[2, 3].tolist()
-        (True, [3.0, 2.0])
-    """
-    _check_camera(src, "src")
-    _check_camera(dst, "dst")
-    if like is not None and not is_torch(like):
-        like = np.zeros((), dtype=np.asarray(like).dtype)
-    if like is None:
-        dt = np.dtype(np.float64 if dtype is None else dtype)
-        if dt.type not in (np.float32, np.float64):
-            raise TypeError(f"dtype must be float32 or float64, got {dt}")
-        like = np.zeros((), dtype=dt)
-    elif is_torch(like) and not like.is_floating_point():
-        import torch
-
-        like = torch.zeros((), dtype=torch.float32, device=like.device)
-    us, vs, valid = _compute_map(src, dst, R, like)
-    uv = namespace(us).stack([us, vs], axis=-1)
-    if is_torch(uv):
-        import torch
-
-        uv = torch.where(valid[..., None], uv, torch.full_like(uv, INVALID_PIXEL))
-    else:
-        uv = np.where(valid[..., None], uv, INVALID_PIXEL).astype(uv.dtype, copy=False)
     return uv, valid
 
 

@@ -43,10 +43,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping, Optional, Sequence, Tuple
+from typing import Any, Mapping, NamedTuple, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ._erpbatch import batch_geometry, per_element_scale, pose_batch_size, range_to_z_batch, z_to_range_items
 from .backend import real_scalar
 from .cameras.base import CameraModel
 from .cameras.equirectangular import Equirectangular
@@ -70,9 +71,11 @@ def _finite(x: Any, name: str) -> float:
     return real_scalar(x, name)
 
 
-def _check_patch(patch: Any) -> Equirectangular:
-    if not isinstance(patch, Equirectangular):
-        raise TypeError(f"patch must be a camgeo.Equirectangular camera, got {type(patch).__name__}")
+def _check_patch(patch: Any) -> Any:
+    for i, p in enumerate(patch if isinstance(patch, (list, tuple)) else [patch]):
+        if not isinstance(p, Equirectangular):
+            where = f"patch[{i}]" if isinstance(patch, (list, tuple)) else "patch"
+            raise TypeError(f"{where} must be a camgeo.Equirectangular camera, got {type(p).__name__}")
     return patch
 
 
@@ -314,15 +317,39 @@ def fov_alignment_scale(
 
 
 # ----------------------------------------------------------- conversions
-def _geometry(camera: CameraModel, pitch: float, roll: float, scale: float, rotation_2d: float,
-              translation: Sequence[float], yaw: float = 0.0,
-              R_erp_from_cam: Any = None) -> Tuple[CameraModel, np.ndarray]:
+class _Geometry(NamedTuple):
+    cam: Any  # the augmented source camera(s)
+    R: np.ndarray  # R_erp_from_cam with the tangent rotation: (3, 3), or (B, 3, 3) for a batch
+    scale: Any  # float, or (B,) for a batch
+    n: Optional[int]  # the batch size (None: one conversion)
+
+    def mask(self, mask: Any, cam: Any) -> Any:
+        # a batch's masks are checked per element by the batch warp
+        return mask if self.n is not None else check_mask(mask, cam, "mask")
+
+    def scaled(self, x: Any, divide: bool = False) -> Any:
+        if self.n is not None:
+            return per_element_scale(x, self.scale, divide)
+        if self.scale == 1.0:
+            return x
+        return x / self.scale if divide else x * self.scale
+
+
+def _geometry(camera: Any, pitch: Any, roll: Any, scale: Any, rotation_2d: Any, translation: Any,
+              yaw: Any = 0.0, R_erp_from_cam: Any = None, patch: Any = None) -> _Geometry:
+    pose = {"pitch": pitch, "roll": roll, "scale": scale, "rotation_2d": rotation_2d,
+            "translation": translation, "yaw": yaw, "R_erp_from_cam": R_erp_from_cam}
+    n = pose_batch_size(camera, patch, pose)
+    if n is not None:
+        return _Geometry(*batch_geometry(camera, pose, n), n)
     cam = augmented_camera(camera, scale, translation)
+    s = _finite(scale, "scale")
     if R_erp_from_cam is None:
-        return cam, erp_from_camera_rotation(pitch, roll, rotation_2d, yaw)
+        return _Geometry(cam, erp_from_camera_rotation(pitch, roll, rotation_2d, yaw), s, None)
     if any(_finite(v, n) != 0.0 for v, n in ((pitch, "pitch"), (roll, "roll"), (yaw, "yaw"))):
         raise ValueError("give either R_erp_from_cam or pitch / roll / yaw, not both")
-    return cam, check_rotation(R_erp_from_cam, "R_erp_from_cam") @ rotation_z(-_finite(rotation_2d, "rotation_2d"))
+    R = check_rotation(R_erp_from_cam, "R_erp_from_cam") @ rotation_z(-_finite(rotation_2d, "rotation_2d"))
+    return _Geometry(cam, R, s, None)
 
 
 def image_to_erp(
@@ -364,8 +391,8 @@ def image_to_erp(
         ``(erp, valid)``: the patch image and its boolean validity mask.
     """
     _check_patch(patch)
-    cam, R = _geometry(camera, pitch, roll, scale, rotation_2d, translation, yaw, R_erp_from_cam)
-    return warp(image, cam, patch, R=R, interpolation=interpolation, src_mask=check_mask(mask, cam, "mask"),
+    g = _geometry(camera, pitch, roll, scale, rotation_2d, translation, yaw, R_erp_from_cam, patch)
+    return warp(image, g.cam, patch, R=g.R, interpolation=interpolation, src_mask=g.mask(mask, g.cam),
                 border=border)
 
 
@@ -410,17 +437,16 @@ def depth_to_erp(
         ``(range_erp, valid)``.
     """
     _check_patch(patch)
-    cam, R = _geometry(camera, pitch, roll, scale, rotation_2d, translation, yaw, R_erp_from_cam)
+    g = _geometry(camera, pitch, roll, scale, rotation_2d, translation, yaw, R_erp_from_cam, patch)
     if kind == "z":
         # the z-buffer belongs to the real camera (z = range * ray_z of its pixels)
         from .depth import z_to_range
 
-        depth, _ = z_to_range(depth, camera)
+        depth = z_to_range(depth, camera)[0] if g.n is None else z_to_range_items(depth, camera, g.n)
         kind = "range"
-    out, valid = warp_depth(depth, cam, patch, R=R, kind=kind, out_kind="range", mode=mode,
-                            src_mask=check_mask(mask, cam, "mask"))
-    s = _finite(scale, "scale")
-    return (out * s if s != 1.0 else out), valid
+    out, valid = warp_depth(depth, g.cam, patch, R=g.R, kind=kind, out_kind="range", mode=mode,
+                            src_mask=g.mask(mask, g.cam))
+    return g.scaled(out), valid
 
 
 def erp_to_image(
@@ -460,9 +486,9 @@ def erp_to_image(
         ``(image, valid)``.
     """
     _check_patch(patch)
-    cam, R = _geometry(camera, pitch, roll, scale, rotation_2d, translation, yaw, R_erp_from_cam)
-    return warp(erp, patch, cam, R=R.T, interpolation=interpolation, src_mask=check_mask(mask, patch, "mask"),
-                border=border)
+    g = _geometry(camera, pitch, roll, scale, rotation_2d, translation, yaw, R_erp_from_cam, patch)
+    return warp(erp, patch, g.cam, R=np.swapaxes(g.R, -1, -2), interpolation=interpolation,
+                src_mask=g.mask(mask, patch), border=border)
 
 
 def erp_depth_to_image(
@@ -507,15 +533,15 @@ def erp_depth_to_image(
     _check_patch(patch)
     if out_kind not in ("range", "z"):
         raise ValueError(f"out_kind must be 'range' or 'z', got {out_kind!r}")
-    cam, R = _geometry(camera, pitch, roll, scale, rotation_2d, translation, yaw, R_erp_from_cam)
-    out, valid = warp_depth(erp_depth, patch, cam, R=R.T, kind="range", out_kind="range", mode=mode,
-                            src_mask=check_mask(mask, patch, "mask"))
-    s = _finite(scale, "scale")
-    if s != 1.0:
-        out = out / s
+    g = _geometry(camera, pitch, roll, scale, rotation_2d, translation, yaw, R_erp_from_cam, patch)
+    out, valid = warp_depth(erp_depth, patch, g.cam, R=np.swapaxes(g.R, -1, -2), kind="range", out_kind="range",
+                            mode=mode, src_mask=g.mask(mask, patch))
+    out = g.scaled(out, divide=True)
     if out_kind == "z":
         from .depth import range_to_z
 
+        if g.n is not None:
+            return range_to_z_batch(out, valid, camera, g.n)
         out, ok = range_to_z(out, camera)
         valid = valid & ok
     return out, valid

@@ -180,7 +180,7 @@ class WarpMaps:
         else:
             rng = np.where(ok, range_target, 0).astype(range_target.dtype, copy=False)
         us, vs, vmap = self._back_coords(range_target if is_torch(range_target) else None)
-        out, valid = _sample_depth(rng, ok, us, vs, vmap, tgt, mode)
+        out, valid = _sample_depth(rng, ok, us, vs, vmap, tgt.width, tgt.height, mode)
         if is_torch(out):
             return out * valid.to(out.dtype), valid
         return np.where(valid, out, 0).astype(range_target.dtype, copy=False), valid

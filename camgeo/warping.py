@@ -35,6 +35,7 @@ from typing import Any, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
+from ._batchwarp import is_batched, sampling_map_batch, warp_batch, warp_depth_batch
 from ._fastmap import erp_source_map
 from ._remap import (
     _border_array,
@@ -55,10 +56,9 @@ from ._warpmap import (
     _compute_map,
     _sampling_uv,
     check_mask,
-    sampling_map,
 )
 from ._warpmap import _compute_map_reference as _compute_map_reference  # re-exported for tests and benchmarks
-from .backend import is_torch
+from .backend import is_torch, namespace
 from .cameras.base import INVALID_PIXEL, CameraModel
 from .depth import _check_camera, _check_depth
 
@@ -96,6 +96,8 @@ def warp(
         and dtype as ``image``) and the boolean ``valid`` ``(H_dst, W_dst)``.
         Inputs are never modified.
     """
+    if is_batched(src, dst, R=R):
+        return warp_batch(image, src, dst, R, interpolation, src_mask, border, use_cv2)
     _check_camera(src, "src")
     _check_camera(dst, "dst")
     _check_interp(interpolation)
@@ -135,6 +137,58 @@ def warp(
     else:
         u, v = _sampling_uv(us, vs, valid, src)
     return _remap_numpy(image, u, v, interpolation, border, use_cv2), valid
+
+
+def sampling_map(
+    src: CameraModel, dst: CameraModel, R: Any = None, like: Any = None, dtype: Any = None
+) -> Tuple[Any, Any]:
+    """Where every destination pixel samples the source image.
+
+    Args:
+        src: camera of the source image.
+        dst: camera of the output image.
+        R: ``R_dst_from_src`` (3x3), ``None`` for the identity.
+        like: a Torch tensor to compute the map in Torch (its dtype and device);
+            ``None`` computes in NumPy.
+        dtype: NumPy float dtype of the computation when ``like`` is None
+            (default float64).
+
+    Returns:
+        ``(map_uv, valid)``: ``map_uv`` ``(H_dst, W_dst, 2)`` source pixel
+        coordinates (``-1`` where invalid) and the boolean ``valid`` ``(H_dst, W_dst)``
+        (ray valid in both cameras and inside the source image rectangle).
+
+    Example:
+        >>> import camgeo
+        >>> cam = camgeo.Pinhole(width=4, height=3, fx=2, fy=2, cx=1.5, cy=1)
+        >>> uv, ok = sampling_map(cam, cam)
+        >>> bool(ok.all()), uv[2, 3].tolist()
+        (True, [3.0, 2.0])
+    """
+    if is_batched(src, dst, R=R):
+        return sampling_map_batch(src, dst, R, like, dtype)
+    _check_camera(src, "src")
+    _check_camera(dst, "dst")
+    if like is not None and not is_torch(like):
+        like = np.zeros((), dtype=np.asarray(like).dtype)
+    if like is None:
+        dt = np.dtype(np.float64 if dtype is None else dtype)
+        if dt.type not in (np.float32, np.float64):
+            raise TypeError(f"dtype must be float32 or float64, got {dt}")
+        like = np.zeros((), dtype=dt)
+    elif is_torch(like) and not like.is_floating_point():
+        import torch
+
+        like = torch.zeros((), dtype=torch.float32, device=like.device)
+    us, vs, valid = _compute_map(src, dst, R, like)
+    uv = namespace(us).stack([us, vs], axis=-1)
+    if is_torch(uv):
+        import torch
+
+        uv = torch.where(valid[..., None], uv, torch.full_like(uv, INVALID_PIXEL))
+    else:
+        uv = np.where(valid[..., None], uv, INVALID_PIXEL).astype(uv.dtype, copy=False)
+    return uv, valid
 
 
 class Warper:
@@ -271,12 +325,14 @@ def warp_depth(
     """
     from .depth import range_to_z, z_to_range
 
-    _check_camera(src, "src")
-    _check_camera(dst, "dst")
     _check_kind(kind, "kind")
     out_kind = kind if out_kind is None else _check_kind(out_kind, "out_kind")
     if mode not in _DEPTH_MODES:
         raise ValueError(f"mode must be one of {_DEPTH_MODES}, got {mode!r}")
+    if is_batched(src, dst, R=R):
+        return warp_depth_batch(depth, src, dst, R, kind, out_kind, mode, src_mask, _sample_depth)
+    _check_camera(src, "src")
+    _check_camera(dst, "dst")
     depth = _check_depth(depth, src)
     if kind == "z":
         rng, ok = z_to_range(depth, src)
@@ -304,7 +360,7 @@ def warp_depth(
         like = np.zeros((), dtype=np.float64)
     us, vs, vmap = _compute_map(src, dst, R, like)
     out: Any
-    out, valid = _sample_depth(rng, ok, us, vs, vmap, src, mode)
+    out, valid = _sample_depth(rng, ok, us, vs, vmap, src.width, src.height, mode)
     if out_kind == "z":
         out, valid2 = range_to_z(out, dst)
         valid = valid & valid2
@@ -323,24 +379,41 @@ def _isfinite(x: Any) -> Any:
     return np.isfinite(x)
 
 
-def _sample_depth(rng: Any, ok: Any, u: Any, v: Any, vmap: Any, src: CameraModel, mode: str) -> Tuple[Any, Any]:
+def _clip(x: Any, hi: Any) -> Any:
+    """``x`` clipped to ``[0, hi]`` (``hi`` a number or an array broadcasting against ``x``)."""
+    if is_torch(x):
+        import torch
+
+        top = hi if is_torch(hi) else torch.as_tensor(hi, device=x.device)
+        return torch.minimum(torch.clamp(x, min=0), top)
+    return np.clip(x, 0, hi)
+
+
+def _sample_depth(rng: Any, ok: Any, u: Any, v: Any, vmap: Any, w: Any, h: Any, mode: str,
+                  bidx: Any = None) -> Tuple[Any, Any]:
+    """Sample range ``rng`` (valid where ``ok``) at ``(u, v)``; ``w, h``: the source size (numbers, or
+    ``(B, 1, 1)`` integer arrays of each element's size in a batch, where ``bidx`` is the
+    ``(B, 1, 1)`` batch index and ``rng`` / ``ok`` are ``(B, H_max, W_max)``)."""
     out: Any
     wgt: Any
     xc: Any
     yc: Any
-    w, h = src.width, src.height
+
+    def at(a: Any, yi: Any, xi: Any) -> Any:
+        return a[..., yi, xi] if bidx is None else a[bidx, yi, xi]
+
     torch_mode = is_torch(rng)
     if torch_mode:
         import torch
 
-        iu = torch.round(u).long().clamp(0, w - 1)
-        iv = torch.round(v).long().clamp(0, h - 1)
+        iu = _clip(torch.round(u).long(), w - 1)
+        iv = _clip(torch.round(v).long(), h - 1)
     else:
-        iu = np.clip(np.rint(u), 0, w - 1).astype(np.intp)
-        iv = np.clip(np.rint(v), 0, h - 1).astype(np.intp)
-    valid = vmap & ok[..., iv, iu]
+        iu = _clip(np.rint(u), w - 1).astype(np.intp)
+        iv = _clip(np.rint(v), h - 1).astype(np.intp)
+    valid = vmap & at(ok, iv, iu)
     if mode == "nearest":
-        out = rng[..., iv, iu]
+        out = at(rng, iv, iu)
         return out, valid
     # valid_bilinear: the four neighbours, weights over valid neighbours only
     if torch_mode:
@@ -360,14 +433,11 @@ def _sample_depth(rng: Any, ok: Any, u: Any, v: Any, vmap: Any, src: CameraModel
         for dx, wx in ((0, 1 - ax), (1, ax)):
             xi, yi = x0 + dx, y0 + dy
             inside = (xi >= 0) & (xi < w) & (yi >= 0) & (yi < h)
-            if torch_mode:
-                xc, yc = xi.clamp(0, w - 1), yi.clamp(0, h - 1)
-            else:
-                xc, yc = np.clip(xi, 0, w - 1), np.clip(yi, 0, h - 1)
-            good = inside & ok[..., yc, xc]
+            xc, yc = _clip(xi, w - 1), _clip(yi, h - 1)
+            good = inside & at(ok, yc, xc)
             wgt = wx * wy
             wgt = wgt * good.to(wgt.dtype) if torch_mode else np.where(good, wgt, 0.0)
-            num = num + wgt * rng[..., yc, xc]
+            num = num + wgt * at(rng, yc, xc)
             den = den + wgt
     if torch_mode:
         safe = torch.where(den > 0, den, torch.ones_like(den))

@@ -65,6 +65,7 @@ from camgeo.cameras.base import CameraModel
 from camgeo.cameras.equirectangular import Equirectangular
 
 from ._typed import from_mapping, positive_int_pair
+from .color import color_jitter
 
 __all__ = [
     "DACTransform",
@@ -158,46 +159,6 @@ class ColorJitterConfig:
             elif op == "scale":
                 out[op] = float(rng.uniform(1 - self.scale, 1 + self.scale))
         return out
-
-
-def _gray(img: np.ndarray) -> np.ndarray:
-    return img[..., 0] * 0.299 + img[..., 1] * 0.587 + img[..., 2] * 0.114
-
-
-def color_jitter(image: np.ndarray, ops: Mapping[str, float], valid: Optional[np.ndarray] = None) -> np.ndarray:
-    """Apply colour ops (torchvision semantics) to a float RGB image in [0, 1].
-
-    Args:
-        image: ``(H, W, 3)`` float32 in [0, 1] (not modified).
-        ops: ``{"brightness": f, "contrast": f, "saturation": f, "gamma": g, "hue": h}``
-            (any subset; other keys are ignored), applied in that order.
-        valid: optional ``(H, W)`` mask; pixels outside are set to 0 afterwards and
-            excluded from the contrast mean.
-
-    Returns:
-        A new float32 image.
-    """
-    img = np.asarray(image, dtype=np.float32).copy()
-    if "brightness" in ops:
-        img = np.clip(img * ops["brightness"], 0, 1)
-    if "contrast" in ops:
-        g = _gray(img)
-        mean = float(g[valid].mean()) if valid is not None and valid.any() else float(g.mean())
-        img = np.clip((img - mean) * ops["contrast"] + mean, 0, 1)
-    if "saturation" in ops:
-        g = _gray(img)[..., None]
-        img = np.clip((img - g) * ops["saturation"] + g, 0, 1)
-    if "gamma" in ops:
-        img = np.clip(img, 0, 1) ** ops["gamma"]
-    if "hue" in ops and ops["hue"] != 0:
-        import cv2
-
-        hsv = cv2.cvtColor(img.astype(np.float32), cv2.COLOR_RGB2HSV)  # H in degrees
-        hsv[..., 0] = np.mod(hsv[..., 0] + 360.0 * ops["hue"], 360.0)
-        img = np.clip(cv2.cvtColor(hsv, cv2.COLOR_HSV2RGB), 0, 1)
-    if valid is not None:
-        img = np.where(valid[..., None], img, 0)
-    return img.astype(np.float32)
 
 
 def _image01(sample: Any) -> np.ndarray:

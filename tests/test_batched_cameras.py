@@ -186,22 +186,19 @@ def test_focal_length_recovery_by_gradient() -> None:
     assert math.isclose(float(f.detach()), 412.0, rel_tol=1e-4)
 
 
-@pytest.mark.parametrize("call", ["warp", "image_to_erp", "sampling_map", "warp_depth", "Warper", "depth_to_erp"])
-def test_image_functions_refuse_a_batch_naming_the_argument(call: str) -> None:
-    # batched warping is not implemented: a batched camera must get a clear error naming the
-    # argument, not a NumPy broadcasting error from deep inside the map
+@pytest.mark.parametrize("call", ["Warper", "z_to_range", "patch_for_camera", "fov_alignment_scale"])
+def test_single_camera_functions_refuse_a_batch_naming_the_argument(call: str) -> None:
+    # these take one camera (a precomputed map, a depth conversion, a patch choice): a batched
+    # camera gets a clear error naming the argument, not a NumPy broadcasting error from deep inside
     batch = camgeo.Pinhole(width=64, height=48, fx=np.array([50.0, 60.0]), fy=50.0, cx=31.5, cy=23.5)
     one = batch[0]
     erp = camgeo.Equirectangular.full(32)
-    img = np.zeros((48, 64, 3), np.uint8)
     dep = np.ones((48, 64))
     calls = {
-        "warp": (lambda: camgeo.warp(img, batch, one), "src"),
-        "image_to_erp": (lambda: camgeo.image_to_erp(img, batch, erp), "camera"),
-        "sampling_map": (lambda: camgeo.sampling_map(one, batch), "dst"),
-        "warp_depth": (lambda: camgeo.warp_depth(dep, batch, one), "src"),
         "Warper": (lambda: camgeo.Warper(one, batch), "dst"),
-        "depth_to_erp": (lambda: camgeo.depth_to_erp(dep, batch, erp, kind="range"), "camera"),
+        "z_to_range": (lambda: camgeo.z_to_range(dep, batch), "camera"),
+        "patch_for_camera": (lambda: camgeo.patch_for_camera(batch), "camera"),
+        "fov_alignment_scale": (lambda: camgeo.fov_alignment_scale(batch, erp), "camera"),
     }
     fn, name = calls[call]
     with pytest.raises(ValueError, match=rf"^{name} is a batch of 2 Pinhole cameras .*{name}\[i\]"):
