@@ -21,10 +21,7 @@ MAX_MODULE_LINES = 600
 MAX_FUNCTION_LINES = 80
 
 #: ``path`` -> why the module may be longer
-MODULE_ALLOW: Dict[str, str] = {
-    "camgeo/cameras/base.py": "the CameraModel contract, its registry and the batched-parameter hooks, just "
-                              "grown by the batched-cameras work (#17), which owns cameras/** and splits it",
-}
+MODULE_ALLOW: Dict[str, str] = {}
 
 #: ``path::qualified.name`` -> why the function may be longer
 FUNCTION_ALLOW: Dict[str, str] = {

@@ -25,7 +25,7 @@ __all__ = [
 
 
 def __getattr__(name: str):  # camera classes by class name
-    from .base import _MODELS
+    from ._registry import _MODELS
 
     for cls in _MODELS.values():
         if cls.__name__ == name:

@@ -1,4 +1,4 @@
-"""Camera base class, shared conventions and the model registry.
+"""Camera base class and shared conventions (the model registry, in ``_registry``, is re-exported here).
 
 Conventions (the same in every model, see ``docs/conventions.md``):
 
@@ -37,9 +37,8 @@ Adding a camera model (the checklist of ``docs/contributing.md``):
 
 from __future__ import annotations
 
-import difflib
 import math
-from typing import Any, ClassVar, Dict, Mapping, Tuple, Type
+from typing import Any, ClassVar, Dict, Tuple
 
 import numpy as np
 
@@ -47,6 +46,7 @@ from ..backend import all_true, as_float_array, detach, is_torch, namespace, rea
 from ..backend import zero_grad_where as _zero_grad_where_invalid
 from . import _batched
 from ._fov import FovExtent, compute_fov
+from ._registry import camera_from_dict, list_camera_models, model_class, register_model
 
 __all__ = [
     "CameraModel",
@@ -63,60 +63,6 @@ __all__ = [
 
 #: Value written into ``uv`` where ``valid`` is False (outside every image).
 INVALID_PIXEL = -1.0
-
-_MODELS: Dict[str, Type[CameraModel]] = {}
-
-
-def register_model(cls: Type[CameraModel]) -> Type[CameraModel]:
-    """Class decorator adding a camera model to the registry under ``cls.model``."""
-    name = cls.model
-    if name in _MODELS and _MODELS[name] is not cls:
-        raise ValueError(f"camera model {name!r} registered twice ({_MODELS[name]} and {cls})")
-    _MODELS[name] = cls
-    return cls
-
-
-def list_camera_models() -> list[str]:
-    """Names of every registered camera model (the ``"model"`` key of ``to_dict``)."""
-    _ensure_builtin_models()
-    return sorted(_MODELS)
-
-
-def model_class(name: str) -> Type[CameraModel]:
-    """The camera class registered as ``name``; unknown names list what exists."""
-    _ensure_builtin_models()
-    try:
-        return _MODELS[name]
-    except KeyError:
-        close = difflib.get_close_matches(name, list(_MODELS), n=3)
-        hint = f" Did you mean {' or '.join(map(repr, close))}?" if close else ""
-        raise ValueError(
-            f"unknown camera model {name!r}.{hint} Known models: {', '.join(sorted(_MODELS))}"
-        ) from None
-
-
-def _ensure_builtin_models() -> None:
-    from . import _builtin  # noqa: F401  (imports every built-in model module)
-
-
-def camera_from_dict(d: Mapping[str, Any]) -> CameraModel:
-    """Inverse of :meth:`CameraModel.to_dict`.
-
-    ``d`` is ``{"model": name, "width": W, "height": H, "params": {...}}``.
-    """
-    if not isinstance(d, Mapping):
-        raise TypeError(f"camera dict must be a mapping, got {type(d).__name__}")
-    missing = [k for k in ("model", "width", "height", "params") if k not in d]
-    if missing:
-        raise ValueError(f"camera dict is missing key(s) {missing}; got keys {sorted(d)}")
-    cls = model_class(str(d["model"]))
-    params = d["params"]
-    if not isinstance(params, Mapping):
-        raise TypeError(f"camera dict 'params' must be a mapping, got {type(params).__name__}")
-    # a batched camera's to_dict() holds lists (one value per camera)
-    kw = {k: np.asarray(v, dtype=np.float64) if isinstance(v, list) else v for k, v in params.items()}
-    return cls(width=d["width"], height=d["height"], **kw)
-
 
 def stack(cameras: Any) -> CameraModel:
     """One batched camera from cameras of one model, image size and batch shape.
