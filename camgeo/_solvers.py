@@ -268,126 +268,163 @@ def solve_2d(
     shape = tuple(sx.shape)
     tol = residual_tol(sx, 1.0)
     with no_grad(tx):
-        # Work on flat copies; entries that converge (or are given up) are dropped
-        # from the working set, so a few slow entries do not make the whole batch
-        # pay for every iteration.  f and inside are element-wise.
-        full_x = _flat_copy(xp, detach(x0) if x0 is not None else sx)
-        full_y = _flat_copy(xp, detach(y0) if y0 is not None else sy)
-        tgt_x, tgt_y = xp.reshape(sx, (-1,)), xp.reshape(sy, (-1,))
-        idx = None  # None: the working set is everything
-        x, y, ax, ay = full_x, full_y, tgt_x, tgt_y
-        F = f(x, y)  # (fx, fy, Jacobian) at the current points
-        scale = xp.maximum(xp.ones_like(ax), _norm(xp, ax, ay))
-        ref_res = None
-        since = xp.zeros_like(x)
-        for _ in range(max_iter):
-            rx, ry = F[0] - ax, F[1] - ay
-            res = _norm(xp, rx, ry)
-            done = res <= tol * scale
-            frozen = (since == math.inf) & ~done  # could not move last time
-            if patience is not None:
-                ref_res = res if ref_res is None else ref_res
-                better = res <= 0.5 * ref_res
-                ref_res = xp.where(better, res, ref_res)
-                since = xp.where(better, xp.zeros_like(since), since + 1.0)
-                frozen = frozen | ((since >= patience) & ~done)
-            keep = ~(done | frozen)
-            n_keep = int(xp.sum(keep))
-            if n_keep == 0 or 10 * n_keep <= 9 * int(x.shape[0]):
-                # write the working set back and shrink it to the entries still iterating
-                if idx is None:
-                    full_x, full_y = x, y
-                else:
-                    full_x[idx] = x
-                    full_y[idx] = y
-                if n_keep == 0:
-                    x = x[:0]
-                    break
-                sel = xp.nonzero(keep)[0]
-                idx = sel if idx is None else idx[sel]
-                x, y, ax, ay, scale = x[sel], y[sel], ax[sel], ay[sel], scale[sel]
-                F = tuple(v[sel] for v in F)
-                rx, ry, res, since = rx[sel], ry[sel], res[sel], since[sel]
-                ref_res = ref_res[sel] if ref_res is not None else None
-                done, frozen, keep = done[sel], frozen[sel], keep[sel]
-            _, _, a, b, c, d = F
-            det = a * d - b * c
-            ok = xp.abs(det) > 1e-300
-            det = xp.where(ok, det, xp.ones_like(det))
-            dx = (d * rx - b * ry) / det
-            dy = (a * ry - c * rx) / det
-            norm = _norm(xp, dx, dy)
-            if bool(xp.any(norm > 0.05)):  # (the trust region never binds below 0.05)
-                limit = xp.maximum(0.25 * _norm(xp, x, y), xp.full_like(x, 0.05))
-                shrink = xp.where(norm > limit, limit / xp.where(norm > 0, norm, xp.ones_like(norm)),
-                                  xp.ones_like(norm))
-                dx, dy = dx * shrink, dy * shrink
-            # backtracking: halve steps that do not reduce the residual (up to 8
-            # trials); after the full step only the entries that got worse are
-            # evaluated again
-            step = xp.ones_like(x)
-            nx, ny = x - dx, y - dy
-            trial = f(nx, ny)
-            worse = _norm(xp, trial[0] - ax, trial[1] - ay) > res
-            step_inside = None if inside is None else inside(nx, ny)
-            if step_inside is not None:
-                worse = worse | ~step_inside
-            worse = worse & keep
-            if n_keep == int(x.shape[0]) and not bool(xp.any(worse)) and all_true(xp, ok):
-                # the common case: every entry iterates and takes its full step
-                if step_inside is None or all_true(xp, step_inside):
-                    x, y, F = nx, ny, trial
-                    continue
-            if bool(xp.any(worse)):
-                wi = xp.nonzero(worse)[0]
-                wx, wy, wdx, wdy = x[wi], y[wi], dx[wi], dy[wi]
-                wax, way, wres = ax[wi], ay[wi], res[wi]
-                wstep = xp.full_like(wx, 0.5)
-                for _bt in range(7):
-                    w = _worse(xp, f, inside, wx - wstep * wdx, wy - wstep * wdy, wax, way, wres)
-                    if not bool(xp.any(w)):
-                        break
-                    wstep = xp.where(w, 0.5 * wstep, wstep)
-                step[wi] = wstep
-                if inside is not None and step_inside is not None:
-                    step_inside[wi] = inside(wx - wstep * wdx, wy - wstep * wdy)
-            if step_inside is not None:
-                step = xp.where(step_inside, step, xp.zeros_like(step))
-            move = (~done) & ok & ~frozen
-            # entries that cannot move (singular Jacobian, or every step leaves
-            # `inside`) would stay where they are forever: give them up
-            gave_up = (~done) & ((~ok) | (step == 0))
-            since = xp.where(gave_up, xp.full_like(since, math.inf), since)
-            x = xp.where(move, x - step * dx, x)
-            y = xp.where(move, y - step * dy, y)
-            # f at the new points: the trial where the full step was taken, a fresh
-            # evaluation only where the step was shortened
-            full = move & (step == 1)
-            F = tuple(xp.where(full, t, o) for t, o in zip(trial, F))
-            short = move & (step != 1) & (step != 0)
-            if bool(xp.any(short)):
-                si = xp.nonzero(short)[0]
-                Fs = f(x[si], y[si])
-                for k in range(6):
-                    F[k][si] = Fs[k]
-        if int(x.shape[0]) > 0:
-            if idx is None:
-                full_x, full_y = x, y
-            else:
-                full_x[idx] = x
-                full_y[idx] = y
-        x, y = xp.reshape(full_x, shape), xp.reshape(full_y, shape)
+        x, y = _iterate_2d(xp, f, sx, sy, x0, y0, tol, max_iter, inside, patience)
+        x, y = xp.reshape(x, shape), xp.reshape(y, shape)
     # one differentiable step from the converged point (the only place gradients
     # enter); the same evaluation gives the convergence test
     fx, fy, a, b, c, d = f(x, y)
     res = _norm(xp, detach(fx) - sx, detach(fy) - sy)
     converged = res <= 4 * tol * xp.maximum(xp.ones_like(res), _norm(xp, sx, sy))
-    rx, ry = fx - tx, fy - ty
+    dx, dy, _ = _newton_delta(xp, a, b, c, d, fx - tx, fy - ty)
+    return x - dx, y - dy, converged
+
+
+def _iterate_2d(xp: Any, f: Any, sx: Any, sy: Any, x0: Any, y0: Any, tol: float, max_iter: int,
+                inside: Any, patience: int | None) -> Tuple[Any, Any]:
+    """The no-grad iteration of :func:`solve_2d` on flat copies: ``(x, y)``, flat.
+
+    Entries that converge (or are given up) are dropped from the working set, so a
+    few slow entries do not make the whole batch pay for every iteration (``f`` and
+    ``inside`` are element-wise); ``idx`` maps the working set into the full arrays.
+    """
+    full_x = _flat_copy(xp, detach(x0) if x0 is not None else sx)
+    full_y = _flat_copy(xp, detach(y0) if y0 is not None else sy)
+    idx = None  # None: the working set is everything
+    x, y, ax, ay = full_x, full_y, xp.reshape(sx, (-1,)), xp.reshape(sy, (-1,))
+    F = f(x, y)  # (fx, fy, Jacobian) at the current points
+    scale = xp.maximum(xp.ones_like(ax), _norm(xp, ax, ay))
+    ref_res = None
+    since = xp.zeros_like(x)
+    for _ in range(max_iter):
+        rx, ry = F[0] - ax, F[1] - ay
+        res = _norm(xp, rx, ry)
+        done, frozen, since, ref_res = _progress(xp, res, tol * scale, since, ref_res, patience)
+        keep = ~(done | frozen)
+        n_keep = int(xp.sum(keep))
+        if n_keep == 0 or 10 * n_keep <= 9 * int(x.shape[0]):
+            # write the working set back and shrink it to the entries still iterating
+            full_x, full_y = _write_back(full_x, full_y, idx, x, y)
+            if n_keep == 0:
+                return full_x, full_y
+            sel = xp.nonzero(keep)[0]
+            idx = sel if idx is None else idx[sel]
+            x, y, ax, ay, scale, rx, ry, res, since, ref_res, done, frozen, keep = (
+                None if v is None else v[sel]
+                for v in (x, y, ax, ay, scale, rx, ry, res, since, ref_res, done, frozen, keep)
+            )
+            F = tuple(v[sel] for v in F)
+        _, _, a, b, c, d = F
+        dx, dy, ok = _newton_delta(xp, a, b, c, d, rx, ry)
+        dx, dy = _trust_region(xp, x, y, dx, dy)
+        nx, ny = x - dx, y - dy
+        trial = f(nx, ny)
+        worse = _norm(xp, trial[0] - ax, trial[1] - ay) > res
+        step_inside = None if inside is None else inside(nx, ny)
+        if step_inside is not None:
+            worse = worse | ~step_inside
+        worse = worse & keep
+        if n_keep == int(x.shape[0]) and not bool(xp.any(worse)) and all_true(xp, ok):
+            # the common case: every entry iterates and takes its full step
+            if step_inside is None or all_true(xp, step_inside):
+                x, y, F = nx, ny, trial
+                continue
+        step = _backtrack(xp, f, inside, worse, step_inside, x, y, dx, dy, ax, ay, res)
+        move = (~done) & ok & ~frozen
+        # entries that cannot move (singular Jacobian, or every step leaves
+        # `inside`) would stay where they are forever: give them up
+        gave_up = (~done) & ((~ok) | (step == 0))
+        since = xp.where(gave_up, xp.full_like(since, math.inf), since)
+        x, y, F = _advance(xp, f, move, step, x, y, dx, dy, F, trial)
+    return _write_back(full_x, full_y, idx, x, y)
+
+
+def _progress(xp: Any, res: Any, tol: Any, since: Any, ref_res: Any,
+              patience: int | None) -> Tuple[Any, Any, Any, Any]:
+    """``(done, frozen, since, ref_res)``: the entries within ``tol``, those to give up (could
+    not move last time, or -- with ``patience`` -- no halving of the residual for that many
+    iterations), and the updated iteration count since the residual last halved to ``ref_res``."""
+    done = res <= tol
+    frozen = (since == math.inf) & ~done  # could not move last time
+    if patience is not None:
+        ref_res = res if ref_res is None else ref_res
+        better = res <= 0.5 * ref_res
+        ref_res = xp.where(better, res, ref_res)
+        since = xp.where(better, xp.zeros_like(since), since + 1.0)
+        frozen = frozen | ((since >= patience) & ~done)
+    return done, frozen, since, ref_res
+
+
+def _write_back(full_x: Any, full_y: Any, idx: Any, x: Any, y: Any) -> Tuple[Any, Any]:
+    """The full flat arrays with the working set ``(x, y)`` written at ``idx`` (in place)."""
+    if idx is None:
+        return x, y
+    full_x[idx] = x
+    full_y[idx] = y
+    return full_x, full_y
+
+
+def _newton_delta(xp: Any, a: Any, b: Any, c: Any, d: Any, rx: Any, ry: Any) -> Tuple[Any, Any, Any]:
+    """``(dx, dy, ok)``: the Newton step ``J^-1 (rx, ry)`` for ``J = [[a, b], [c, d]]`` and where
+    ``J`` is regular (``|det J| > 1e-300``; elsewhere ``det J`` is replaced by 1)."""
     det = a * d - b * c
-    det = xp.where(xp.abs(det) > 1e-300, det, xp.ones_like(det))
-    x = x - (d * rx - b * ry) / det
-    y = y - (a * ry - c * rx) / det
-    return x, y, converged
+    ok = xp.abs(det) > 1e-300
+    det = xp.where(ok, det, xp.ones_like(det))
+    return (d * rx - b * ry) / det, (a * ry - c * rx) / det, ok
+
+
+def _trust_region(xp: Any, x: Any, y: Any, dx: Any, dy: Any) -> Tuple[Any, Any]:
+    """The step ``(dx, dy)`` shortened to at most ``max(0.25 |(x, y)|, 0.05)``."""
+    norm = _norm(xp, dx, dy)
+    if bool(xp.any(norm > 0.05)):  # (the trust region never binds below 0.05)
+        limit = xp.maximum(0.25 * _norm(xp, x, y), xp.full_like(x, 0.05))
+        shrink = xp.where(norm > limit, limit / xp.where(norm > 0, norm, xp.ones_like(norm)),
+                          xp.ones_like(norm))
+        dx, dy = dx * shrink, dy * shrink
+    return dx, dy
+
+
+def _backtrack(xp: Any, f: Any, inside: Any, worse: Any, step_inside: Any, x: Any, y: Any,
+               dx: Any, dy: Any, ax: Any, ay: Any, res: Any) -> Any:
+    """Step fractions: 1 where the full step is better, halved (up to 8 trials) where it is
+    ``worse``, 0 where the step leaves ``inside`` (``step_inside``, updated in place).
+
+    Only the entries whose full step got worse are evaluated again.
+    """
+    step = xp.ones_like(x)
+    if bool(xp.any(worse)):
+        wi = xp.nonzero(worse)[0]
+        wx, wy, wdx, wdy = x[wi], y[wi], dx[wi], dy[wi]
+        wax, way, wres = ax[wi], ay[wi], res[wi]
+        wstep = xp.full_like(wx, 0.5)
+        for _bt in range(7):
+            w = _worse(xp, f, inside, wx - wstep * wdx, wy - wstep * wdy, wax, way, wres)
+            if not bool(xp.any(w)):
+                break
+            wstep = xp.where(w, 0.5 * wstep, wstep)
+        step[wi] = wstep
+        if inside is not None and step_inside is not None:
+            step_inside[wi] = inside(wx - wstep * wdx, wy - wstep * wdy)
+    if step_inside is not None:
+        step = xp.where(step_inside, step, xp.zeros_like(step))
+    return step
+
+
+def _advance(xp: Any, f: Any, move: Any, step: Any, x: Any, y: Any, dx: Any, dy: Any,
+             F: Any, trial: Any) -> Tuple[Any, Any, Any]:
+    """``(x, y, F)`` after the entries in ``move`` take ``step`` of ``(dx, dy)``: ``f`` at the new
+    points is the ``trial`` where the full step was taken, a fresh evaluation only where the
+    step was shortened."""
+    x = xp.where(move, x - step * dx, x)
+    y = xp.where(move, y - step * dy, y)
+    full = move & (step == 1)
+    F = tuple(xp.where(full, t, o) for t, o in zip(trial, F))
+    short = move & (step != 1) & (step != 0)
+    if bool(xp.any(short)):
+        si = xp.nonzero(short)[0]
+        Fs = f(x[si], y[si])
+        for k in range(6):
+            F[k][si] = Fs[k]
+    return x, y, F
 
 
 def refine_rays(xp: Any, project: Callable[[Any], Tuple[Any, Any]], uv: Any, rays: Any, valid: Any) -> Any:

@@ -24,10 +24,7 @@ MAX_FUNCTION_LINES = 80
 MODULE_ALLOW: Dict[str, str] = {}
 
 #: ``path::qualified.name`` -> why the function may be longer
-FUNCTION_ALLOW: Dict[str, str] = {
-    "camgeo/_solvers.py::solve_2d": "one batched trust-region Newton loop whose steps share state "
-                                    "(owned by the batched-cameras work, #17)",
-}
+FUNCTION_ALLOW: Dict[str, str] = {}
 
 
 def _sources() -> Iterator[Path]:
