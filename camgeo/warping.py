@@ -31,7 +31,7 @@ The sampling map and the argument checks that shape it live in
 
 from __future__ import annotations
 
-from typing import Any, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -389,20 +389,21 @@ def _clip(x: Any, hi: Any) -> Any:
     return np.clip(x, 0, hi)
 
 
+def _pixels(a: Any, yi: Any, xi: Any) -> Any:
+    return a[..., yi, xi]
+
+
 def _sample_depth(rng: Any, ok: Any, u: Any, v: Any, vmap: Any, w: Any, h: Any, mode: str,
-                  bidx: Any = None) -> Tuple[Any, Any]:
-    """Sample range ``rng`` (valid where ``ok``) at ``(u, v)``; ``w, h``: the source size (numbers, or
-    ``(B, 1, 1)`` integer arrays of each element's size in a batch, where ``bidx`` is the
-    ``(B, 1, 1)`` batch index and ``rng`` / ``ok`` are ``(B, H_max, W_max)``)."""
+                  at: Callable[[Any, Any, Any], Any] = _pixels) -> Tuple[Any, Any]:
+    """Sample range ``rng`` (valid where ``ok``) at ``(u, v)``; ``w, h``: the source size (numbers,
+    or ``(B, 1, 1)`` integer arrays of each element's size in a batch); ``at(a, yi, xi)`` reads
+    pixels of ``rng`` / ``ok`` (a batch reads each element's own map, ``camgeo._batchwarp.Pixels``)."""
     out: Any
     wgt: Any
     xc: Any
     yc: Any
 
-    def at(a: Any, yi: Any, xi: Any) -> Any:
-        return a[..., yi, xi] if bidx is None else a[bidx, yi, xi]
-
-    torch_mode = is_torch(rng)
+    torch_mode = is_torch(u)
     if torch_mode:
         import torch
 

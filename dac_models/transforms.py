@@ -349,6 +349,17 @@ class DACTransform:
         })
         return _to_tensors(out) if self.as_tensors else out
 
+    def batch(self, samples: Any, rng: Any = None, device: Any = None) -> Dict[str, Any]:
+        """Transform a batch of samples of any cameras in one warp (on ``device``, CPU or GPU).
+
+        Equals collating ``[self(s, rng) for s in samples]`` (same draws from ``rng``, one
+        generator used in order or one per sample) to float rounding; see
+        :mod:`dac_models.batch_transform`.
+        """
+        from .batch_transform import transform_batch
+
+        return transform_batch(self, samples, rng, device)
+
     def draw_fixed(self, sample: Any) -> Dict[str, Any]:
         """The non-random parameters (augmentation off)."""
         c = self.config

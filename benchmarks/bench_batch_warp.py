@@ -1,0 +1,160 @@
+"""Batched warping (issue 17 item 3): one call for a batch of mixed cameras against the loop.
+
+Two tables, each against a reference measured in the same run:
+
+1. ``camgeo.image_to_erp`` of ``B`` images from mixed cameras (pinhole 640x480, KB fisheye
+   1024x1024, Mei 1400x1400 KITTI-360-like; cycled) into ``B`` ERP patches with per-image
+   pitch / roll / scale: one batched call with a camera list and ``(B, 3, H, W)`` Torch
+   tensors (one ``grid_sample``) against a Python loop of single calls -- NumPy (the fused
+   float32 maps + ``cv2.remap``, camgeo's fastest CPU path) and Torch.
+2. ``DACTransform``: ``transform.batch(samples)`` (one warp for the images, one for the
+   depths, flips and colour jitter on the device) against the training loop's way,
+   ``default_collate([transform(s, rng) for s in samples])``.
+
+``--device cuda`` runs the batched calls on the GPU (its loop reference stays on the CPU as in
+a DataLoader worker; CUDA is synchronised before every clock read).  CPU time of the process
+by default (``--clock wall`` for wall time); ``--threads`` Torch / OpenCV threads (default 1).
+
+Run:  python benchmarks/bench_batch_warp.py                   (~1 min on 2 cores)
+      python benchmarks/bench_batch_warp.py --batch 16 --device cuda --clock wall
+"""
+
+from __future__ import annotations
+
+import argparse
+import math
+import time
+from typing import Any, Callable, List
+
+import numpy as np
+
+
+def make_cameras() -> List[Any]:
+    import camgeo
+
+    return [
+        camgeo.Pinhole(width=640, height=480, fx=518.9, fy=519.5, cx=319.5, cy=239.5),
+        camgeo.KannalaBrandt(width=1024, height=1024, fx=290.0, fy=290.0, cx=511.5, cy=511.5,
+                             k1=0.02, k2=-0.005, k3=0.001, k4=-0.0002),
+        camgeo.Mei(width=1400, height=1400, fx=1336.0, fy=1336.0, cx=699.5, cy=699.5,
+                   xi=2.213, k1=0.0168, k2=1.655, p1=0.0, p2=0.0),
+    ]
+
+
+def make_samples(n: int, seed: int = 0) -> List[Any]:
+    from dac_models.data import Sample
+    from dac_models.data.sample import rotation_from_yaw_pitch_roll
+
+    rng = np.random.default_rng(seed)
+    cams = make_cameras()
+    out = []
+    for i in range(n):
+        cam = cams[i % len(cams)]
+        img = rng.integers(0, 256, (cam.height, cam.width, 3), dtype=np.uint8)
+        depth = rng.uniform(0.5, 10.0, (cam.height, cam.width)).astype(np.float32)
+        R = rotation_from_yaw_pitch_roll(0.0, rng.uniform(-0.3, 0.3), rng.uniform(-0.1, 0.1))
+        out.append(Sample(image=img, depth=depth, depth_kind="range", valid=np.ones(depth.shape, bool),
+                          camera=cam, R_gravity_from_cam=R, dataset="bench", depth_cap=80.0))
+    return out
+
+
+def timer(clock: str, device: Any) -> Callable[[Callable[[], Any], int], float]:
+    import torch
+
+    now = time.process_time if clock == "cpu" else time.perf_counter
+
+    def sync() -> None:
+        if device is not None and str(device).startswith("cuda"):
+            torch.cuda.synchronize()
+
+    def best(fn: Callable[[], Any], repeat: int) -> float:
+        fn()
+        sync()
+        b = math.inf
+        for _ in range(repeat):
+            t0 = now()
+            fn()
+            sync()
+            b = min(b, now() - t0)
+        return b
+
+    return best
+
+
+def main() -> None:
+    ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
+    ap.add_argument("--batch", type=int, default=8)
+    ap.add_argument("--erp-height", type=int, default=560)
+    ap.add_argument("--patch", type=int, nargs=2, default=(224, 320), metavar=("H", "W"))
+    ap.add_argument("--repeat", type=int, default=3)
+    ap.add_argument("--device", default="cpu")
+    ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu")
+    ap.add_argument("--threads", type=int, default=1)
+    a = ap.parse_args()
+
+    import cv2
+    import torch
+    from torch.utils.data import default_collate
+
+    import camgeo
+    from camgeo.erp import image_to_erp
+    from dac_models.transforms import DACTransform, DACTransformConfig
+
+    torch.set_num_threads(a.threads)
+    cv2.setNumThreads(a.threads)
+    dev = torch.device(a.device)
+    best = timer(a.clock, dev)
+    B = a.batch
+    cams = make_cameras()
+    cam_b = [cams[i % 3] for i in range(B)]
+    rng = np.random.default_rng(1)
+    pitch, roll = rng.uniform(-0.3, 0.3, B), rng.uniform(-0.1, 0.1, B)
+    scale = rng.uniform(0.9, 1.4, B)
+    ph, pw = a.patch
+    patches = [camgeo.Equirectangular.patch(a.erp_height, ph, pw, lat=-p) for p in pitch]
+    imgs_np = [rng.integers(0, 256, (c.height, c.width, 3), dtype=np.uint8) for c in cam_b]
+    imgs_t = [torch.from_numpy(i.transpose(2, 0, 1).astype(np.float32) / 255) for i in imgs_np]
+    imgs_dev = [i.to(dev) for i in imgs_t]
+
+    def loop_numpy() -> None:
+        for i in range(B):
+            image_to_erp(imgs_np[i], cam_b[i], patches[i], pitch[i], roll[i], scale[i])
+
+    def loop_torch() -> None:
+        for i in range(B):
+            image_to_erp(imgs_t[i], cam_b[i], patches[i], pitch[i], roll[i], scale[i])
+
+    def batched() -> None:
+        image_to_erp(imgs_dev, cam_b, patches, pitch, roll, scale)
+
+    t_np, t_t, t_b = best(loop_numpy, a.repeat), best(loop_torch, a.repeat), best(batched, a.repeat)
+    print(f"image_to_erp, B={B} mixed cameras (pinhole 640x480, KB 1024^2, Mei 1400^2) -> {ph}x{pw} patches "
+          f"of ERP {a.erp_height}; {a.clock} clock, {a.threads} thread(s), best of {a.repeat}")
+    print("| call | ms per batch | loop NumPy / this |")
+    print("|---|---|---|")
+    for name, t in (("loop of single calls, NumPy uint8 (fused maps + cv2.remap)", t_np),
+                    ("loop of single calls, Torch float32 CPU", t_t),
+                    (f"one batched call, Torch float32 {dev}", t_b)):
+        print(f"| {name} | {t * 1e3:.1f} | {t_np / t:.2f}x |")
+
+    tf = DACTransform(DACTransformConfig(erp_height=a.erp_height, patch_size=(ph, pw)))
+    samples = make_samples(B)
+
+    def loop_tf() -> None:
+        r = np.random.default_rng(3)
+        default_collate([tf(s, r) for s in samples])
+
+    def batch_tf() -> None:
+        tf.batch(samples, np.random.default_rng(3), device=dev)
+
+    t_l, t_bt = best(loop_tf, a.repeat), best(batch_tf, a.repeat)
+    print()
+    print(f"DACTransform, B={B} samples (same cameras), patch {ph}x{pw}, ERP {a.erp_height}, augmentation on")
+    print("| call | ms per batch | loop / this |")
+    print("|---|---|---|")
+    print(f"| default_collate([transform(s, rng) for s in samples]) (CPU) | {t_l * 1e3:.1f} | 1.00x |")
+    print(f"| transform.batch(samples, rng, device={dev}) | {t_bt * 1e3:.1f} | {t_l / t_bt:.2f}x |")
+
+
+if __name__ == "__main__":
+    main()
