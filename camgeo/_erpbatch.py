@@ -73,7 +73,7 @@ def batch_geometry(camera: Any, pose: Dict[str, Any], n: int) -> Tuple[Any, np.n
     vals = {k: np.broadcast_to(_values(pose[k], k, 1), (n,)) for k in _ANGLES}
     s = vals["scale"]
     if not (s > 0).all():
-        raise ValueError(f"scale must be > 0, got {s[~(s > 0)][0]!r} (batch index {int(np.argmin(s > 0))})")
+        raise ValueError(f"scale must be > 0, got {float(s[~(s > 0)][0])!r} (batch index {int(np.argmin(s > 0))})")
     t = np.broadcast_to(_values(pose["translation"], "translation", 2), (n, 2))
     rot2d = np.stack([rotation_z(-float(a)) for a in vals["rotation_2d"]])
     R = pose["R_erp_from_cam"]
