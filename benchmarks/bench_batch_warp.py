@@ -137,6 +137,44 @@ def main() -> None:
                     (f"one batched call, Torch float32 {dev}", t_b)):
         print(f"| {name} | {t * 1e3:.1f} | {t_np / t:.2f}x |")
 
+    # one camera model and size: a camera batch and one (B, 3, H, W) tensor -> one grid_sample
+    kb = cams[1]
+    f = kb.fx * rng.uniform(0.9, 1.1, B)
+    kb_b = kb.replace(fx=f, fy=f, k1=kb.k1 + rng.uniform(-0.01, 0.01, B))
+    kb_one = [kb_b[i] for i in range(B)]
+    stack_t = torch.stack([torch.from_numpy(rng.random((3, kb.height, kb.width), dtype=np.float32))
+                           for _ in range(B)])
+    stack_np = [np.ascontiguousarray((x.numpy().transpose(1, 2, 0) * 255).astype(np.uint8)) for x in stack_t]
+    stack_dev = stack_t.to(dev)
+    fx_grad = torch.as_tensor(f, dtype=torch.float32, device=dev).requires_grad_(True)
+
+    def kb_loop_numpy() -> None:
+        for i in range(B):
+            image_to_erp(stack_np[i], kb_one[i], patches[i], pitch[i], roll[i], scale[i])
+
+    def kb_loop_torch() -> None:
+        for i in range(B):
+            image_to_erp(stack_t[i], kb_one[i], patches[i], pitch[i], roll[i], scale[i])
+
+    def kb_batched() -> None:
+        image_to_erp(stack_dev, kb_b, patches, pitch, roll, scale)
+
+    def kb_grad() -> None:
+        cam = kb_b.replace(fx=fx_grad, fy=fx_grad)
+        out, _ = image_to_erp(stack_dev, cam, patches, pitch, roll, scale)
+        out.mean().backward()
+
+    rows = [("loop of single calls, NumPy uint8 (fused maps + cv2.remap)", best(kb_loop_numpy, a.repeat)),
+            ("loop of single calls, Torch float32 CPU", best(kb_loop_torch, a.repeat)),
+            (f"one batched call, KB camera batch, one (B, 3, H, W) tensor, {dev}", best(kb_batched, a.repeat)),
+            (f"the same with d/d(fx, fy) (generic map, forward + backward), {dev}", best(kb_grad, a.repeat))]
+    print()
+    print(f"image_to_erp, B={B} KB fisheyes 1024x1024 (fx, k1 differ per image) -> {ph}x{pw} patches")
+    print("| call | ms per batch | loop NumPy / this |")
+    print("|---|---|---|")
+    for name, t in rows:
+        print(f"| {name} | {t * 1e3:.1f} | {rows[0][1] / t:.2f}x |")
+
     tf = DACTransform(DACTransformConfig(erp_height=a.erp_height, patch_size=(ph, pw)))
     samples = make_samples(B)
 

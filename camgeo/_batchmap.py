@@ -99,11 +99,11 @@ class CameraBatch:
         """The ``i``-th camera as a float camera (parameters detached)."""
         if self._list is not None:
             cam = self._list[i]
-        else:
-            cam = self.groups[0][1]
-            if self.n is not None:
-                cam = cam[i]
-        return cam._batch.elements[0] if cam._batch is not None else cam
+            return cam._batch.elements[0] if cam._batch is not None else cam
+        cam = self.groups[0][1]
+        if cam._batch is None:
+            return cam
+        return cam._batch.elements[i if self.n is not None else 0]  # built (and validated) with the batch
 
     def size_of(self, i: int) -> Tuple[int, int]:
         """``(H, W)`` of element ``i``."""

@@ -100,7 +100,7 @@ def batch_geometry(camera: Any, pose: Dict[str, Any], n: int) -> Tuple[Any, np.n
                                   cx=p["cx"] + p["fx"] * float(t[i, 0]), cy=p["cy"] + p["fy"] * float(t[i, 1])))
         return cams, Rs, np.array(s)
     p = camera.params
-    sl, tx, ty = (_scaled_like(np.ascontiguousarray(a), p["fx"]) for a in (s, t[:, 0], t[:, 1]))
+    sl, tx, ty = (_scaled_like(np.array(a, dtype=np.float64), p["fx"]) for a in (s, t[:, 0], t[:, 1]))
     cam = camera.replace(fx=p["fx"] * sl, fy=p["fy"] * sl, cx=p["cx"] + p["fx"] * tx, cy=p["cy"] + p["fy"] * ty)
     return cam, Rs, np.array(s)
 

@@ -99,7 +99,8 @@ def prepare_params(cls: Any, raws: Dict[str, Any]) -> Tuple[Dict[str, Any], Tupl
     device = next(iter(tensors.values())).device
     out = {}
     for n, a in arrays.items():
-        t = a.to(dtype) if is_torch(a) else torch_mod.as_tensor(a, dtype=dtype, device=device)
+        # (np.array: a copy, so a read-only array of another camera is never shared with the tensor)
+        t = a.to(dtype) if is_torch(a) else torch_mod.as_tensor(np.array(a), dtype=dtype, device=device)
         # a snapshot (clone is differentiable): later in-place changes of the caller's
         # tensor do not reach this immutable camera, its gradient still does
         out[n] = torch_mod.broadcast_to(t, shape).clone()
