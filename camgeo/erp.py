@@ -389,6 +389,12 @@ def image_to_erp(
 
     Returns:
         ``(erp, valid)``: the patch image and its boolean validity mask.
+
+    Batches: ``camera`` and ``patch`` may be camera batches or lists (any models and sizes),
+    ``pitch``, ``roll``, ``yaw``, ``scale``, ``rotation_2d`` ``(B,)`` arrays, ``translation``
+    ``(B, 2)``, ``R_erp_from_cam`` ``(B, 3, 3)``; images and masks as for :func:`camgeo.warp`.
+    The same holds for :func:`depth_to_erp`, :func:`erp_to_image` and :func:`erp_depth_to_image`
+    (``docs/geometry/batched.md``).  Pose values are read as numbers (not differentiable).
     """
     _check_patch(patch)
     g = _geometry(camera, pitch, roll, scale, rotation_2d, translation, yaw, R_erp_from_cam, patch)

@@ -95,6 +95,13 @@ def warp(
         ``(out, valid)``: the warped image (``dst`` size, same framework, layout
         and dtype as ``image``) and the boolean ``valid`` ``(H_dst, W_dst)``.
         Inputs are never modified.
+
+    Batches: ``src`` / ``dst`` may be cameras of batch shape ``(B,)`` or lists of ``B`` cameras
+    of any models and sizes, ``R`` ``(B, 3, 3)``; ``image`` is then a Torch ``(B, C, H, W)``
+    tensor or a list of ``(C, H_i, W_i)`` tensors (NumPy: ``(B, H, W[, C])`` or a list) and
+    ``src_mask`` one mask, ``(B, H, W)`` or a list; the result is ``(B, ...)`` with ``valid``
+    ``(B, h, w)``, each element what the single call gives.  Tensor parameters make the warp
+    differentiable with respect to them (``docs/geometry/batched.md``).
     """
     if is_batched(src, dst, R=R):
         return warp_batch(image, src, dst, R, interpolation, src_mask, border, use_cv2)
@@ -164,6 +171,8 @@ def sampling_map(
         >>> uv, ok = sampling_map(cam, cam)
         >>> bool(ok.all()), uv[2, 3].tolist()
         (True, [3.0, 2.0])
+
+    Batches as for :func:`warp`: ``(B, h, w, 2)`` and ``(B, h, w)``.
     """
     if is_batched(src, dst, R=R):
         return sampling_map_batch(src, dst, R, like, dtype)
@@ -322,6 +331,8 @@ def warp_depth(
     Returns:
         ``(depth_out, valid)`` with ``depth_out`` ``(..., H_dst, W_dst)`` (0 where
         invalid) and boolean ``valid`` ``(..., H_dst, W_dst)``.
+
+    Batches as for :func:`warp`: ``depth`` ``(B, H, W)`` or a list of ``(H_i, W_i)`` maps.
     """
     from .depth import range_to_z, z_to_range
 

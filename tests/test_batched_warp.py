@@ -319,3 +319,33 @@ def test_dac_batch_transform_equals_the_collated_loop():
         t.batch(samples, gens[:2])
     with pytest.raises(ValueError, match="samples is empty"):
         t.batch([])
+
+
+def test_batch_warp_and_transform_on_a_device_equal_the_cpu_loop(device):
+    # on CUDA: the generic batched map and grid_sample on the GPU; on the CPU the same generic
+    # path is forced by a parameter that requires grad (the fused kernels take no gradients)
+    from torch.utils.data import default_collate
+
+    from dac_models.data.render import render_view
+    from dac_models.transforms import DACTransform, DACTransformConfig
+
+    base = _kb_batch(4)
+    fx = torch.tensor(np.asarray(base.fx), dtype=torch.float32, device=device, requires_grad=device == "cpu")
+    src = base.to(device, torch.float32).replace(fx=fx)
+    dst = [camgeo.Equirectangular.patch(160, 30, 40, lat=0.1 * i) for i in range(4)]
+    R = _rotations(4, seed=9)
+    img = torch.rand(4, 3, 48, 64)
+    out, ok = camgeo.warp(img.to(device), src, dst, R=torch.as_tensor(R, dtype=torch.float32, device=device))
+    assert out.device.type == torch.device(device).type
+    for i in range(4):
+        o, k = camgeo.warp(img[i], base[i], dst[i], R=R[i])
+        torch.testing.assert_close(out[i].detach().cpu(), o, atol=2e-4, rtol=0)
+        assert (ok[i].cpu() != k).float().mean() < 0.002  # float32 maps: a rare pixel on the edge may flip
+    samples = [render_view(c, seed=i).sample for i, c in enumerate(_mixed())]
+    t = DACTransform(DACTransformConfig(erp_height=180, patch_size=(40, 56)))
+    got = t.batch(samples, np.random.default_rng(1), device=device)
+    r = np.random.default_rng(1)
+    want = default_collate([t(s, r) for s in samples])
+    assert got["image"].device.type == torch.device(device).type
+    torch.testing.assert_close(got["image"].cpu(), want["image"], atol=2e-4, rtol=0)
+    assert (got["mask"].cpu() != want["mask"]).float().mean() < 0.002
