@@ -45,14 +45,15 @@ __all__ = [
 
 
 def _check_camera(cam: Any, name: str = "camera") -> CameraModel:
-    """``cam`` if it is one camera; image-level functions (depth maps, warps, ERP patches) take
-    a single camera, so a batched one is refused with a pointer to ``cam[i]``."""
+    """``cam`` if it is one camera; functions that take a single camera (depth-map conversions,
+    ``Warper``, patch choice) refuse a batched one with a pointer to ``cam[i]``."""
     if not isinstance(cam, CameraModel):
         raise TypeError(f"{name} must be a camgeo camera model, got {type(cam).__name__}")
     if cam.batch_shape:
         raise ValueError(f"{name} is a batch of {cam.batch_shape[0]} {type(cam).__name__} cameras (batch shape "
-                         f"{cam.batch_shape}); image-level functions take one camera: pass {name}[i] for each "
-                         "image (batched cameras work with project / unproject)")
+                         f"{cam.batch_shape}); this function takes one camera: pass {name}[i] for each image "
+                         "(batches work with project / unproject, warp, warp_depth, sampling_map and the "
+                         "ERP conversions)")
     return cam
 
 
