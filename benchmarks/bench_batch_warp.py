@@ -113,67 +113,49 @@ def main() -> None:
     ph, pw = a.patch
     patches = [camgeo.Equirectangular.patch(a.erp_height, ph, pw, lat=-p) for p in pitch]
     imgs_np = [rng.integers(0, 256, (c.height, c.width, 3), dtype=np.uint8) for c in cam_b]
-    imgs_t = [torch.from_numpy(i.transpose(2, 0, 1).astype(np.float32) / 255) for i in imgs_np]
-    imgs_dev = [i.to(dev) for i in imgs_t]
 
-    def loop_numpy() -> None:
-        for i in range(B):
-            image_to_erp(imgs_np[i], cam_b[i], patches[i], pitch[i], roll[i], scale[i])
+    def table(title: str, cam_list: List[Any], batch_cams: Any, images: Any, extra: List[Any]) -> None:
+        """Loops of single calls (NumPy uint8, Torch float32) against one batched call."""
+        singles_np = [np.ascontiguousarray(im) for im in imgs_np] if images is None else \
+            [np.ascontiguousarray((x.numpy().transpose(1, 2, 0) * 255).astype(np.uint8)) for x in images]
+        singles_t = [torch.from_numpy(x.transpose(2, 0, 1).astype(np.float32) / 255) for x in singles_np]
+        batch_in = [x.to(dev) for x in singles_t] if images is None else images.to(dev)
 
-    def loop_torch() -> None:
-        for i in range(B):
-            image_to_erp(imgs_t[i], cam_b[i], patches[i], pitch[i], roll[i], scale[i])
+        def loop(items: List[Any]) -> Callable[[], None]:
+            return lambda: [image_to_erp(items[i], cam_list[i], patches[i], pitch[i], roll[i], scale[i])
+                            for i in range(B)]
 
-    def batched() -> None:
-        image_to_erp(imgs_dev, cam_b, patches, pitch, roll, scale)
+        rows = [("loop of single calls, NumPy uint8 (fused maps + cv2.remap)", best(loop(singles_np), a.repeat)),
+                ("loop of single calls, Torch float32 CPU", best(loop(singles_t), a.repeat)),
+                (f"one batched call, Torch float32 {dev}",
+                 best(lambda: image_to_erp(batch_in, batch_cams, patches, pitch, roll, scale), a.repeat))]
+        rows += [(name, best(lambda fn=fn: fn(batch_in), a.repeat)) for name, fn in extra]
+        print(title)
+        print("| call | ms per batch | loop NumPy / this |")
+        print("|---|---|---|")
+        for name, t in rows:
+            print(f"| {name} | {t * 1e3:.1f} | {rows[0][1] / t:.2f}x |")
+        print()
 
-    t_np, t_t, t_b = best(loop_numpy, a.repeat), best(loop_torch, a.repeat), best(batched, a.repeat)
-    print(f"image_to_erp, B={B} mixed cameras (pinhole 640x480, KB 1024^2, Mei 1400^2) -> {ph}x{pw} patches "
-          f"of ERP {a.erp_height}; {a.clock} clock, {a.threads} thread(s), best of {a.repeat}")
-    print("| call | ms per batch | loop NumPy / this |")
-    print("|---|---|---|")
-    for name, t in (("loop of single calls, NumPy uint8 (fused maps + cv2.remap)", t_np),
-                    ("loop of single calls, Torch float32 CPU", t_t),
-                    (f"one batched call, Torch float32 {dev}", t_b)):
-        print(f"| {name} | {t * 1e3:.1f} | {t_np / t:.2f}x |")
+    print(f"{a.clock} clock, {a.threads} thread(s), best of {a.repeat}; {ph}x{pw} patches of ERP {a.erp_height}\n")
+    table(f"image_to_erp, B={B} mixed cameras (pinhole 640x480, KB 1024^2, Mei 1400^2) in a camera list",
+          cam_b, cam_b, None, [])
 
     # one camera model and size: a camera batch and one (B, 3, H, W) tensor -> one grid_sample
     kb = cams[1]
     f = kb.fx * rng.uniform(0.9, 1.1, B)
     kb_b = kb.replace(fx=f, fy=f, k1=kb.k1 + rng.uniform(-0.01, 0.01, B))
-    kb_one = [kb_b[i] for i in range(B)]
-    stack_t = torch.stack([torch.from_numpy(rng.random((3, kb.height, kb.width), dtype=np.float32))
-                           for _ in range(B)])
-    stack_np = [np.ascontiguousarray((x.numpy().transpose(1, 2, 0) * 255).astype(np.uint8)) for x in stack_t]
-    stack_dev = stack_t.to(dev)
     fx_grad = torch.as_tensor(f, dtype=torch.float32, device=dev).requires_grad_(True)
 
-    def kb_loop_numpy() -> None:
-        for i in range(B):
-            image_to_erp(stack_np[i], kb_one[i], patches[i], pitch[i], roll[i], scale[i])
-
-    def kb_loop_torch() -> None:
-        for i in range(B):
-            image_to_erp(stack_t[i], kb_one[i], patches[i], pitch[i], roll[i], scale[i])
-
-    def kb_batched() -> None:
-        image_to_erp(stack_dev, kb_b, patches, pitch, roll, scale)
-
-    def kb_grad() -> None:
+    def with_grad(x: Any) -> None:
         cam = kb_b.replace(fx=fx_grad, fy=fx_grad)
-        out, _ = image_to_erp(stack_dev, cam, patches, pitch, roll, scale)
+        out, _ = image_to_erp(x, cam, patches, pitch, roll, scale)
         out.mean().backward()
 
-    rows = [("loop of single calls, NumPy uint8 (fused maps + cv2.remap)", best(kb_loop_numpy, a.repeat)),
-            ("loop of single calls, Torch float32 CPU", best(kb_loop_torch, a.repeat)),
-            (f"one batched call, KB camera batch, one (B, 3, H, W) tensor, {dev}", best(kb_batched, a.repeat)),
-            (f"the same with d/d(fx, fy) (generic map, forward + backward), {dev}", best(kb_grad, a.repeat))]
-    print()
-    print(f"image_to_erp, B={B} KB fisheyes 1024x1024 (fx, k1 differ per image) -> {ph}x{pw} patches")
-    print("| call | ms per batch | loop NumPy / this |")
-    print("|---|---|---|")
-    for name, t in rows:
-        print(f"| {name} | {t * 1e3:.1f} | {rows[0][1] / t:.2f}x |")
+    table(f"image_to_erp, B={B} KB fisheyes 1024x1024 (fx, k1 differ per image): a camera batch and one "
+          "(B, 3, H, W) tensor", [kb_b[i] for i in range(B)], kb_b,
+          torch.rand(B, 3, kb.height, kb.width, generator=torch.Generator().manual_seed(2)),
+          [(f"the same with d/d(fx, fy) (generic map, forward + backward), {dev}", with_grad)])
 
     tf = DACTransform(DACTransformConfig(erp_height=a.erp_height, patch_size=(ph, pw)))
     samples = make_samples(B)
@@ -186,7 +168,6 @@ def main() -> None:
         tf.batch(samples, np.random.default_rng(3), device=dev)
 
     t_l, t_bt = best(loop_tf, a.repeat), best(batch_tf, a.repeat)
-    print()
     print(f"DACTransform, B={B} samples (same cameras), patch {ph}x{pw}, ERP {a.erp_height}, augmentation on")
     print("| call | ms per batch | loop / this |")
     print("|---|---|---|")
