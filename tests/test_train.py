@@ -240,3 +240,31 @@ def test_worker_processes_do_not_change_the_data(tmp_path):
     a, b = weights(tmp_path / "w0"), weights(tmp_path / "w2")
     for k in a:
         assert torch.equal(a[k], b[k]), k
+
+
+def test_transform_on_device_gives_the_worker_batches(tmp_path):
+    """transform.on_device: the batched DAC transform in the trainer's process gives the batches the
+    per-sample transform gives in the workers (float rounding apart), and training runs on it."""
+    from torch.utils.data import default_collate
+
+    from dac_models.train.data import TrainStream, build_dataset
+    from dac_models.transforms import build_transform
+
+    cfg = tiny(tmp_path, "dev", **{"transform.on_device": True, "train.steps": 2, "log.val_every": 0,
+                                    "log.ckpt_every": 0})
+    assert cfg["transform"]["on_device"] is True
+    data = build_dataset(cfg["data"]["train"], cfg["seed"])
+    tf = build_transform("dac", cfg["transform"]["train"])
+    worker, deferred = TrainStream(data, tf, cfg["seed"]), TrainStream(data, None, cfg["seed"])
+    idx = [5, 6, 7]
+    want = default_collate([worker[j] for j in idx])
+    pairs = [deferred[j] for j in idx]
+    got = tf.batch([s for s, _ in pairs], [r for _, r in pairs])
+    for k, e in want.items():
+        torch.testing.assert_close(got[k], e, atol=2e-5 if k == "image" else 0, rtol=1e-6 if k == "image" else 0,
+                                   msg=k)
+    logs = T.train(cfg)
+    ref = T.train(tiny(tmp_path, "wrk", **{"train.steps": 2, "log.val_every": 0, "log.ckpt_every": 0}))
+    assert np.isfinite(logs["loss"]) and abs(logs["loss"] - ref["loss"]) < 1e-3 * abs(ref["loss"])
+    with pytest.raises(ValueError, match="transform.on_device needs transform.kind 'dac'"):
+        T.train(tiny(tmp_path, "p", **{"transform.on_device": True, "transform.kind": "perspective"}))

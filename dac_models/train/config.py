@@ -71,9 +71,17 @@ class TransformSection:
     kind: str = "dac"
     train: Dict[str, Any] = field(default_factory=dict)
     val: Dict[str, Any] = field(default_factory=lambda: {"augment": False})
+    #: run the training transform on the training device, a batch per call
+    #: (``DACTransform.batch``); the DataLoader workers then only read samples
+    on_device: bool = False
 
     def __post_init__(self) -> None:
         _one_of(self.kind, "transform.kind", ("dac", "perspective", "metric3d"))
+        if not isinstance(self.on_device, bool):
+            raise TypeError(f"transform.on_device must be true or false, got {self.on_device!r}")
+        if self.on_device and self.kind != "dac":
+            raise ValueError(f"transform.on_device needs transform.kind 'dac' (the batched DAC transform), "
+                             f"got {self.kind!r}")
 
 
 @dataclass(frozen=True)

@@ -7,7 +7,7 @@ Data order is a pure function of ``(seed, step)`` (see :class:`TrainStream` and
 from __future__ import annotations
 
 import math
-from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence
+from typing import Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -108,12 +108,14 @@ class TrainStream:
 
     Args:
         adapter: ``len()`` and ``[i] -> Sample``.
-        transform: ``(sample, rng) -> dict``.
+        transform: ``(sample, rng) -> dict``; ``None`` defers it: items are ``(sample, rng)``
+            pairs for a batch transform on the training device (``transform.on_device``).
         seed: base seed.
         shuffle: permute each epoch (else ``j mod N``).
     """
 
-    def __init__(self, adapter: Any, transform: Callable[..., Any], seed: int = 0, shuffle: bool = True) -> None:
+    def __init__(self, adapter: Any, transform: Optional[Callable[..., Any]], seed: int = 0,
+                 shuffle: bool = True) -> None:
         self.adapter = adapter
         self.transform = transform
         self.seed = int(seed)
@@ -141,7 +143,14 @@ class TrainStream:
     def __getitem__(self, j: int) -> Any:
         sample = self.adapter[self.dataset_index(j)]
         rng = np.random.default_rng(np.random.SeedSequence([self.seed, 0xA6, int(j)]))
+        if self.transform is None:  # deferred: the trainer transforms the batch on its device
+            return sample, rng
         return self.transform(sample, rng)
+
+
+def collate_deferred(items: Sequence[Tuple[Any, Any]]) -> List[Tuple[Any, Any]]:
+    """``collate_fn`` of a deferred :class:`TrainStream`: the ``(sample, rng)`` pairs as a list."""
+    return list(items)
 
 
 class StepBatchSampler:

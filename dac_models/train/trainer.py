@@ -18,7 +18,7 @@ from ..checkpoint import (
     write_training_checkpoint,
 )
 from .config import TrainConfig, load_train_config
-from .data import StepBatchSampler, TrainStream, _ValSet, _worker_init, build_dataset
+from .data import StepBatchSampler, TrainStream, _ValSet, _worker_init, build_dataset, collate_deferred
 
 __all__ = ["EMA", "Trainer", "train"]
 
@@ -166,7 +166,7 @@ class Trainer:
             if isinstance(val_spec, Mapping) and val_spec.get("cameras") is None and isinstance(d.train, Mapping):
                 val_spec = {**val_spec, "cameras": d.train.get("cameras")}
             self.val_data = build_dataset(val_spec, seed + 1)
-        self.stream = TrainStream(self.train_data, self.train_transform, seed)
+        self.stream = TrainStream(self.train_data, None if tcfg.on_device else self.train_transform, seed)
 
     # -------------------------------------------------------------- helpers
     def _autocast(self):
@@ -199,10 +199,18 @@ class Trainer:
         nw = int(self.cfg.data.num_workers)
         # "spawn": forked workers can deadlock once the parent has run OpenMP / OpenCV threads
         ctx = self.cfg.data.mp_context if nw else None
-        return DataLoader(self.stream, batch_sampler=sampler, num_workers=nw, collate_fn=default_collate,
-                          worker_init_fn=_worker_init if nw else None, persistent_workers=False,
-                          multiprocessing_context=ctx,
-                          pin_memory=self.device_type == "cuda" and torch.cuda.is_available())
+        deferred = self.stream.transform is None
+        loader = DataLoader(self.stream, batch_sampler=sampler, num_workers=nw,
+                            collate_fn=collate_deferred if deferred else default_collate,
+                            worker_init_fn=_worker_init if nw else None, persistent_workers=False,
+                            multiprocessing_context=ctx,
+                            pin_memory=not deferred and self.device_type == "cuda" and torch.cuda.is_available())
+        if not deferred:
+            return loader
+        # transform.on_device: each micro-batch of (sample, rng) pairs is converted in one call on
+        # the training device, with the draws the per-sample transform would make
+        return (self.train_transform.batch([s for s, _ in b], [r for _, r in b], device=self.device)
+                for b in loader)
 
     # --------------------------------------------------------- checkpoints
     def save_checkpoint(self) -> Path:
