@@ -15,16 +15,25 @@ Two tables, each against a reference measured in the same run:
 a DataLoader worker; CUDA is synchronised before every clock read).  CPU time of the process
 by default (``--clock wall`` for wall time); ``--threads`` Torch / OpenCV threads (default 1).
 
+3. With ``--reference DIR`` (a camgeo checkout from before batching, e.g. ``git archive 46fc300
+   camgeo | tar -x -C DIR``), single calls of this tree against that one, each tree in its own
+   fresh subprocess, interleaved: batching must not slow down the unbatched path.
+
 Run:  python benchmarks/bench_batch_warp.py                   (~1 min on 2 cores)
+      python benchmarks/bench_batch_warp.py --reference /tmp/camgeo-ref
       python benchmarks/bench_batch_warp.py --batch 16 --device cuda --clock wall
 """
 
 from __future__ import annotations
 
 import argparse
+import json
 import math
+import os
+import subprocess
+import sys
 import time
-from typing import Any, Callable, List
+from typing import Any, Callable, Dict, List
 
 import numpy as np
 
@@ -81,6 +90,62 @@ def timer(clock: str, device: Any) -> Callable[[Callable[[], Any], int], float]:
     return best
 
 
+def single_timings(repeat: int, clock: str) -> Dict[str, float]:
+    """Seconds per single (unbatched) call of the warps batching touched: the no-regression check."""
+    import torch
+
+    import camgeo
+    from camgeo.erp import depth_to_erp, image_to_erp
+
+    best = timer(clock, None)
+    rng = np.random.default_rng(4)
+    out: Dict[str, float] = {}
+    patch = camgeo.Equirectangular.patch(560, 224, 320, lat=-0.1)
+    for cam in make_cameras():
+        name = type(cam).__name__
+        img = rng.integers(0, 256, (cam.height, cam.width, 3), dtype=np.uint8)
+        img_t = torch.from_numpy(img.transpose(2, 0, 1).astype(np.float32) / 255)
+        dep = rng.uniform(0.5, 10.0, (cam.height, cam.width)).astype(np.float32)
+        dep_t = torch.from_numpy(dep)
+        calls = {
+            "image_to_erp NumPy uint8": lambda c=cam, x=img: image_to_erp(x, c, patch, 0.1, 0.05, 1.1),
+            "image_to_erp Torch f32": lambda c=cam, x=img_t: image_to_erp(x, c, patch, 0.1, 0.05, 1.1),
+            "depth_to_erp NumPy f32": lambda c=cam, x=dep: depth_to_erp(x, c, patch, 0.1, 0.05, 1.1, kind="range"),
+            "depth_to_erp Torch f32 valid_bilinear": lambda c=cam, x=dep_t: depth_to_erp(
+                x, c, patch, 0.1, 0.05, 1.1, kind="range", mode="valid_bilinear"),
+        }
+        for call, fn in calls.items():
+            out[f"{name}|{call}"] = best(fn, repeat)
+    return out
+
+
+def compare_single(reference: str, rounds: int, repeat: int, clock: str) -> None:
+    """Single calls of this tree against ``reference`` (a camgeo checkout from before batching), each
+    timed in its own fresh subprocess, interleaved."""
+    here = os.path.dirname(os.path.dirname(os.path.abspath(__file__)))
+
+    def run(tree: str) -> Dict[str, float]:
+        env = dict(os.environ, PYTHONPATH=os.path.abspath(tree))
+        cmd = [sys.executable, os.path.abspath(__file__), "--single-json", "--repeat", str(repeat), "--clock", clock]
+        res = subprocess.run(cmd, env=env, capture_output=True, text=True, check=True)
+        return json.loads(res.stdout.strip().splitlines()[-1])
+
+    new: Dict[str, float] = {}
+    ref: Dict[str, float] = {}
+    for _ in range(rounds):
+        for d, tree in ((new, here), (ref, reference)):
+            for k, v in run(tree).items():
+                d[k] = min(d.get(k, math.inf), v)
+    print(f"single calls (no batch), this tree vs {reference}; {clock} clock, 1 thread, best of {rounds} rounds x "
+          f"{repeat}")
+    print("| camera | call | this tree ms | reference ms | ratio |")
+    print("|---|---|---|---|---|")
+    for k, v in new.items():
+        cam, call = k.split("|")
+        print(f"| {cam} | {call} | {v * 1e3:.2f} | {ref[k] * 1e3:.2f} | {v / ref[k]:.3f} |")
+    print()
+
+
 def main() -> None:
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--batch", type=int, default=8)
@@ -90,7 +155,18 @@ def main() -> None:
     ap.add_argument("--device", default="cpu")
     ap.add_argument("--clock", choices=("cpu", "wall"), default="cpu")
     ap.add_argument("--threads", type=int, default=1)
+    ap.add_argument("--reference", help="a camgeo checkout from before batching: single calls are compared with it")
+    ap.add_argument("--rounds", type=int, default=3, help="interleaved rounds against --reference")
+    ap.add_argument("--single-json", action="store_true", help=argparse.SUPPRESS)
     a = ap.parse_args()
+    if a.single_json:  # (a subprocess of --reference)
+        import torch
+
+        torch.set_num_threads(1)
+        print(json.dumps(single_timings(a.repeat, a.clock)))
+        return
+    if a.reference:
+        compare_single(a.reference, a.rounds, a.repeat, a.clock)
 
     import cv2
     import torch

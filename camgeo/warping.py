@@ -393,10 +393,11 @@ def _isfinite(x: Any) -> Any:
 def _clip(x: Any, hi: Any) -> Any:
     """``x`` clipped to ``[0, hi]`` (``hi`` a number or an array broadcasting against ``x``)."""
     if is_torch(x):
+        if not is_torch(hi):  # a number: one clamp, as before batches existed
+            return x.clamp(0, int(hi))
         import torch
 
-        top = hi if is_torch(hi) else torch.as_tensor(hi, device=x.device)
-        return torch.minimum(torch.clamp(x, min=0), top)
+        return torch.minimum(torch.clamp(x, min=0), hi)
     return np.clip(x, 0, hi)
 
 
