@@ -267,8 +267,12 @@ def warp_batch(image: Any, src: Any, dst: Any, R: Any, interpolation: str, src_m
         valid = apply_mask_b(valid, us, vs, masks_batch(src_mask, sb, n, like, "src_mask"), sb, interpolation)
         u, v = _sampling_uv_b(us, vs, valid, sb)
         return sample_images(x, u, v, valid, sb, n, interpolation, border), valid
-    if n is None:
-        raise ValueError("a NumPy batch warp needs the batch size from a camera batch, a list or R (B, 3, 3)")
+    if n is None:  # one image of tensor-parameter cameras: a batch of one
+        if not isinstance(image, np.ndarray):
+            raise TypeError(f"image must be a NumPy array or a Torch tensor, got {type(image).__name__}")
+        out, valid = warp_batch([image], src, dst, R, interpolation,
+                                None if src_mask is None else [src_mask], border, use_cv2)
+        return out[0], valid[0]
     items = numpy_elements(image, sb, n, "image")
     dt = np.float64 if (items[0].dtype == np.float64 and not (use_cv2 and _cv2 is not None)) else np.float32
     like = np.zeros((), dtype=dt)
@@ -319,8 +323,10 @@ def warp_depth_batch(depth: Any, src: Any, dst: Any, R: Any, kind: str, out_kind
     sb, db = CameraBatch(src, "src"), CameraBatch(dst, "dst")
     n = batch_size(src=sb.n, dst=db.n, R=rotation_batch_size(R),
                    depth=len(depth) if isinstance(depth, (list, tuple)) else None)
-    if n is None:
-        raise ValueError("a batch depth warp of one shared camera needs R (B, 3, 3) or a list of depth maps")
+    if n is None:  # one depth map of tensor-parameter cameras: a batch of one
+        out, valid = warp_depth_batch([depth], src, dst, R, kind, out_kind, mode,
+                                      None if src_mask is None else [src_mask], sample)
+        return out[0], valid[0]
     if _is_torch_input(depth):
         import torch
 

@@ -349,3 +349,29 @@ def test_batch_warp_and_transform_on_a_device_equal_the_cpu_loop(device):
     assert got["image"].device.type == torch.device(device).type
     torch.testing.assert_close(got["image"].cpu(), want["image"], atol=2e-4, rtol=0)
     assert (got["mask"].cpu() != want["mask"]).float().mean() < 0.002
+
+
+def test_one_image_of_tensor_parameter_cameras_keeps_the_single_layout():
+    # 0-d tensor parameters (batch shape ()): a single warp, differentiable, in every input layout
+    f = torch.tensor(30.0, dtype=torch.float64, requires_grad=True)
+    src = camgeo.Pinhole(width=64, height=48, fx=f, fy=f, cx=31.5, cy=23.5)
+    ref = camgeo.Pinhole(width=64, height=48, fx=30.0, fy=30.0, cx=31.5, cy=23.5)
+    dst = camgeo.Pinhole(width=32, height=24, fx=14.0, fy=14.0, cx=15.5, cy=11.5)
+    rng = np.random.default_rng(11)
+    img = rng.random((48, 64, 3))
+    dep = rng.uniform(1, 3, (48, 64))
+    mask = rng.random((48, 64)) > 0.1
+    o, k = camgeo.warp(img, src, dst, src_mask=mask)  # NumPy image, tensor camera: NumPy result
+    o1, k1 = camgeo.warp(img, ref, dst, src_mask=mask)
+    assert o.shape == (24, 32, 3) and (k == k1).all()
+    np.testing.assert_allclose(o, o1, atol=1e-6)
+    d, dk = camgeo.warp_depth(dep, src, dst, mode="valid_bilinear")
+    d1, dk1 = camgeo.warp_depth(dep, ref, dst, mode="valid_bilinear")
+    assert (dk == dk1).all()
+    np.testing.assert_allclose(d, d1, rtol=1e-9)
+    t = torch.from_numpy(img.transpose(2, 0, 1).copy())
+    for x in (t, t[None]):
+        out, ok = camgeo.warp(x, src, dst)
+        assert out.shape == x.shape[:-2] + (24, 32) and ok.shape == (24, 32)
+    out.sum().backward()
+    assert f.grad is not None and float(f.grad) != 0
