@@ -34,7 +34,7 @@ from ._warpmap import _check_interp
 from .backend import is_torch, namespace
 from .cameras.base import INVALID_PIXEL
 
-__all__ = ["is_batched", "warp_batch", "warp_depth_batch", "sampling_map_batch"]
+__all__ = ["is_batched", "warp_batch", "warp_depth_batch", "sampling_map_batch", "BatchWarper"]
 
 
 # ------------------------------------------------------------ the inputs
@@ -287,6 +287,48 @@ def warp_batch(image: Any, src: Any, dst: Any, R: Any, interpolation: str, src_m
         else:
             outs.append(_remap_numpy(im, u[i], v[i], interpolation, border, use_cv2))
     return np.stack(outs), valid
+
+
+class BatchWarper:
+    """The precomputed map of a batch (``camgeo.Warper`` of a camera batch or list): each call
+    resamples ``B`` images, one ``grid_sample`` for a ``(B, C, H, W)`` tensor."""
+
+    def __init__(self, src: Any, dst: Any, R: Any, interpolation: str, src_mask: Any, border: Any) -> None:
+        self.interpolation = _check_interp(interpolation)
+        self.src, self.dst = CameraBatch(src, "src"), CameraBatch(dst, "dst")
+        n = batch_size(src=self.src.n, dst=self.dst.n, R=rotation_batch_size(R))
+        if n is None:
+            raise ValueError("a Warper of tensor-parameter cameras needs a batch (a camera batch, a list or "
+                             "R (B, 3, 3)); for one differentiable warp call camgeo.warp")
+        self.n, self.border = n, border
+        like = np.zeros((), np.float32)
+        us, vs, valid = batch_map(self.src, self.dst, R, like, n)
+        self.valid = apply_mask_b(valid, us, vs, masks_batch(src_mask, self.src, n, like, "src_mask"), self.src,
+                                  interpolation)
+        self.map_uv = np.where(self.valid[..., None], np.stack([us, vs], axis=-1), INVALID_PIXEL).astype(np.float32)
+        self._u, self._v = _sampling_uv_b(us, vs, self.valid, self.src)
+        self._grids: dict = {}
+
+    def __call__(self, image: Any) -> Tuple[Any, Any]:
+        if _is_torch_input(image):
+            import torch
+
+            x = torch_items(image, self.src, self.n, "image", lead=1)
+            first = x if is_torch(x) else x[0]
+            dtype = first.dtype if first.is_floating_point() else torch.float32
+            key = (str(first.device), dtype)
+            if key not in self._grids:
+                self._grids[key] = tuple(torch.as_tensor(a, device=first.device) for a in (self._u, self._v,
+                                                                                            self.valid))
+            u, v, valid = self._grids[key]
+            return sample_images(x, u.to(dtype), v.to(dtype), valid, self.src, self.n, self.interpolation,
+                                 self.border), valid
+        items = numpy_elements(image, self.src, self.n, "image")
+        outs = []
+        for i, im in enumerate(items):
+            _border_array(self.border, im.shape[2] if im.ndim == 3 else 1, im.dtype)
+            outs.append(_remap_numpy(im, self._u[i], self._v[i], self.interpolation, self.border, True))
+        return np.stack(outs), self.valid
 
 
 def sampling_map_batch(src: Any, dst: Any, R: Any, like: Any, dtype: Any) -> Tuple[Any, Any]:

@@ -35,7 +35,7 @@ from typing import Any, Callable, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from ._batchwarp import is_batched, sampling_map_batch, warp_batch, warp_depth_batch
+from ._batchwarp import BatchWarper, is_batched, sampling_map_batch, warp_batch, warp_depth_batch
 from ._fastmap import erp_source_map
 from ._remap import (
     _border_array,
@@ -217,6 +217,10 @@ class Warper:
         valid: boolean ``(H_dst, W_dst)`` NumPy mask of valid output pixels.
         map_uv: float32 ``(H_dst, W_dst, 2)`` source coordinates (``-1`` invalid).
 
+    Batches as for :func:`warp` (e.g. the cameras of a rig into their patches, once): ``valid``
+    and ``map_uv`` get a leading ``B`` and each call takes ``B`` images (parameters are read as
+    numbers: for gradients call :func:`warp`).
+
     Example:
         >>> import numpy as np, camgeo
         >>> cam = camgeo.Pinhole(width=8, height=6, fx=5, fy=5, cx=3.5, cy=2.5)
@@ -237,6 +241,12 @@ class Warper:
         border: Union[float, Sequence[float]] = 0,
         fixed_point: Optional[bool] = None,
     ) -> None:
+        self._batch: Optional[BatchWarper] = None
+        if is_batched(src, dst, R=R):  # a camera batch or list: one map per element
+            self._batch = BatchWarper(src, dst, R, interpolation, src_mask, border)
+            self.src, self.dst, self.interpolation, self.border = src, dst, interpolation, border
+            self.valid, self.map_uv = self._batch.valid, self._batch.map_uv
+            return
         self.src = _check_camera(src, "src")
         self.dst = _check_camera(dst, "dst")
         self.interpolation = _check_interp(interpolation)
@@ -269,7 +279,10 @@ class Warper:
         return self._grids[key]
 
     def __call__(self, image: Any) -> Tuple[Any, Any]:
-        """Warp one image (NumPy HW/HWC or Torch CHW/NCHW); returns ``(out, valid)``."""
+        """Warp one image (NumPy HW/HWC or Torch CHW/NCHW; a batch as for :func:`warp`); returns
+        ``(out, valid)``."""
+        if self._batch is not None:
+            return self._batch(image)
         if is_torch(image):
             _check_torch_image(image, self.src)
             grid, valid = self._grid(image)

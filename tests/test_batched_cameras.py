@@ -186,16 +186,14 @@ def test_focal_length_recovery_by_gradient() -> None:
     assert math.isclose(float(f.detach()), 412.0, rel_tol=1e-4)
 
 
-@pytest.mark.parametrize("call", ["Warper", "z_to_range", "patch_for_camera", "fov_alignment_scale"])
+@pytest.mark.parametrize("call", ["z_to_range", "patch_for_camera", "fov_alignment_scale"])
 def test_single_camera_functions_refuse_a_batch_naming_the_argument(call: str) -> None:
-    # these take one camera (a precomputed map, a depth conversion, a patch choice): a batched
+    # these take one camera (a depth conversion, a patch choice): a batched
     # camera gets a clear error naming the argument, not a NumPy broadcasting error from deep inside
     batch = camgeo.Pinhole(width=64, height=48, fx=np.array([50.0, 60.0]), fy=50.0, cx=31.5, cy=23.5)
-    one = batch[0]
     erp = camgeo.Equirectangular.full(32)
     dep = np.ones((48, 64))
     calls = {
-        "Warper": (lambda: camgeo.Warper(one, batch), "dst"),
         "z_to_range": (lambda: camgeo.z_to_range(dep, batch), "camera"),
         "patch_for_camera": (lambda: camgeo.patch_for_camera(batch), "camera"),
         "fov_alignment_scale": (lambda: camgeo.fov_alignment_scale(batch, erp), "camera"),

@@ -375,3 +375,30 @@ def test_one_image_of_tensor_parameter_cameras_keeps_the_single_layout():
         assert out.shape == x.shape[:-2] + (24, 32) and ok.shape == (24, 32)
     out.sum().backward()
     assert f.grad is not None and float(f.grad) != 0
+
+
+def test_a_warper_of_a_batch_reuses_its_maps_and_equals_warp():
+    # a rig's cameras into their patches, built once: each call is one grid_sample (tensor) or B remaps
+    cams = _mixed()
+    patches = [camgeo.Equirectangular.patch(160, 40, 60, lat=0.1 * i) for i in range(len(cams))]
+    R = _rotations(len(cams), seed=12)
+    rng = np.random.default_rng(13)
+    masks = [rng.random((c.height, c.width)) > 0.1 for c in cams]
+    w = camgeo.Warper(cams, patches, R=R, src_mask=masks, border=0.5)
+    assert w.valid.shape == (4, 40, 60) and w.map_uv.shape == (4, 40, 60, 2)
+    imgs = _images_t(cams, seed=14)
+    for frame in range(2):
+        frames = [x + frame for x in imgs]
+        out, ok = w(frames)
+        ref, rok = camgeo.warp(frames, cams, patches, R=R, src_mask=masks, border=0.5)
+        torch.testing.assert_close(out, ref, atol=1e-5, rtol=0)
+        assert torch.equal(ok, rok) and np.array_equal(ok.numpy(), w.valid)
+    u8 = [(x.permute(1, 2, 0).numpy() * 255).astype(np.uint8) for x in imgs]
+    out_np, ok_np = w(u8)
+    ref_np, _ = camgeo.warp(u8, cams, patches, R=R, src_mask=masks, border=0.5)
+    assert out_np.dtype == np.uint8 and np.abs(out_np.astype(int) - ref_np.astype(int)).max() <= 1
+    sm, smok = camgeo.sampling_map(cams, patches, R=R, dtype=np.float32)
+    np.testing.assert_allclose(np.where(w.valid[..., None], w.map_uv, 0), np.where(w.valid[..., None], sm, 0),
+                               atol=1e-3)
+    with pytest.raises(ValueError, match="image is a list of 3 but the batch has 4"):
+        w(imgs[:3])
