@@ -160,9 +160,11 @@ def main() -> None:
     ap.add_argument("--single-json", action="store_true", help=argparse.SUPPRESS)
     a = ap.parse_args()
     if a.single_json:  # (a subprocess of --reference)
+        import cv2
         import torch
 
         torch.set_num_threads(1)
+        cv2.setNumThreads(1)
         print(json.dumps(single_timings(a.repeat, a.clock)))
         return
     if a.reference:

@@ -44,8 +44,20 @@ def _size(cams: Any) -> Optional[int]:
     return None
 
 
+def _plain(camera: Any, patch: Any, pose: Dict[str, Any]) -> bool:
+    """One conversion at a glance (float cameras, numbers, a pair): the common case skips the checks."""
+    if not (isinstance(camera, CameraModel) and camera._batch is None
+            and isinstance(patch, CameraModel) and patch._batch is None):
+        return False
+    t, R = pose["translation"], pose["R_erp_from_cam"]
+    return (all(isinstance(pose[k], (int, float)) for k in _ANGLES) and isinstance(t, (tuple, list))
+            and len(t) == 2 and all(isinstance(x, (int, float)) for x in t) and (R is None or np.ndim(R) == 2))
+
+
 def pose_batch_size(camera: Any, patch: Any, pose: Dict[str, Any]) -> Optional[int]:
     """The batch size of an ERP conversion, ``None`` when nothing in it is a batch."""
+    if _plain(camera, patch, pose):
+        return None
     sizes: Dict[str, Optional[int]] = {"camera": _size(camera), "patch": _size(patch)}
     for k in _ANGLES:
         a = _values(pose[k], k, 1)
