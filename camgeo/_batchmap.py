@@ -15,7 +15,7 @@ from typing import Any, List, Optional, Tuple
 import numpy as np
 
 from ._fastmap import erp_source_map
-from ._warpmap import _FAR
+from ._warpmap import _FAR, _check_rotation
 from .backend import is_torch, namespace
 from .cameras._batched import stack
 from .cameras.base import CameraModel
@@ -128,36 +128,6 @@ def rotation_batch_size(R: Any) -> Optional[int]:
     return int(shape[0]) if len(shape) == 3 else None
 
 
-def _check_rotations(R: Any, like: Any, n: Optional[int]) -> Any:
-    """``R`` (``(3, 3)`` or ``(B, 3, 3)``) in the framework, dtype and device of ``like``."""
-    if R is None:
-        return None
-    shape = tuple(getattr(R, "shape", np.shape(R)))
-    if shape[-2:] != (3, 3) or len(shape) not in (2, 3):
-        raise ValueError(f"R must have shape (3, 3) or (B, 3, 3), got {shape}")
-    if is_torch(R):
-        if not R.is_floating_point():
-            raise TypeError(f"R must be a floating point tensor, got dtype {R.dtype}")
-        if is_torch(like):
-            return R.to(dtype=like.dtype, device=like.device)
-        R = R.detach().cpu().numpy()
-    M = np.asarray(R)
-    if not (np.issubdtype(M.dtype, np.floating) or np.issubdtype(M.dtype, np.integer)):
-        raise TypeError(f"R must be a real matrix, got dtype {M.dtype}")
-    M = M.astype(np.float64)
-    if not np.all(np.isfinite(M)):
-        raise ValueError("R must be finite")
-    err = np.abs(M @ np.swapaxes(M, -1, -2) - np.eye(3)).reshape(-1, 9).max(axis=1)
-    if err.max() > 1e-5:
-        where = f" (batch index {int(err.argmax())})" if M.ndim == 3 else ""
-        raise ValueError(f"R must be a rotation matrix (orthonormal){where}")
-    if is_torch(like):
-        import torch
-
-        return torch.as_tensor(M, dtype=like.dtype, device=like.device)
-    return M.astype(like.dtype)
-
-
 def _gather(parts: List[Tuple[Optional[np.ndarray], Any]], xp: Any) -> Any:
     """Per-group results ``(indices, (n_g, ...))`` in batch order."""
     if len(parts) == 1 and parts[0][0] is None:
@@ -170,6 +140,15 @@ def _gather(parts: List[Tuple[Optional[np.ndarray], Any]], xp: Any) -> Any:
 
         return out[torch.as_tensor(inv, device=out.device)]
     return out[inv]
+
+
+def _like(M: np.ndarray, like: Any) -> Any:
+    """A checked float64 array in the framework, dtype and device of ``like``."""
+    if is_torch(like):
+        import torch
+
+        return torch.as_tensor(M, dtype=like.dtype, device=like.device)
+    return M.astype(like.dtype)
 
 
 def _per_element(values: np.ndarray, like: Any, nd: int) -> Any:
@@ -195,10 +174,10 @@ def _fused_maps(src: CameraBatch, dst: CameraBatch, R: Any, like: Any, n: int) -
         like.dtype == np.float32
     if not cpu32 or _wants_grad(src, R) or _wants_grad(dst, R):
         return None
-    M = None if R is None else (R.detach().cpu().numpy() if is_torch(R) else np.asarray(R, dtype=np.float64))
+    M = None if R is None else (_check_rotation(R, np.zeros((), np.float64), batched=True) if is_torch(R) else R)
     maps = []
     for i in range(n):
-        Ri = None if M is None else (M[i] if M.ndim == 3 else M).astype(np.float64)
+        Ri = None if M is None else (M[i] if M.ndim == 3 else M)
         m = erp_source_map(src.element(0 if src.shared else i), dst.element(0 if dst.shared else i), Ri)
         if m is None:
             return None
@@ -217,8 +196,9 @@ def batch_map(src: CameraBatch, dst: CameraBatch, R: Any, like: Any, n: Optional
         raise ValueError(f"the {dst.name} cameras must share one image size (the output is one array), got "
                          f"{sorted(set(zip(dst.widths.tolist(), dst.heights.tolist())))} (W, H)")
     h, w = dst.size_of(0)
+    if R is not None and not is_torch(R):
+        R = _check_rotation(R, np.zeros((), np.float64), batched=True)  # checked once, kept in float64
     if n is not None:
-        _check_rotations(R, np.zeros((), np.float64), n)
         fused = _fused_maps(src, dst, R, like, n)
         if fused is not None:
             return fused
@@ -238,7 +218,8 @@ def batch_map(src: CameraBatch, dst: CameraBatch, R: Any, like: Any, n: Optional
         parts.append((idx, (r, ok)))
     rays = _gather([(i, p[0]) for i, p in parts], xp)
     ok_dst = _gather([(i, p[1]) for i, p in parts], xp)
-    Rm = _check_rotations(R, like, n)
+    Rm = _check_rotation(R, like, batched=True) if is_torch(R) else (
+        None if R is None else _like(R, like))
     if Rm is not None:
         if Rm.ndim == 3:
             rays = xp.matmul(rays if rays.ndim == 4 else rays[None], Rm[:, None])

@@ -35,28 +35,30 @@ def _check_interp(interpolation: str, name: str = "interpolation") -> str:
     return interpolation
 
 
-def _check_rotation(R: Any, like: Any) -> Any:
-    """R as a (3, 3) array in the framework / dtype / device of ``like`` (or None)."""
+def _check_rotation(R: Any, like: Any, batched: bool = False) -> Any:
+    """R as a (3, 3) array in the framework / dtype / device of ``like`` (or None); with
+    ``batched`` a ``(B, 3, 3)`` stack of rotations is accepted too (each element checked)."""
     if R is None:
         return None
+    shape = tuple(R.shape) if is_torch(R) else np.shape(R)
+    if not (shape == (3, 3) or (batched and len(shape) == 3 and shape[1:] == (3, 3))):
+        raise ValueError(f"R must have shape {'(3, 3) or (B, 3, 3)' if batched else '(3, 3)'}, got {shape}")
     if is_torch(R):
-        if tuple(R.shape) != (3, 3):
-            raise ValueError(f"R must have shape (3, 3), got {tuple(R.shape)}")
         if not R.is_floating_point():
             raise TypeError(f"R must be a floating point matrix, got dtype {R.dtype}")
         if is_torch(like):
             return R.to(dtype=like.dtype, device=like.device)
         return R.detach().cpu().numpy().astype(like.dtype)
     M = np.asarray(R)
-    if M.shape != (3, 3):
-        raise ValueError(f"R must have shape (3, 3), got {M.shape}")
     if not np.issubdtype(M.dtype, np.floating) and not np.issubdtype(M.dtype, np.integer):
         raise TypeError(f"R must be a real matrix, got dtype {M.dtype}")
     M = M.astype(np.float64)
     if not np.all(np.isfinite(M)):
         raise ValueError("R must be finite")
-    if np.abs(M @ M.T - np.eye(3)).max() > 1e-5:
-        raise ValueError("R must be a rotation matrix (orthonormal)")
+    err = np.abs(M @ np.swapaxes(M, -1, -2) - np.eye(3)).reshape(-1, 9).max(axis=1)
+    if err.max() > 1e-5:
+        where = f" (batch index {int(err.argmax())})" if M.ndim == 3 else ""
+        raise ValueError(f"R must be a rotation matrix (orthonormal){where}")
     if is_torch(like):
         import torch
 
