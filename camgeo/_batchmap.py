@@ -15,7 +15,7 @@ from typing import Any, List, Optional, Tuple
 import numpy as np
 
 from ._fastmap import erp_source_map
-from ._warpmap import _FAR, _check_rotation
+from ._warpmap import _check_rotation, _sampling_uv
 from .backend import is_torch, namespace
 from .cameras._batched import stack
 from .cameras.base import CameraModel
@@ -249,19 +249,9 @@ def _index(idx: np.ndarray, like: Any) -> Any:
     return torch.as_tensor(idx, device=like.device)
 
 
-def _sampling_uv_b(us: Any, vs: Any, valid: Any, src: CameraBatch) -> Tuple[Any, Any]:
-    """Remap-ready coordinates: clamped to each element's outer pixel centres, invalid at ``_FAR``."""
-    nd = 2 if us.ndim == 3 else 0
-    Wm = _per_element(src.widths - 1, us, nd) if nd else float(src.widths[0] - 1)
-    Hm = _per_element(src.heights - 1, us, nd) if nd else float(src.heights[0] - 1)
-    if is_torch(us):
-        import torch
-
-        zero = torch.zeros((), dtype=us.dtype, device=us.device)
-        top_u = torch.as_tensor(Wm, dtype=us.dtype, device=us.device)
-        top_v = torch.as_tensor(Hm, dtype=vs.dtype, device=vs.device)
-        return (torch.where(valid, torch.minimum(torch.maximum(us, zero), top_u), _FAR),
-                torch.where(valid, torch.minimum(torch.maximum(vs, zero), top_v), _FAR))
-    u = np.where(valid, np.clip(us, 0, Wm), _FAR).astype(us.dtype, copy=False)
-    v = np.where(valid, np.clip(vs, 0, Hm), _FAR).astype(vs.dtype, copy=False)
-    return u, v
+def _sampling_uv_b(us: Any, vs: Any, valid: Any, src: CameraBatch, dtype: Any = None) -> Tuple[Any, Any]:
+    """:func:`camgeo._warpmap._sampling_uv` with each element's own image size as the limits."""
+    if us.ndim != 3:
+        return _sampling_uv(us, vs, valid, float(src.widths[0] - 1), float(src.heights[0] - 1), dtype)
+    return _sampling_uv(us, vs, valid, _per_element(src.widths - 1, us, 2), _per_element(src.heights - 1, us, 2),
+                        dtype)

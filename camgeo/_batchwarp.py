@@ -278,7 +278,7 @@ def warp_batch(image: Any, src: Any, dst: Any, R: Any, interpolation: str, src_m
     like = np.zeros((), dtype=dt)
     us, vs, valid = batch_map(sb, db, R, like, n)
     valid = apply_mask_b(valid, us, vs, masks_batch(src_mask, sb, n, like, "src_mask"), sb, interpolation)
-    u, v = _sampling_uv_b(us, vs, valid, sb)
+    u, v = _sampling_uv_b(us, vs, valid, sb, dtype=dt)
     outs = []
     for i, im in enumerate(items):
         _border_array(border, im.shape[2] if im.ndim == 3 else 1, im.dtype)
@@ -306,7 +306,7 @@ class BatchWarper:
         self.valid = apply_mask_b(valid, us, vs, masks_batch(src_mask, self.src, n, like, "src_mask"), self.src,
                                   interpolation)
         self.map_uv = np.where(self.valid[..., None], np.stack([us, vs], axis=-1), INVALID_PIXEL).astype(np.float32)
-        self._u, self._v = _sampling_uv_b(us, vs, self.valid, self.src)
+        self._u, self._v = _sampling_uv_b(us, vs, self.valid, self.src, dtype=np.float32)
         self._grids: dict = {}
 
     def __call__(self, image: Any) -> Tuple[Any, Any]:

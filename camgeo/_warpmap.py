@@ -122,18 +122,24 @@ def _compute_map_reference(src: CameraModel, dst: CameraModel, R: Any, like: Any
     return uv, valid
 
 
-def _sampling_uv(us: Any, vs: Any, valid: Any, src: CameraModel) -> Tuple[Any, Any]:
-    """Map coordinates for remapping: valid ones clamped to the outer pixel centres
-    (edge replication), invalid ones far outside (constant border)."""
-    w, h = src.width, src.height
+def _sampling_uv(us: Any, vs: Any, valid: Any, wmax: Any, hmax: Any, dtype: Any = None) -> Tuple[Any, Any]:
+    """Map coordinates for remapping: valid ones clamped to ``[0, wmax] x [0, hmax]`` (the outer
+    pixel centres: edge replication), invalid ones far outside (constant border).  ``wmax`` /
+    ``hmax``: numbers, or arrays of each batch element's limits broadcasting against ``us``;
+    ``dtype``: NumPy dtype of the result (default ``us``'s; remap needs float32)."""
     if is_torch(us):
         import torch
 
-        u = torch.where(valid, us.clamp(0, w - 1), torch.full_like(us, _FAR))
-        v = torch.where(valid, vs.clamp(0, h - 1), torch.full_like(vs, _FAR))
-        return u, v
-    u = np.clip(us, 0, w - 1).astype(np.float32, copy=False)
-    v = np.clip(vs, 0, h - 1).astype(np.float32, copy=False)
+        def clamp(x: Any, hi: Any) -> Any:
+            if not is_torch(hi):
+                return x.clamp(0, hi)
+            return torch.minimum(x.clamp(min=0), hi.to(dtype=x.dtype, device=x.device))
+
+        return (torch.where(valid, clamp(us, wmax), torch.full_like(us, _FAR)),
+                torch.where(valid, clamp(vs, hmax), torch.full_like(vs, _FAR)))
+    dt = us.dtype if dtype is None else dtype
+    u = np.clip(us, 0, wmax).astype(dt, copy=False)
+    v = np.clip(vs, 0, hmax).astype(dt, copy=False)
     inv = ~valid
     np.putmask(u, inv, _FAR)
     np.putmask(v, inv, _FAR)

@@ -123,7 +123,7 @@ def warp(
         else:
             us, vs, valid = _compute_map(src, dst, R, like)
         valid = _apply_mask(valid, us, vs, src_mask, src, interpolation)
-        u, v = _sampling_uv(us, vs, valid, src)
+        u, v = _sampling_uv(us, vs, valid, src.width - 1, src.height - 1)
         grid = _grid_from_uv(u, v, src)
         return _grid_sample(image, grid, valid, interpolation, border), valid
     if not isinstance(image, np.ndarray):
@@ -138,11 +138,7 @@ def warp(
             return _remap_numpy(image, fast[0], fast[1], interpolation, border, use_cv2), fast[2]
     us, vs, valid = _compute_map(src, dst, R, np.zeros((), dtype=dt))
     valid = _apply_mask(valid, us, vs, src_mask, src, interpolation)
-    if dt == np.float64:
-        u = np.where(valid, np.clip(us, 0, src.width - 1), _FAR)
-        v = np.where(valid, np.clip(vs, 0, src.height - 1), _FAR)
-    else:
-        u, v = _sampling_uv(us, vs, valid, src)
+    u, v = _sampling_uv(us, vs, valid, src.width - 1, src.height - 1, dtype=dt)
     return _remap_numpy(image, u, v, interpolation, border, use_cv2), valid
 
 
@@ -256,7 +252,7 @@ class Warper:
         uv = np.stack([us, vs], axis=-1)
         self.map_uv = np.where(valid[..., None], uv, np.float32(INVALID_PIXEL)).astype(np.float32)
         self.valid = valid
-        self._u, self._v = _sampling_uv(us, vs, valid, src)
+        self._u, self._v = _sampling_uv(us, vs, valid, src.width - 1, src.height - 1, dtype=np.float32)
         self._fixed = None
         if fixed_point is None:
             fixed_point = _cv2 is not None

@@ -119,7 +119,7 @@ def test_sampling_output_is_the_remap_ready_map() -> None:
     u, v, ok = erp_source_map(src, dst, R)
     us, vs, ok2 = erp_source_map(src, dst, R, sampling=True, far=_FAR)
     assert np.array_equal(ok, ok2)
-    ur, vr = _sampling_uv(u, v, ok, src)
+    ur, vr = _sampling_uv(u, v, ok, src.width - 1, src.height - 1)
     assert np.array_equal(us, ur) and np.array_equal(vs, vr)
     assert (us[~ok] == _FAR).all()
 
