@@ -30,7 +30,7 @@ from ._batchmap import (
     rotation_batch_size,
 )
 from ._remap import _NP_DTYPES, _border_array, _cv2, _grid_sample, _remap_numpy, _remap_pure
-from ._warpmap import _check_interp
+from ._warpmap import _check_interp, check_mask, fold_mask
 from .backend import is_torch, namespace
 from .cameras.base import INVALID_PIXEL
 
@@ -185,7 +185,7 @@ def numpy_elements(images: Any, src: CameraBatch, n: int, name: str, depth: bool
 
 def masks_batch(mask: Any, src: CameraBatch, n: int, like: Any, name: str) -> Optional[Pixels]:
     """Source masks (one ``(H, W)`` shared, ``(B, H, W)`` or a list of ``(H_i, W_i)``) as a boolean
-    :class:`Pixels` like ``like`` (or None)."""
+    :class:`Pixels` like ``like`` (or None); each is checked by :func:`camgeo._warpmap.check_mask`."""
     if mask is None:
         return None
     items = list(mask) if isinstance(mask, (list, tuple)) else None
@@ -201,12 +201,8 @@ def masks_batch(mask: Any, src: CameraBatch, n: int, like: Any, name: str) -> Op
         raise ValueError(f"{name} is a list of {len(items)} but the batch has {n} elements")
     out = []
     for i, m in enumerate(items):
-        m = m.detach().cpu().numpy() if is_torch(m) else np.asarray(m)
-        if m.dtype != np.bool_ and not np.issubdtype(m.dtype, np.integer):
-            raise TypeError(f"{name}[{i}] must hold booleans (or 0/1 integers), got dtype {m.dtype}")
-        if m.shape != src.size_of(i):
-            raise ValueError(f"{name}[{i}] must have shape {src.size_of(i)} (its source image), got {m.shape}")
-        out.append(m.astype(bool, copy=False))
+        m = check_mask(m, src.element(i), f"{name}[{i}]")
+        out.append((m.detach().cpu().numpy() if is_torch(m) else np.asarray(m)).astype(bool, copy=False))
     if is_torch(like):
         import torch
 
@@ -215,25 +211,13 @@ def masks_batch(mask: Any, src: CameraBatch, n: int, like: Any, name: str) -> Op
 
 
 def apply_mask_b(valid: Any, us: Any, vs: Any, m: Optional[Pixels], src: CameraBatch, interpolation: str) -> Any:
-    """Fold the source masks into ``valid`` (nearest: the nearest pixel must be in the mask;
-    bilinear: all four neighbours that contribute)."""
+    """Fold the source masks into ``valid`` (:func:`camgeo._warpmap.fold_mask` with each element's
+    own mask and image size)."""
     if m is None:
         return valid
     u, v = _sampling_uv_b(us, vs, valid, src)  # invalid entries are masked by ``valid`` anyway
-    if is_torch(valid):
-        import torch
-
-        u, v = u.clamp(min=0), v.clamp(min=0)
-        if interpolation == "nearest":
-            return valid & m.at(torch.round(v).long(), torch.round(u).long())
-        x0, y0, x1, y1 = torch.floor(u).long(), torch.floor(v).long(), torch.ceil(u).long(), torch.ceil(v).long()
-    else:
-        u, v = np.maximum(u, 0), np.maximum(v, 0)
-        if interpolation == "nearest":
-            return valid & m.at(np.rint(v).astype(np.intp), np.rint(u).astype(np.intp))
-        x0, y0 = np.floor(u).astype(np.intp), np.floor(v).astype(np.intp)
-        x1, y1 = np.ceil(u).astype(np.intp), np.ceil(v).astype(np.intp)
-    return valid & m.at(y0, x0) & m.at(y0, x1) & m.at(y1, x0) & m.at(y1, x1)
+    u, v = (u.clamp(min=0), v.clamp(min=0)) if is_torch(u) else (np.maximum(u, 0), np.maximum(v, 0))
+    return fold_mask(valid, u, v, m.at, interpolation)
 
 
 # ---------------------------------------------------------------- warps

@@ -186,19 +186,24 @@ def _apply_mask(valid: Any, us: Any, vs: Any, src_mask: Any, src: CameraModel,
 
         m = src_mask if is_torch(src_mask) else torch.as_tensor(np.asarray(src_mask))
         m = m.to(device=valid.device).bool()
-        u = us.clamp(0, w - 1)
-        v = vs.clamp(0, h - 1)
-        if interpolation == "nearest":
-            return valid & m[torch.round(v).long(), torch.round(u).long()]
-        x0, y0 = torch.floor(u).long(), torch.floor(v).long()
-        x1, y1 = torch.ceil(u).long(), torch.ceil(v).long()
-        return valid & m[y0, x0] & m[y0, x1] & m[y1, x0] & m[y1, x1]
+        return fold_mask(valid, us.clamp(0, w - 1), vs.clamp(0, h - 1), lambda y, x: m[y, x], interpolation)
     m = src_mask.detach().cpu().numpy() if is_torch(src_mask) else np.asarray(src_mask)
     m = m.astype(bool, copy=False)
-    u = np.clip(us, 0, w - 1)
-    v = np.clip(vs, 0, h - 1)
-    if interpolation == "nearest":
-        return valid & m[np.rint(v).astype(np.intp), np.rint(u).astype(np.intp)]
-    x0, y0 = np.floor(u).astype(np.intp), np.floor(v).astype(np.intp)
-    x1, y1 = np.ceil(u).astype(np.intp), np.ceil(v).astype(np.intp)
-    return valid & m[y0, x0] & m[y0, x1] & m[y1, x0] & m[y1, x1]
+    return fold_mask(valid, np.clip(us, 0, w - 1), np.clip(vs, 0, h - 1), lambda y, x: m[y, x], interpolation)
+
+
+def fold_mask(valid: Any, u: Any, v: Any, at: Any, interpolation: str) -> Any:
+    """``valid`` and the mask read by ``at(yi, xi)`` at the source pixels that sample ``(u, v)``
+    (coordinates already inside the image): the nearest one, or all four bilinear neighbours."""
+    if is_torch(u):
+        import torch
+
+        if interpolation == "nearest":
+            return valid & at(torch.round(v).long(), torch.round(u).long())
+        x0, y0, x1, y1 = torch.floor(u).long(), torch.floor(v).long(), torch.ceil(u).long(), torch.ceil(v).long()
+    else:
+        if interpolation == "nearest":
+            return valid & at(np.rint(v).astype(np.intp), np.rint(u).astype(np.intp))
+        x0, y0 = np.floor(u).astype(np.intp), np.floor(v).astype(np.intp)
+        x1, y1 = np.ceil(u).astype(np.intp), np.ceil(v).astype(np.intp)
+    return valid & at(y0, x0) & at(y0, x1) & at(y1, x0) & at(y1, x1)
