@@ -30,11 +30,10 @@ from ._batchmap import (
     rotation_batch_size,
 )
 from ._remap import _NP_DTYPES, _border_array, _cv2, _grid_sample, _remap_numpy, _remap_pure
-from ._warpmap import _check_interp, check_mask, fold_mask
+from ._warpmap import _check_interp, _invalid_marked, check_mask, fold_mask
 from .backend import is_torch, namespace
-from .cameras.base import INVALID_PIXEL
 
-__all__ = ["is_batched", "warp_batch", "warp_depth_batch", "sampling_map_batch", "BatchWarper"]
+__all__ = ["is_batched", "warp_batch", "warp_depth_batch", "batch_sampling_map", "BatchWarper"]
 
 
 # ------------------------------------------------------------ the inputs
@@ -289,7 +288,7 @@ class BatchWarper:
         us, vs, valid = batch_map(self.src, self.dst, R, like, n)
         self.valid = apply_mask_b(valid, us, vs, masks_batch(src_mask, self.src, n, like, "src_mask"), self.src,
                                   interpolation)
-        self.map_uv = np.where(self.valid[..., None], np.stack([us, vs], axis=-1), INVALID_PIXEL).astype(np.float32)
+        self.map_uv = _invalid_marked(us, vs, self.valid).astype(np.float32, copy=False)
         self._u, self._v = _sampling_uv_b(us, vs, self.valid, self.src, dtype=np.float32)
         self._grids: dict = {}
 
@@ -315,30 +314,10 @@ class BatchWarper:
         return np.stack(outs), self.valid
 
 
-def sampling_map_batch(src: Any, dst: Any, R: Any, like: Any, dtype: Any) -> Tuple[Any, Any]:
-    """``camgeo.sampling_map`` for batches: ``(B, h, w, 2)`` coordinates and ``(B, h, w)`` validity."""
+def batch_sampling_map(src: Any, dst: Any, R: Any, like: Any) -> Tuple[Any, Any, Any]:
+    """The ``(us, vs, valid)`` map of ``camgeo.sampling_map`` for a batch (``like`` already normalised)."""
     sb, db = CameraBatch(src, "src"), CameraBatch(dst, "dst")
-    n = batch_size(src=sb.n, dst=db.n, R=rotation_batch_size(R))
-    if like is None:
-        dt = np.dtype(np.float64 if dtype is None else dtype)
-        if dt.type not in (np.float32, np.float64):
-            raise TypeError(f"dtype must be float32 or float64, got {dt}")
-        like = np.zeros((), dtype=dt)
-    elif is_torch(like):
-        if not like.is_floating_point():
-            import torch
-
-            like = torch.zeros((), dtype=torch.float32, device=like.device)
-    else:
-        like = np.zeros((), dtype=np.asarray(like).dtype)
-    us, vs, valid = batch_map(sb, db, R, like, n)
-    xp = namespace(us)
-    uv = xp.stack([us, vs], axis=-1)
-    if is_torch(uv):
-        import torch
-
-        return torch.where(valid[..., None], uv, torch.full_like(uv, INVALID_PIXEL)), valid
-    return np.where(valid[..., None], uv, INVALID_PIXEL).astype(uv.dtype, copy=False), valid
+    return batch_map(sb, db, R, like, batch_size(src=sb.n, dst=db.n, R=rotation_batch_size(R)))
 
 
 def warp_depth_batch(depth: Any, src: Any, dst: Any, R: Any, kind: str, out_kind: str, mode: str,

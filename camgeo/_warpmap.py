@@ -18,7 +18,7 @@ import numpy as np
 
 from ._fastmap import erp_source_map
 from .backend import is_torch, namespace
-from .cameras.base import CameraModel
+from .cameras.base import INVALID_PIXEL, CameraModel
 
 __all__ = ["check_mask"]
 
@@ -144,6 +144,17 @@ def _sampling_uv(us: Any, vs: Any, valid: Any, wmax: Any, hmax: Any, dtype: Any 
     np.putmask(u, inv, _FAR)
     np.putmask(v, inv, _FAR)
     return u, v
+
+
+def _invalid_marked(us: Any, vs: Any, valid: Any) -> Any:
+    """``(..., 2)`` source coordinates with ``INVALID_PIXEL`` where not ``valid`` (``sampling_map``,
+    ``Warper.map_uv``)."""
+    uv = namespace(us).stack([us, vs], axis=-1)
+    if is_torch(uv):
+        import torch
+
+        return torch.where(valid[..., None], uv, torch.full_like(uv, INVALID_PIXEL))
+    return np.where(valid[..., None], uv, INVALID_PIXEL).astype(uv.dtype, copy=False)
 
 
 def check_mask(mask: Any, src: CameraModel, name: str = "src_mask") -> Any:

@@ -35,7 +35,7 @@ from typing import Any, Callable, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from ._batchwarp import BatchWarper, is_batched, sampling_map_batch, warp_batch, warp_depth_batch
+from ._batchwarp import BatchWarper, batch_sampling_map, is_batched, warp_batch, warp_depth_batch
 from ._fastmap import erp_source_map
 from ._remap import (
     _border_array,
@@ -54,12 +54,13 @@ from ._warpmap import (
     _check_interp,
     _check_rotation,
     _compute_map,
+    _invalid_marked,
     _sampling_uv,
     check_mask,
 )
 from ._warpmap import _compute_map_reference as _compute_map_reference  # re-exported for tests and benchmarks
-from .backend import is_torch, namespace
-from .cameras.base import INVALID_PIXEL, CameraModel
+from .backend import is_torch
+from .cameras.base import CameraModel
 from .depth import _check_camera, _check_depth
 
 __all__ = ["warp", "warp_depth", "Warper", "sampling_map"]
@@ -170,10 +171,10 @@ def sampling_map(
 
     Batches as for :func:`warp`: ``(B, h, w, 2)`` and ``(B, h, w)``.
     """
-    if is_batched(src, dst, R=R):
-        return sampling_map_batch(src, dst, R, like, dtype)
-    _check_camera(src, "src")
-    _check_camera(dst, "dst")
+    batched = is_batched(src, dst, R=R)
+    if not batched:
+        _check_camera(src, "src")
+        _check_camera(dst, "dst")
     if like is not None and not is_torch(like):
         like = np.zeros((), dtype=np.asarray(like).dtype)
     if like is None:
@@ -185,15 +186,8 @@ def sampling_map(
         import torch
 
         like = torch.zeros((), dtype=torch.float32, device=like.device)
-    us, vs, valid = _compute_map(src, dst, R, like)
-    uv = namespace(us).stack([us, vs], axis=-1)
-    if is_torch(uv):
-        import torch
-
-        uv = torch.where(valid[..., None], uv, torch.full_like(uv, INVALID_PIXEL))
-    else:
-        uv = np.where(valid[..., None], uv, INVALID_PIXEL).astype(uv.dtype, copy=False)
-    return uv, valid
+    us, vs, valid = batch_sampling_map(src, dst, R, like) if batched else _compute_map(src, dst, R, like)
+    return _invalid_marked(us, vs, valid), valid
 
 
 class Warper:
@@ -249,8 +243,7 @@ class Warper:
         self.border = border
         us, vs, valid = _compute_map(src, dst, R, np.zeros((), dtype=np.float32))
         valid = _apply_mask(valid, us, vs, src_mask, src, interpolation)
-        uv = np.stack([us, vs], axis=-1)
-        self.map_uv = np.where(valid[..., None], uv, np.float32(INVALID_PIXEL)).astype(np.float32)
+        self.map_uv = _invalid_marked(us, vs, valid).astype(np.float32, copy=False)
         self.valid = valid
         self._u, self._v = _sampling_uv(us, vs, valid, src.width - 1, src.height - 1, dtype=np.float32)
         self._fixed = None
