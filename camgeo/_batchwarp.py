@@ -262,14 +262,21 @@ def warp_batch(image: Any, src: Any, dst: Any, R: Any, interpolation: str, src_m
     us, vs, valid = batch_map(sb, db, R, like, n)
     valid = apply_mask_b(valid, us, vs, masks_batch(src_mask, sb, n, like, "src_mask"), sb, interpolation)
     u, v = _sampling_uv_b(us, vs, valid, sb, dtype=dt)
+    return _remap_items(items, u, v, interpolation, border, use_cv2), valid
+
+
+def _remap_items(items: List[np.ndarray], u: np.ndarray, v: np.ndarray, interpolation: str, border: Any,
+                 use_cv2: bool) -> np.ndarray:
+    """Remap NumPy image ``i`` with map ``(u[i], v[i])``: float64 maps with the exact sampler, float32
+    ones with ``cv2.remap`` (when allowed and installed)."""
     outs = []
     for i, im in enumerate(items):
         _border_array(border, im.shape[2] if im.ndim == 3 else 1, im.dtype)
-        if dt == np.float64:
+        if u.dtype == np.float64:
             outs.append(_remap_pure(im, u[i], v[i], interpolation, border))
         else:
             outs.append(_remap_numpy(im, u[i], v[i], interpolation, border, use_cv2))
-    return np.stack(outs), valid
+    return np.stack(outs)
 
 
 class BatchWarper:
@@ -307,11 +314,7 @@ class BatchWarper:
             return sample_images(x, u.to(dtype), v.to(dtype), valid, self.src, self.n, self.interpolation,
                                  self.border), valid
         items = numpy_elements(image, self.src, self.n, "image")
-        outs = []
-        for i, im in enumerate(items):
-            _border_array(self.border, im.shape[2] if im.ndim == 3 else 1, im.dtype)
-            outs.append(_remap_numpy(im, self._u[i], self._v[i], self.interpolation, self.border, True))
-        return np.stack(outs), self.valid
+        return _remap_items(items, self._u, self._v, self.interpolation, self.border, True), self.valid
 
 
 def batch_sampling_map(src: Any, dst: Any, R: Any, like: Any) -> Tuple[Any, Any, Any]:
