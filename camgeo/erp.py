@@ -43,16 +43,23 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
-from typing import Any, Mapping, NamedTuple, Optional, Sequence, Tuple
+from typing import Any, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
-from ._erpbatch import batch_geometry, per_element_scale, pose_batch_size, range_to_z_batch, z_to_range_items
-from .backend import real_scalar
+from ._erpgeometry import (
+    _finite,
+    _geometry,
+    _translation,
+    augmented_camera,
+    erp_from_camera_rotation,
+    range_to_z_batch,
+    z_to_range_items,
+)
 from .cameras.base import CameraModel
 from .cameras.equirectangular import Equirectangular
-from .rotation import check_rotation, rotation_from_pitch_roll, rotation_from_yaw_pitch_roll, rotation_z
-from .warping import _check_camera, check_mask, warp, warp_depth
+from .rotation import rotation_from_pitch_roll
+from .warping import _check_camera, warp, warp_depth
 
 __all__ = [
     "patch_for_camera",
@@ -67,63 +74,12 @@ __all__ = [
 ]
 
 
-def _finite(x: Any, name: str) -> float:
-    return real_scalar(x, name)
-
-
 def _check_patch(patch: Any) -> Any:
     for i, p in enumerate(patch if isinstance(patch, (list, tuple)) else [patch]):
         if not isinstance(p, Equirectangular):
             where = f"patch[{i}]" if isinstance(patch, (list, tuple)) else "patch"
             raise TypeError(f"{where} must be a camgeo.Equirectangular camera, got {type(p).__name__}")
     return patch
-
-
-def _translation(t: Any) -> Tuple[float, float]:
-    try:
-        vals = [float(v) for v in t]
-    except TypeError as exc:
-        raise TypeError(f"translation must be a pair (tx, ty), got {t!r}") from exc
-    if len(vals) != 2 or not all(math.isfinite(v) for v in vals):
-        raise ValueError(f"translation must be a finite pair (tx, ty), got {t!r}")
-    return vals[0], vals[1]
-
-
-def augmented_camera(
-    camera: CameraModel, scale: float = 1.0, translation: Sequence[float] = (0.0, 0.0)
-) -> CameraModel:
-    """The source camera as the tangent-plane augmentation sees it.
-
-    ``fx, fy`` are multiplied by ``scale`` and the principal point moves by
-    ``(fx * tx, fy * ty)`` (original focal lengths): tangent coordinates
-    ``t`` sample the source where it shows ``scale * t + translation``.
-    """
-    _check_camera(camera, "camera")
-    s = _finite(scale, "scale")
-    if s <= 0:
-        raise ValueError(f"scale must be > 0, got {scale!r}")
-    tx, ty = _translation(translation)
-    if s == 1.0 and tx == 0.0 and ty == 0.0:
-        return camera
-    p = camera.params
-    return camera.replace(fx=p["fx"] * s, fy=p["fy"] * s, cx=p["cx"] + p["fx"] * tx, cy=p["cy"] + p["fy"] * ty)
-
-
-def erp_from_camera_rotation(pitch: float = 0.0, roll: float = 0.0, rotation_2d: float = 0.0,
-                             yaw: float = 0.0) -> np.ndarray:
-    """``R_erp_from_cam`` including the tangent-plane rotation.
-
-    ``R_y(yaw) @ R_x(pitch) @ R_z(roll) @ R_z(-rotation_2d)``: the ray in the camera frame
-    is ``R_z(rotation_2d) @ R_cam_from_erp @ ray_erp``, which rotates the
-    gnomonic tangent coordinates by ``R2(rotation_2d)`` (DAC's roll sign); ``yaw`` turns the
-    camera about gravity, so that its optical axis lands at longitude ``yaw``.
-    """
-    p = _finite(pitch, "pitch")
-    r = _finite(roll, "roll")
-    a = _finite(rotation_2d, "rotation_2d")
-    y = _finite(yaw, "yaw")
-    R = rotation_from_yaw_pitch_roll(y, p, r) if y != 0.0 else rotation_from_pitch_roll(p, r)
-    return R @ rotation_z(-a)
 
 
 @dataclass(frozen=True)
@@ -317,41 +273,6 @@ def fov_alignment_scale(
 
 
 # ----------------------------------------------------------- conversions
-class _Geometry(NamedTuple):
-    cam: Any  # the augmented source camera(s)
-    R: np.ndarray  # R_erp_from_cam with the tangent rotation: (3, 3), or (B, 3, 3) for a batch
-    scale: Any  # float, or (B,) for a batch
-    n: Optional[int]  # the batch size (None: one conversion)
-
-    def mask(self, mask: Any, cam: Any) -> Any:
-        # a batch's masks are checked per element by the batch warp
-        return mask if self.n is not None else check_mask(mask, cam, "mask")
-
-    def scaled(self, x: Any, divide: bool = False) -> Any:
-        if self.n is not None:
-            return per_element_scale(x, self.scale, divide)
-        if self.scale == 1.0:
-            return x
-        return x / self.scale if divide else x * self.scale
-
-
-def _geometry(camera: Any, pitch: Any, roll: Any, scale: Any, rotation_2d: Any, translation: Any,
-              yaw: Any = 0.0, R_erp_from_cam: Any = None, patch: Any = None) -> _Geometry:
-    pose = {"pitch": pitch, "roll": roll, "scale": scale, "rotation_2d": rotation_2d,
-            "translation": translation, "yaw": yaw, "R_erp_from_cam": R_erp_from_cam}
-    n = pose_batch_size(camera, patch, pose)
-    if n is not None:
-        return _Geometry(*batch_geometry(camera, pose, n), n)
-    cam = augmented_camera(camera, scale, translation)
-    s = _finite(scale, "scale")
-    if R_erp_from_cam is None:
-        return _Geometry(cam, erp_from_camera_rotation(pitch, roll, rotation_2d, yaw), s, None)
-    if any(_finite(v, n) != 0.0 for v, n in ((pitch, "pitch"), (roll, "roll"), (yaw, "yaw"))):
-        raise ValueError("give either R_erp_from_cam or pitch / roll / yaw, not both")
-    R = check_rotation(R_erp_from_cam, "R_erp_from_cam") @ rotation_z(-_finite(rotation_2d, "rotation_2d"))
-    return _Geometry(cam, R, s, None)
-
-
 def image_to_erp(
     image: Any,
     camera: CameraModel,
