@@ -48,7 +48,7 @@ def transform_batch(transform: Any, samples: Sequence[Any],
     """
     import torch
 
-    from camgeo.erp import depth_to_erp, fov_alignment_scale, image_to_erp
+    from camgeo.erp import depth_to_erp, image_to_erp
 
     samples = list(samples)
     if not samples:
@@ -62,11 +62,10 @@ def transform_batch(transform: Any, samples: Sequence[Any],
     roll = np.array([float(p["roll"]) for p in ps])
     yaw = np.array([float(p["yaw"]) for p in ps])
     zoom = np.array([float(p["zoom"]) for p in ps])
-    patches = [transform.patch(lat=-pt, lon=yw) for pt, yw in zip(pitch, yaw)]
     cams = [s.camera for s in samples]
-    fov = np.array([fov_alignment_scale(cam, pa, c.fov_axis, c.fov_margin) if c.fov_align else 1.0
-                    for cam, pa in zip(cams, patches)])
-    scale = fov / zoom
+    patches, fov_l, scale_l = zip(*(transform.plan(cam, p) for cam, p in zip(cams, ps)))
+    patches = list(patches)
+    fov, scale = np.array(fov_l), np.array(scale_l)
     ranged = [s.to_range() for s in samples]
     masks = [r.mask(c.min_depth, c.max_depth) for r in ranged]
     # uint8 images travel as they are and become float on the device; sampling is linear, so the

@@ -12,8 +12,12 @@ import numpy as np
 __all__ = ["color_jitter", "color_jitter_torch"]
 
 
+#: ITU-R 601 luma weights of R, G, B (torchvision's rgb_to_grayscale)
+_LUMA = (0.299, 0.587, 0.114)
+
+
 def _gray(img: np.ndarray) -> np.ndarray:
-    return img[..., 0] * 0.299 + img[..., 1] * 0.587 + img[..., 2] * 0.114
+    return img[..., 0] * _LUMA[0] + img[..., 1] * _LUMA[1] + img[..., 2] * _LUMA[2]
 
 
 def color_jitter(image: np.ndarray, ops: Mapping[str, float], valid: Optional[np.ndarray] = None) -> np.ndarray:
@@ -53,7 +57,7 @@ def color_jitter(image: np.ndarray, ops: Mapping[str, float], valid: Optional[np
 
 
 def _gray_t(img: Any) -> Any:
-    return img[0] * 0.299 + img[1] * 0.587 + img[2] * 0.114
+    return img[0] * _LUMA[0] + img[1] * _LUMA[1] + img[2] * _LUMA[2]
 
 
 def _hue_shift_t(img: Any, shift: float) -> Any:

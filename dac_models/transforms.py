@@ -314,7 +314,7 @@ class DACTransform:
             dict: ``image``, ``depth``, ``mask``, ``valid``, ``lonlat``, ``scale``,
             ``fov_scale``, ``zoom``, ``pitch``, ``roll``, ``yaw``, ``flip``.
         """
-        from camgeo.erp import depth_to_erp, fov_alignment_scale, image_to_erp
+        from camgeo.erp import depth_to_erp, image_to_erp
 
         c = self.config
         unknown = set(params) - {"pitch", "roll", "yaw", "zoom", "flip", "color"}
@@ -323,11 +323,7 @@ class DACTransform:
         p = self.draw(sample, rng) if c.augment and not _all_forced(params) else self.draw_fixed(sample)
         p.update(params)
         pitch, roll, yaw, zoom = float(p["pitch"]), float(p["roll"]), float(p["yaw"]), float(p["zoom"])
-        if not zoom > 0:
-            raise ValueError(f"zoom must be > 0, got {zoom}")
-        patch = self.patch(lat=-pitch, lon=yaw)
-        fov_scale = fov_alignment_scale(sample.camera, patch, c.fov_axis, c.fov_margin) if c.fov_align else 1.0
-        scale = fov_scale / zoom
+        patch, fov_scale, scale = self.plan(sample.camera, p)
         s = sample.to_range()
         depth_mask = s.mask(c.min_depth, c.max_depth)
         # the patch sits at longitude ``yaw``: the camera is turned by R_y(yaw) R_x(pitch) R_z(roll)
@@ -348,6 +344,19 @@ class DACTransform:
             "yaw": yaw,
         })
         return _to_tensors(out) if self.as_tensors else out
+
+    def plan(self, camera: CameraModel, p: Mapping[str, Any]) -> Tuple[Equirectangular, float, float]:
+        """``(patch, fov_scale, scale)`` of a sample drawn as ``p``: the patch at ``(-pitch, yaw)``,
+        the FoV-alignment factor and the tangent-plane scale ``fov_scale / zoom``."""
+        from camgeo.erp import fov_alignment_scale
+
+        c = self.config
+        zoom = float(p["zoom"])
+        if not zoom > 0:
+            raise ValueError(f"zoom must be > 0, got {zoom}")
+        patch = self.patch(lat=-float(p["pitch"]), lon=float(p["yaw"]))
+        fov_scale = fov_alignment_scale(camera, patch, c.fov_axis, c.fov_margin) if c.fov_align else 1.0
+        return patch, fov_scale, fov_scale / zoom
 
     def batch(self, samples: Any, rng: Any = None, device: Any = None) -> Dict[str, Any]:
         """Transform a batch of samples of any cameras in one warp (on ``device``, CPU or GPU).
