@@ -128,6 +128,15 @@ def rotation_batch_size(R: Any) -> Optional[int]:
     return int(shape[0]) if len(shape) == 3 else None
 
 
+def _indices(idx: np.ndarray, like: Any) -> Any:
+    """Batch indices for indexing ``like`` (a tensor on its device, or the array)."""
+    if is_torch(like):
+        import torch
+
+        return torch.as_tensor(idx, device=like.device)
+    return idx
+
+
 def _gather(parts: List[Tuple[Optional[np.ndarray], Any]], xp: Any) -> Any:
     """Per-group results ``(indices, (n_g, ...))`` in batch order."""
     if len(parts) == 1 and parts[0][0] is None:
@@ -135,11 +144,7 @@ def _gather(parts: List[Tuple[Optional[np.ndarray], Any]], xp: Any) -> Any:
     order = np.concatenate([idx for idx, _ in parts])
     inv = np.argsort(order)
     out = xp.concat([p for _, p in parts], axis=0)
-    if is_torch(out):
-        import torch
-
-        return out[torch.as_tensor(inv, device=out.device)]
-    return out[inv]
+    return out[_indices(inv, out)]
 
 
 def _like(M: np.ndarray, like: Any) -> Any:
@@ -229,7 +234,7 @@ def batch_map(src: CameraBatch, dst: CameraBatch, R: Any, like: Any, n: Optional
         rays = xp.broadcast_to(rays[None], (n, *tuple(rays.shape)))
     uv_parts, ok_parts = [], []
     for idx, cam in src.groups:
-        sel = rays if idx is None else rays[idx if not is_torch(rays) else _index(idx, rays)]
+        sel = rays if idx is None else rays[_indices(idx, rays)]
         uv, ok = cam.project(sel)
         uv_parts.append((idx, uv))
         ok_parts.append((idx, ok))
@@ -241,12 +246,6 @@ def batch_map(src: CameraBatch, dst: CameraBatch, R: Any, like: Any, n: Optional
     H = _per_element(src.heights, us, nd) if nd else src.heights[0]
     valid = ok_dst & ok_src & (us >= -0.5) & (us <= W - 0.5) & (vs >= -0.5) & (vs <= H - 0.5)
     return us, vs, valid
-
-
-def _index(idx: np.ndarray, like: Any) -> Any:
-    import torch
-
-    return torch.as_tensor(idx, device=like.device)
 
 
 def _sampling_uv_b(us: Any, vs: Any, valid: Any, src: CameraBatch, dtype: Any = None) -> Tuple[Any, Any]:

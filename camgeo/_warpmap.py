@@ -122,6 +122,17 @@ def _compute_map_reference(src: CameraModel, dst: CameraModel, R: Any, like: Any
     return uv, valid
 
 
+def _clip(x: Any, hi: Any) -> Any:
+    """``x`` clipped to ``[0, hi]`` (``hi`` a number, or an array / tensor broadcasting against ``x``)."""
+    if is_torch(x):
+        if not is_torch(hi):  # a number: one clamp
+            return x.clamp(0, hi)
+        import torch
+
+        return torch.minimum(x.clamp(min=0), hi)
+    return np.clip(x, 0, hi)
+
+
 def _sampling_uv(us: Any, vs: Any, valid: Any, wmax: Any, hmax: Any, dtype: Any = None) -> Tuple[Any, Any]:
     """Map coordinates for remapping: valid ones clamped to ``[0, wmax] x [0, hmax]`` (the outer
     pixel centres: edge replication), invalid ones far outside (constant border).  ``wmax`` /
@@ -130,16 +141,11 @@ def _sampling_uv(us: Any, vs: Any, valid: Any, wmax: Any, hmax: Any, dtype: Any 
     if is_torch(us):
         import torch
 
-        def clamp(x: Any, hi: Any) -> Any:
-            if not is_torch(hi):
-                return x.clamp(0, hi)
-            return torch.minimum(x.clamp(min=0), hi.to(dtype=x.dtype, device=x.device))
-
-        return (torch.where(valid, clamp(us, wmax), torch.full_like(us, _FAR)),
-                torch.where(valid, clamp(vs, hmax), torch.full_like(vs, _FAR)))
+        return (torch.where(valid, _clip(us, wmax), torch.full_like(us, _FAR)),
+                torch.where(valid, _clip(vs, hmax), torch.full_like(vs, _FAR)))
     dt = us.dtype if dtype is None else dtype
-    u = np.clip(us, 0, wmax).astype(dt, copy=False)
-    v = np.clip(vs, 0, hmax).astype(dt, copy=False)
+    u = _clip(us, wmax).astype(dt, copy=False)
+    v = _clip(vs, hmax).astype(dt, copy=False)
     inv = ~valid
     np.putmask(u, inv, _FAR)
     np.putmask(v, inv, _FAR)

@@ -53,6 +53,7 @@ from ._warpmap import (
     _apply_mask,
     _check_interp,
     _check_rotation,
+    _clip,
     _compute_map,
     _invalid_marked,
     _sampling_uv,
@@ -390,17 +391,6 @@ def _isfinite(x: Any) -> Any:
 
         return torch.isfinite(x)
     return np.isfinite(x)
-
-
-def _clip(x: Any, hi: Any) -> Any:
-    """``x`` clipped to ``[0, hi]`` (``hi`` a number or an array broadcasting against ``x``)."""
-    if is_torch(x):
-        if not is_torch(hi):  # a number: one clamp, as before batches existed
-            return x.clamp(0, int(hi))
-        import torch
-
-        return torch.minimum(torch.clamp(x, min=0), hi)
-    return np.clip(x, 0, hi)
 
 
 def _pixels(a: Any, yi: Any, xi: Any) -> Any:
