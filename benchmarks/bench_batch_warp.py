@@ -68,26 +68,14 @@ def make_samples(n: int, seed: int = 0) -> List[Any]:
 
 
 def timer(clock: str, device: Any) -> Callable[[Callable[[], Any], int], float]:
+    """``bench_cameras.best_time`` on ``clock``, synchronising CUDA after every call on a GPU."""
+    import bench_cameras  # (benchmarks/ is on sys.path when this script runs)
     import torch
 
-    now = time.process_time if clock == "cpu" else time.perf_counter
-
-    def sync() -> None:
-        if device is not None and str(device).startswith("cuda"):
-            torch.cuda.synchronize()
-
-    def best(fn: Callable[[], Any], repeat: int) -> float:
-        fn()
-        sync()
-        b = math.inf
-        for _ in range(repeat):
-            t0 = now()
-            fn()
-            sync()
-            b = min(b, now() - t0)
-        return b
-
-    return best
+    bench_cameras.CLOCK = time.process_time if clock == "cpu" else time.perf_counter
+    if device is None or not str(device).startswith("cuda"):
+        return bench_cameras.best_time
+    return lambda fn, repeat: bench_cameras.best_time(lambda: (fn(), torch.cuda.synchronize()), repeat)
 
 
 def single_timings(repeat: int, clock: str) -> Dict[str, float]:
