@@ -38,11 +38,11 @@ from camgeo._cliutil import (
     wants_debug,
 )
 
+from .infer.video import IMAGE_EXTENSIONS
 from .infer.writers import colorize_depth, write_prediction
 
 __all__ = ["main", "build_parser", "write_prediction", "colorize_depth", "IMAGE_EXTENSIONS"]
 
-IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")  # = infer.video.IMAGE_EXTENSIONS
 _PASSTHROUGH = {"eval": "dac_models.evaluate", "train": "dac_models.train"}
 
 
