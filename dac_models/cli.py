@@ -389,7 +389,7 @@ def _cmd_export(args: argparse.Namespace) -> int:
     if dst.suffix != ".safetensors":
         raise UsageError(f"-o {dst}: the weights file must end in .safetensors (its .json is written beside it)")
     check_writable(dst, "-o", parents=True)
-    p = export_checkpoint(args.checkpoint, args.output, ema=args.ema)
+    p = export_checkpoint(args.checkpoint, dst, ema=args.ema)
     print(f"dac export: wrote {p} and {p.with_suffix('.json')}")
     return 0
 
