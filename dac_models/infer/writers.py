@@ -71,6 +71,13 @@ def quantize_depth(depth: np.ndarray, valid: np.ndarray, scale: float) -> Tuple[
     return q, over
 
 
+def _geometry_meta(pred: Any) -> Dict[str, Any]:
+    """The camera, pitch / roll (degrees), ERP patch and metric factor of a prediction, for a sidecar JSON."""
+    return {"camera": pred.camera.to_dict(), "pitch_deg": math.degrees(pred.pitch),
+            "roll_deg": math.degrees(pred.roll), "erp_patch": pred.patch.to_dict(),
+            "scale_factor": pred.scale_factor}
+
+
 class SequenceWriter:
     """Write a sequence of predictions of one camera into a folder (see the module notes).
 
@@ -117,7 +124,7 @@ class SequenceWriter:
         self.preview_path: Optional[Path] = None
         self.preview_frames = 0
         self._video: Any = None
-        self._first: Optional[Any] = None
+        self._geometry: Optional[Dict[str, Any]] = None  # of the first prediction, for meta.json
         self.out_dir.mkdir(parents=True, exist_ok=True)
 
     # ---------------------------------------------------------------- files
@@ -131,8 +138,8 @@ class SequenceWriter:
         name = frame.name if frame is not None else f"frame_{len(self.frames):06d}"
         index = frame.index if frame is not None else len(self.frames)
         files: Dict[str, str] = {}
-        if self._first is None:
-            self._first = pred
+        if self._geometry is None:
+            self._geometry = _geometry_meta(pred)
         if self.png:
             depth, ok = (pred.range, pred.valid) if self.png_kind == "range" else (pred.z, pred.z_valid)
             q, over = quantize_depth(depth, ok, self.png_scale)
@@ -209,11 +216,7 @@ class SequenceWriter:
                 "colour_range_m": list(self.preview_range or ()), "colormap": "turbo_r (near red, far blue)"},
             "ply_every": self.ply_every,
         }
-        p = self._first
-        if p is not None:
-            meta.update({"camera": p.camera.to_dict(), "pitch_deg": math.degrees(p.pitch),
-                         "roll_deg": math.degrees(p.roll), "erp_patch": p.patch.to_dict(),
-                         "scale_factor": p.scale_factor})
+        meta.update(self._geometry or {})
         meta.update(self.meta)
         (self.out_dir / "meta.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
         return meta
@@ -260,11 +263,7 @@ def write_prediction(pred: Any, image: np.ndarray, out_dir: Path, stem: str, png
                       "decode": f"depth_m = png / {png_scale:g}; 0 = no depth"},
         "npy": {"range": Path(files["range_npy"]).name, "z": Path(files["z_npy"]).name,
                 "units": "metres, NaN = no depth"},
-        "camera": pred.camera.to_dict(),
-        "pitch_deg": math.degrees(pred.pitch),
-        "roll_deg": math.degrees(pred.roll),
-        "erp_patch": pred.patch.to_dict(),
-        "scale_factor": pred.scale_factor,
+        **_geometry_meta(pred),
         "valid_pixels": int(pred.valid.sum()),
     }
     meta.update(extra or {})
