@@ -295,7 +295,7 @@ class InferencePlan:
             want = "tensors" if self.sampler == "torch" else "NumPy arrays"
             raise TypeError(f"erp_range: a {self.sampler!r} plan maps {want} back, got {type(erp_range).__name__}")
         sup = None
-        if support is not None:
+        if support is not None and support is not self.erp_support and support is not self.erp_support_t:
             sup = support.detach().cpu().numpy() if torch_in else np.asarray(support, dtype=bool)
             if np.array_equal(sup, self.erp_support):
                 sup = None
