@@ -18,7 +18,7 @@ from .plan import InferencePlan, PlanCache, forward_ratio, mask_digest, resolve_
 __all__ = ["DepthAnyCamera", "DepthPrediction"]
 
 _PRECISIONS = ("auto", "fp32", "bf16", "fp16")
-_RESAMPLE = {"bilinear": "valid_bilinear", "nearest": "nearest"}
+_RESAMPLE = ("bilinear", "nearest")  # back-mapping modes (InferencePlan.to_image)
 
 
 def _torch() -> Any:
