@@ -18,7 +18,7 @@ import argparse
 import sys
 from typing import Any, List, Optional, Sequence, Tuple, Union
 
-from camgeo._cliutil import ArgumentParser, run_command
+from camgeo._cliutil import ArgumentParser, one_line, run_command
 
 from ..metrics import MIN_DEPTH
 from .paper import PAPER_METRICS, evaluate_paper
@@ -234,7 +234,7 @@ def _main(args: argparse.Namespace) -> int:
     except (ValueError, TypeError, OSError) as exc:  # CheckpointError / ModelNotFoundError included
         if args.debug:
             raise
-        print(f"dac eval: error: {' '.join(str(exc).split())}", file=sys.stderr)
+        print(f"dac eval: error: {one_line(exc)}", file=sys.stderr)
         return 2
     finally:
         if dist.distributed:
