@@ -26,6 +26,7 @@ __all__ = [
     "scalar",
     "to_numpy",
     "real_scalar",
+    "single_element",
     "zero_grad_where",
 ]
 
@@ -107,6 +108,18 @@ def to_numpy(x: Any) -> np.ndarray:
     return np.asarray(x)
 
 
+def single_element(x: Any, name: str, what: str = "a single number") -> Any:
+    """The value of a one-element NumPy array or Torch tensor (any shape), ``x`` itself otherwise.
+
+    More (or no) elements are a ``ValueError``: "``name`` must be ``what``, got an array of shape ...".
+    """
+    if is_torch(x) or isinstance(x, np.ndarray):
+        if (x.numel() if is_torch(x) else x.size) != 1:
+            raise ValueError(f"{name} must be {what}, got an array of shape {tuple(x.shape)}")
+        return x.item()
+    return x
+
+
 def real_scalar(x: Any, name: str, what: str = "a real number") -> float:
     """``x`` as a finite Python float; ``TypeError`` / ``ValueError`` naming ``name`` otherwise.
 
@@ -114,11 +127,7 @@ def real_scalar(x: Any, name: str, what: str = "a real number") -> float:
     strings (``"0.1"``) are ``TypeError``; arrays or tensors with several elements are
     ``ValueError`` (one value was expected, not a batch).
     """
-    if is_torch(x) or isinstance(x, np.ndarray):
-        n = x.numel() if is_torch(x) else x.size
-        if n != 1:
-            raise ValueError(f"{name} must be a single number, got an array of shape {tuple(x.shape)}")
-        x = x.item() if is_torch(x) else x.reshape(()).item()
+    x = single_element(x, name)
     if isinstance(x, (bool, np.bool_)) or not isinstance(x, numbers.Real):
         raise TypeError(f"{name} must be {what}, got {x!r}")
     v = float(x)

@@ -42,7 +42,16 @@ from typing import Any, ClassVar, Dict, Tuple
 
 import numpy as np
 
-from ..backend import all_true, as_float_array, detach, is_torch, namespace, real_scalar, to_numpy
+from ..backend import (
+    all_true,
+    as_float_array,
+    detach,
+    is_torch,
+    namespace,
+    real_scalar,
+    single_element,
+    to_numpy,
+)
 from ..backend import zero_grad_where as _zero_grad_where_invalid
 from . import _batched
 from ._fov import FovExtent, compute_fov
@@ -86,10 +95,7 @@ CENTRE_CONE = 1e-3
 
 
 def _check_size(name: str, value: Any) -> int:
-    if is_torch(value) or isinstance(value, np.ndarray):
-        if (value.numel() if is_torch(value) else value.size) != 1:
-            raise ValueError(f"{name} must be one integer, got an array of shape {tuple(value.shape)}")
-        value = value.item() if is_torch(value) else value.reshape(()).item()
+    value = single_element(value, name, "one integer")
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)):
         if isinstance(value, (float, np.floating)) and float(value).is_integer():
             value = int(value)
