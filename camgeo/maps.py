@@ -34,7 +34,7 @@ from typing import Any, Dict, Hashable, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from .backend import is_torch
+from .backend import is_torch, to_numpy
 from .cameras.base import CameraModel
 from .depth import _check_camera
 from .warping import Warper, _check_rotation, _compute_map, _isfinite, _sample_depth
@@ -170,7 +170,7 @@ class WarpMaps:
                 m = mask if is_torch(mask) else torch.as_tensor(np.asarray(mask))
                 ok = ok & m.to(device=range_target.device).bool()
             else:
-                ok = ok & (mask.detach().cpu().numpy() if is_torch(mask) else np.asarray(mask)).astype(bool)
+                ok = ok & to_numpy(mask).astype(bool)
         rng: Any
         if is_torch(range_target):
             import torch
