@@ -28,7 +28,15 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from ._cliutil import ArgumentParser, UsageError, check_writable, finite_float, int_in_range, positive_finite
+from ._cliutil import (
+    ArgumentParser,
+    UsageError,
+    check_writable,
+    finite_float,
+    int_in_range,
+    one_line,
+    positive_finite,
+)
 from ._cliutil import run_command as _run_command
 from .examples import EXAMPLES_DIR as _EXAMPLES_DIR
 from .examples import example_names, load_example
@@ -41,8 +49,6 @@ _IMAGE_EXT = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".exr")
 class CLIError(Exception):
     """A runtime error reported as ``camgeo: error: ...`` with exit status 1."""
 
-
-_UsageError = UsageError  # a usage error detected after parsing (exit status 2)
 
 #: Largest image ``warp`` writes and largest ray grid ``rays`` computes (pixels): checked
 #: before anything is allocated.
@@ -66,7 +72,7 @@ def _parse_size(text: Optional[str], flag: str, order: str = "WxH") -> Optional[
         if a <= 0 or b <= 0:
             raise ValueError
     except ValueError:
-        raise _UsageError(f"{flag} expects {order} with positive integers, e.g. 640x480; got {text!r}") from None
+        raise UsageError(f"{flag} expects {order} with positive integers, e.g. 640x480; got {text!r}") from None
     return a, b
 
 
@@ -96,11 +102,11 @@ def _load(spec: str, args: argparse.Namespace) -> Tuple[str, Any]:
 
 def _camera_arg(args: argparse.Namespace) -> Tuple[str, Any]:
     if args.example and args.camera_file:
-        raise _UsageError("give either CAMERA or --example NAME, not both")
+        raise UsageError("give either CAMERA or --example NAME, not both")
     if args.example:
         return _load(f"example:{args.example}", args)
     if not args.camera_file:
-        raise _UsageError("a CAMERA file (or --example NAME) is required")
+        raise UsageError("a CAMERA file (or --example NAME) is required")
     return _load(args.camera_file, args)
 
 
@@ -230,7 +236,7 @@ def _cmd_info(args: argparse.Namespace) -> int:
         check_writable(Path(args.plot), "--plot")
     cams = _all_cameras(args)
     if args.plot and len(cams) > 1:
-        raise _UsageError(f"--plot draws one camera; the file has {len(cams)}: pick one with --camera")
+        raise UsageError(f"--plot draws one camera; the file has {len(cams)}: pick one with --camera")
     summaries = [(label, cam, _summary(cam)) for label, cam in cams]
     if args.json:
         docs = [{"source": label, **s} for label, _, s in summaries]
@@ -261,15 +267,15 @@ def _cmd_convert(args: argparse.Namespace) -> int:
     fmt = args.out_format
     models = list_camera_models()
     if target is not None and target not in models and target not in list_formats():
-        raise _UsageError(f"--to {target!r} is neither a format ({', '.join(list_formats())}) "
+        raise UsageError(f"--to {target!r} is neither a format ({', '.join(list_formats())}) "
                           f"nor a camera model ({', '.join(models)})")
     if target in list_formats():
         if fmt is not None and fmt != target:
-            raise _UsageError(f"--to {target} and --format {fmt} disagree")
+            raise UsageError(f"--to {target} and --format {fmt} disagree")
         fmt = target
         target = None
     if target is None and (args.fov_deg is not None or args.max_angle_deg is not None):
-        raise _UsageError("--fov-deg / --max-angle-deg apply when --to names a camera model")
+        raise UsageError("--fov-deg / --max-angle-deg apply when --to names a camera model")
     check_writable(out, "-o")
     if target is not None:
         kw: Dict[str, Any] = {"samples": args.samples}
@@ -312,7 +318,7 @@ def _write_image(path: Path, img: np.ndarray) -> None:
     try:
         ok = cv2.imwrite(str(path), img)
     except cv2.error as exc:
-        raise CLIError(f"{path}: cannot write the image ({' '.join(str(exc).split())[-160:]})") from None
+        raise CLIError(f"{path}: cannot write the image ({one_line(str(exc))[-160:]})") from None
     if not ok:
         check_writable(path, "output image")
         raise CLIError(f"{path}: cannot write the image (OpenCV refused the {path.suffix} format for a "
@@ -330,7 +336,7 @@ def _cmd_warp(args: argparse.Namespace) -> int:
 
     inp, out = Path(args.image), Path(args.output)
     if not inp.is_dir() and out.suffix.lower() not in _IMAGE_EXT:
-        raise _UsageError(f"-o {out}: the extension must name an image format ({', '.join(_IMAGE_EXT)})")
+        raise UsageError(f"-o {out}: the extension must name an image format ({', '.join(_IMAGE_EXT)})")
     if inp.is_dir():
         check_writable(out, "-o", folder=True)
     elif inp.exists():
@@ -347,7 +353,7 @@ def _cmd_warp(args: argparse.Namespace) -> int:
         dst = patch
     else:
         if size is not None:
-            raise _UsageError("--size applies to --to erp (a camera file has its own size)")
+            raise UsageError("--size applies to --to erp (a camera file has its own size)")
         _, dst = _load(args.dst, args)
         R = rotation_from_pitch_roll(pitch, roll) if (pitch or roll) else None
 
@@ -392,7 +398,7 @@ def _cmd_warp(args: argparse.Namespace) -> int:
 def _cmd_rays(args: argparse.Namespace) -> int:
     out = Path(args.output)
     if out.suffix.lower() not in (".npy", ".npz"):
-        raise _UsageError(f"-o must end in .npz (rays + valid) or .npy (rays; valid in *_valid.npy), got {out}")
+        raise UsageError(f"-o must end in .npz (rays + valid) or .npy (rays; valid in *_valid.npy), got {out}")
     check_writable(out, "-o")
     label, cam = _camera_arg(args)
     if cam.width * cam.height > MAX_OUTPUT_PIXELS:
