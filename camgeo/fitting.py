@@ -44,6 +44,11 @@ class FitResult(NamedTuple):
     max_angle: float
 
 
+def _result(camera: CameraModel, err: np.ndarray, max_angle: float) -> FitResult:
+    """The :class:`FitResult` of ``camera`` from its per-sample pixel errors ``err`` (``inf``: not projected)."""
+    return FitResult(camera, float(np.sqrt(np.mean(err ** 2))), float(err.max()), int(len(err)), max_angle)
+
+
 # Parameters left at their defaults unless ``free=`` names them (ill-conditioned
 # for a fit to a smooth lens).
 _FIXED_BY_DEFAULT = {
@@ -312,7 +317,7 @@ def fit(
         raise ValueError(f"fixed names unknown parameter(s) {unknown} of {model!r}; its parameters are "
                          f"{list(cls.param_names)}")
     cam, err = _solve(cls, camera.width, camera.height, starts, _free_names(cls, free, fixed), uv, rays, backend)
-    return FitResult(cam, float(np.sqrt(np.mean(err ** 2))), float(err.max()), int(len(uv)), tmax)
+    return _result(cam, err, tmax)
 
 
 def _fit_pinhole_fov(camera: CameraModel, fov_deg: Any, samples: int) -> FitResult:
@@ -337,7 +342,7 @@ def _fit_pinhole_fov(camera: CameraModel, fov_deg: Any, samples: int) -> FitResu
     uv, rays, tmax = _samples(camera, samples, half_diag)
     _, err = _solve(Pinhole, camera.width, camera.height, _starts("pinhole", camera), list(Pinhole.param_names),
                     uv, rays)
-    return FitResult(out, float(np.sqrt(np.mean(err ** 2))), float(err.max()), int(len(uv)), tmax)
+    return _result(out, err, tmax)
 
 
 def fit_points(
@@ -376,4 +381,4 @@ def fit_points(
     rays = pts / np.linalg.norm(pts, axis=-1, keepdims=True)
     cam, err = _solve(cls, init.width, init.height, [dict(init.params)], names, pix, rays, backend)
     theta = float(np.arccos(np.clip(rays[:, 2], -1.0, 1.0)).max())
-    return FitResult(cam, float(np.sqrt(np.mean(err ** 2))), float(err.max()), int(len(pts)), theta)
+    return _result(cam, err, theta)
