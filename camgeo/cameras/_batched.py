@@ -24,9 +24,10 @@ broadcast to ``S`` (one set of points per camera, result ``(*S, *P[len(S):], 2)`
 
 from __future__ import annotations
 
+import functools
 import math
 import numbers
-from typing import Any, Dict, List, NamedTuple, Sequence, Tuple
+from typing import Any, Dict, Iterable, List, NamedTuple, Sequence, Tuple
 
 import numpy as np
 
@@ -67,6 +68,11 @@ def _as_array(name: str, v: Any, torch_mod: Any) -> Any:
     return np.asarray(float(v), dtype=np.float64)
 
 
+def _promoted_dtype(torch_mod: Any, tensors: Iterable[Any]) -> Any:
+    """The dtype that every one of ``tensors`` promotes to (``torch.promote_types`` over all)."""
+    return functools.reduce(torch_mod.promote_types, [t.dtype for t in tensors])
+
+
 def prepare_params(cls: Any, raws: Dict[str, Any]) -> Tuple[Dict[str, Any], Tuple[int, ...]]:
     """Parameters broadcast to one batch shape, in one framework, dtype and device (snapshots)."""
     torch_mod: Any = None
@@ -93,9 +99,7 @@ def prepare_params(cls: Any, raws: Dict[str, Any]) -> Tuple[Dict[str, Any], Tupl
     if len(devices) > 1:
         where = ", ".join(f"{n}: {t.device}" for n, t in tensors.items())
         raise ValueError(f"{cls.__name__} parameter tensors are on different devices ({where})")
-    dtype = tensors[next(iter(tensors))].dtype
-    for t in tensors.values():
-        dtype = torch_mod.promote_types(dtype, t.dtype)
+    dtype = _promoted_dtype(torch_mod, tensors.values())
     device = next(iter(tensors.values())).device
     out = {}
     for n, a in arrays.items():
@@ -299,9 +303,7 @@ def stack(cameras: Sequence[Any]) -> Any:
     if tensors:
         import torch
 
-        dtype = tensors[0].dtype
-        for t in tensors:
-            dtype = torch.promote_types(dtype, t.dtype)
+        dtype = _promoted_dtype(torch, tensors)
         dev = tensors[0].device
         for n, vs in values.items():
             params[n] = torch.stack([
