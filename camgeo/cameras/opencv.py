@@ -30,7 +30,7 @@ from typing import Any, Optional, Tuple
 import numpy as np
 
 from .._solvers import MonotoneInverse, put_flat, safe_div, solve_2d, solve_monotonic, take_flat
-from ..backend import all_true
+from ..backend import all_true, namespace
 from ._common import radius
 from .base import CameraModel, register_model
 
@@ -55,10 +55,8 @@ def tilt_matrix(tau_x: float, tau_y: float) -> np.ndarray:
 
 def tilt_entries(tau_x: Any, tau_y: Any) -> list:
     """:func:`tilt_matrix` as nested lists of arrays (element-wise, differentiable in the angles)."""
-    if hasattr(tau_x, "cos"):  # Torch
-        cx, sx, cy, sy = tau_x.cos(), tau_x.sin(), tau_y.cos(), tau_y.sin()
-    else:
-        cx, sx, cy, sy = np.cos(tau_x), np.sin(tau_x), np.cos(tau_y), np.sin(tau_y)
+    xp = namespace(tau_x, tau_y)
+    cx, sx, cy, sy = xp.cos(tau_x), xp.sin(tau_x), xp.cos(tau_y), xp.sin(tau_y)
     r = [[cy, sy * sx, -sy * cx], [0.0 * cx, cx, sx], [sy, -cy * sx, cy * cx]]  # R_y(tau_y) R_x(tau_x)
     proj = [[r[2][2], 0.0, -r[0][2]], [0.0, r[2][2], -r[1][2]], [0.0, 0.0, 1.0]]
     return [[sum(proj[i][k] * r[k][j] for k in range(3)) for j in range(3)] for i in range(3)]
