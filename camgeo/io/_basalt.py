@@ -75,7 +75,6 @@ def read(path: Path, options: Dict[str, Any]) -> base.Cameras:
 
 def _pose(path: Path, d: Any, where: str) -> Any:
     from ..rotation import matrix_from_quaternion
-    from ._base import rigid
 
     names = ("px", "py", "pz", "qx", "qy", "qz", "qw")
     v = [base.number(path, base.get(path, d, k, where), f"{where}/{k}") for k in names]
@@ -86,7 +85,7 @@ def _pose(path: Path, d: Any, where: str) -> Any:
     T = np.eye(4)
     T[:3, :3] = matrix_from_quaternion(q[[3, 0, 1, 2]] / n)
     T[:3, 3] = v[:3]
-    return rigid(path, T, where)
+    return base.rigid(path, T, where)
 
 
 def read_rig(path: Path, options: Dict[str, Any]) -> base.RigData:

@@ -178,9 +178,7 @@ def write(cameras: base.Cameras, path: Path, options: Dict[str, Any]) -> None:
 
 
 def _sniff(path: Path, head: bytes) -> bool:
-    from ._base import Probe
-
-    probe = head if isinstance(head, Probe) else Probe(path, head)
+    probe = head if isinstance(head, base.Probe) else base.Probe(path, head)
     kind = fs.is_filestorage(bytes(probe[:4096]))
     if kind is None and not (probe.lstrip().startswith(b"{") and b'"opencv-matrix"' in probe):
         return False
