@@ -23,6 +23,7 @@ from typing import Any
 import numpy as np
 import pytest
 import test_camera_battery as battery
+from conftest import requires_torch
 from hypothesis import HealthCheck, given, settings
 from hypothesis import strategies as st
 from test_camera_battery import CASES, Case, directions, valid_inner_points
@@ -35,8 +36,6 @@ try:
     import torch
 except ImportError:  # pragma: no cover - torch is part of the test extra
     torch = None
-
-requires_torch = pytest.mark.skipif(torch is None, reason="torch is not installed")
 
 EXTREME_SCALES = [1e-300, 3.7e-200, 1e-150, 1e-20, 1e20, 1e150, 2.9e200, 1e300]
 _FIXTURE = [HealthCheck.function_scoped_fixture]
