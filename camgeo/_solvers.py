@@ -122,13 +122,12 @@ class MonotoneInverse:
     def _build(self, nodes: int) -> None:
         f = self.f
         y0 = float(f(np.zeros(1))[0][0])
-        y1 = float(f(np.full(1, self.upper))[0][0])
+        y1, d_end = (float(a[0]) for a in f(np.full(1, self.upper)))  # f and f' at `upper`
         if not (math.isfinite(y0) and math.isfinite(y1) and y1 > y0):
             raise ValueError(f"MonotoneInverse needs f increasing and finite on [0, {self.upper}]")
         # Where f' vanishes at `upper` (a fold) the inverse has a square-root
         # singularity there; tabulating it in q = 1 - sqrt((y1 - y) / (y1 - y0))
         # instead of y makes it smooth (x is analytic in sqrt(y1 - y) at a simple fold).
-        d_end = float(f(np.full(1, self.upper))[1][0])
         self._sqrt_map = not d_end > 0.05 * (y1 - y0) / self.upper
         self.y0, self.y_max, self.nodes, self.inv_h = y0, y1, nodes, nodes / (y1 - y0)
         j = np.arange(nodes + 1, dtype=np.float64)
