@@ -34,10 +34,10 @@ from typing import Any, Dict, Hashable, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
-from .backend import is_torch, to_numpy
+from .backend import is_torch
 from .cameras.base import CameraModel
 from .depth import _check_camera
-from .warping import Warper, _check_rotation, _compute_map, _isfinite, _sample_depth
+from .warping import Warper, _check_rotation, _compute_map, _sample_depth, _usable_range, _zero_invalid
 
 __all__ = ["WarpMaps"]
 
@@ -162,28 +162,10 @@ class WarpMaps:
         if tuple(range_target.shape[-2:]) != (tgt.height, tgt.width):
             raise ValueError(f"range_target must have the target's size {(tgt.height, tgt.width)}, "
                              f"got {tuple(range_target.shape)}")
-        ok = (range_target > 0) & _isfinite(range_target)
-        if mask is not None:
-            if is_torch(range_target):
-                import torch
-
-                m = mask if is_torch(mask) else torch.as_tensor(np.asarray(mask))
-                ok = ok & m.to(device=range_target.device).bool()
-            else:
-                ok = ok & to_numpy(mask).astype(bool)
-        rng: Any
-        if is_torch(range_target):
-            import torch
-
-            rng = torch.where(ok, range_target, torch.zeros((), dtype=range_target.dtype,
-                                                           device=range_target.device))
-        else:
-            rng = np.where(ok, range_target, 0).astype(range_target.dtype, copy=False)
+        rng, ok = _usable_range(range_target, tgt, "range", mask)
         us, vs, vmap = self._back_coords(range_target if is_torch(range_target) else None)
         out, valid = _sample_depth(rng, ok, us, vs, vmap, tgt.width, tgt.height, mode)
-        if is_torch(out):
-            return out * valid.to(out.dtype), valid
-        return np.where(valid, out, 0).astype(range_target.dtype, copy=False), valid
+        return _zero_invalid(out, valid, range_target.dtype), valid
 
     @property
     def nbytes(self) -> int:

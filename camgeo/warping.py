@@ -337,7 +337,7 @@ def warp_depth(
 
     Batches as for :func:`warp`: ``depth`` ``(B, H, W)`` or a list of ``(H_i, W_i)`` maps.
     """
-    from .depth import range_to_z, z_to_range
+    from .depth import range_to_z
 
     _check_kind(kind, "kind")
     out_kind = kind if out_kind is None else _check_kind(out_kind, "out_kind")
@@ -348,6 +348,26 @@ def warp_depth(
     _check_camera(src, "src")
     _check_camera(dst, "dst")
     depth = _check_depth(depth, src)
+    rng, ok = _usable_range(depth, src, kind, src_mask)
+    like: Any = np.zeros((), dtype=np.float64)
+    if is_torch(depth):
+        import torch
+
+        like = torch.zeros((), dtype=depth.dtype, device=depth.device)
+    us, vs, vmap = _compute_map(src, dst, R, like)
+    out: Any
+    out, valid = _sample_depth(rng, ok, us, vs, vmap, src.width, src.height, mode)
+    if out_kind == "z":
+        out, valid2 = range_to_z(out, dst)
+        valid = valid & valid2
+    return _zero_invalid(out, valid, depth.dtype), valid
+
+
+def _usable_range(depth: Any, src: CameraModel, kind: str, src_mask: Any) -> Tuple[Any, Any]:
+    """``(range, ok)`` of a checked depth map of ``src``: usable where finite, ``> 0`` (and, for a
+    z-buffer, on a ray with ``r_z > 0``) and inside ``src_mask``; 0 elsewhere."""
+    from .depth import z_to_range
+
     if kind == "z":
         rng, ok = z_to_range(depth, src)
     else:
@@ -362,27 +382,19 @@ def warp_depth(
             m = torch.as_tensor(np.asarray(m), device=depth.device)
         elif not is_torch(depth) and is_torch(m):
             m = m.detach().cpu().numpy()
-        ok = ok & (m.bool() if is_torch(m) else np.asarray(m, dtype=bool))
+        ok = ok & (m.to(device=depth.device).bool() if is_torch(m) else np.asarray(m, dtype=bool))
     if is_torch(depth):
         import torch
 
-        zero = torch.zeros((), dtype=depth.dtype, device=depth.device)
-        rng = torch.where(ok, rng, zero)
-        like: Any = torch.zeros((), dtype=depth.dtype, device=depth.device)
-    else:
-        rng = np.where(ok, rng, 0).astype(depth.dtype, copy=False)
-        like = np.zeros((), dtype=np.float64)
-    us, vs, vmap = _compute_map(src, dst, R, like)
-    out: Any
-    out, valid = _sample_depth(rng, ok, us, vs, vmap, src.width, src.height, mode)
-    if out_kind == "z":
-        out, valid2 = range_to_z(out, dst)
-        valid = valid & valid2
+        return torch.where(ok, rng, torch.zeros((), dtype=depth.dtype, device=depth.device)), ok
+    return np.where(ok, rng, 0).astype(depth.dtype, copy=False), ok
+
+
+def _zero_invalid(out: Any, valid: Any, dtype: Any) -> Any:
+    """Sampled depth with 0 where not ``valid`` (NumPy results cast to ``dtype``)."""
     if is_torch(out):
-        out = out * valid.to(out.dtype)
-    else:
-        out = np.where(valid, out, 0).astype(depth.dtype, copy=False)
-    return out, valid
+        return out * valid.to(out.dtype)
+    return np.where(valid, out, 0).astype(dtype, copy=False)
 
 
 def _isfinite(x: Any) -> Any:
