@@ -162,7 +162,7 @@ class WarpMaps:
         if tuple(range_target.shape[-2:]) != (tgt.height, tgt.width):
             raise ValueError(f"range_target must have the target's size {(tgt.height, tgt.width)}, "
                              f"got {tuple(range_target.shape)}")
-        rng, ok = _usable_range(range_target, tgt, "range", mask)
+        rng, ok = _usable_range(range_target, tgt, "range", mask, "mask")
         us, vs, vmap = self._back_coords(range_target if is_torch(range_target) else None)
         out, valid = _sample_depth(rng, ok, us, vs, vmap, tgt.width, tgt.height, mode)
         return _zero_invalid(out, valid, range_target.dtype), valid

@@ -363,7 +363,8 @@ def warp_depth(
     return _zero_invalid(out, valid, depth.dtype), valid
 
 
-def _usable_range(depth: Any, src: CameraModel, kind: str, src_mask: Any) -> Tuple[Any, Any]:
+def _usable_range(depth: Any, src: CameraModel, kind: str, src_mask: Any,
+                  mask_name: str = "src_mask") -> Tuple[Any, Any]:
     """``(range, ok)`` of a checked depth map of ``src``: usable where finite, ``> 0`` (and, for a
     z-buffer, on a ray with ``r_z > 0``) and inside ``src_mask``; 0 elsewhere."""
     from .depth import z_to_range
@@ -373,7 +374,7 @@ def _usable_range(depth: Any, src: CameraModel, kind: str, src_mask: Any) -> Tup
     else:
         rng = depth
         ok = (depth > 0) & _isfinite(depth)
-    src_mask = check_mask(src_mask, src)
+    src_mask = check_mask(src_mask, src, mask_name)
     if src_mask is not None:
         m = src_mask
         if is_torch(depth) and not is_torch(m):

@@ -82,3 +82,12 @@ def test_bad_depth_size() -> None:
         maps.depth_to_camera(np.ones((3, 4)))
     with pytest.raises(ValueError, match="mode"):
         maps.depth_to_camera(np.ones((3, 4)), mode="cubic")
+
+
+def test_depth_to_camera_checks_its_mask_like_warp_depth() -> None:
+    _, patch, maps = setup()
+    d = np.ones((patch.height, patch.width), np.float32)
+    with pytest.raises(ValueError, match=r"^mask must have shape"):
+        maps.depth_to_camera(d, mask=np.ones((3, 4), bool))
+    with pytest.raises(TypeError, match=r"^mask must hold booleans"):
+        maps.depth_to_camera(d, mask=np.ones(d.shape, np.float32))
