@@ -85,7 +85,7 @@ def test_bad_depth_size() -> None:
 
 
 def test_depth_to_camera_checks_its_mask_like_warp_depth() -> None:
-    _, patch, maps = setup()
+    patch, _, maps = setup()
     d = np.ones((patch.height, patch.width), np.float32)
     with pytest.raises(ValueError, match=r"^mask must have shape"):
         maps.depth_to_camera(d, mask=np.ones((3, 4), bool))
