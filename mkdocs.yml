@@ -67,6 +67,8 @@ nav:
       - Warping: geometry/warp.md
       - Depth: geometry/depth.md
       - Batched and differentiable cameras: geometry/batched.md
+      - Calibration from board photos: geometry/calibration.md
+      - Gravity and self-calibration: geometry/gravity.md
   - Camera files: io.md
   - Command line: cli.md
   - Depth Any Camera:

@@ -56,25 +56,42 @@ _LAZY = {
     "erp_virtual_focal": "depth",
     "save_ply": "pointcloud",
     "load_ply": "pointcloud",
-    # files and fitting
+    # files
     "load_camera": "io",
     "load_cameras": "io",
     "save_camera": "io",
-    "fit": "fitting",
-    "fit_points": "fitting",
-    "FitResult": "fitting",
-    "FitWarning": "fitting",
     "save_cameras": "io",
     "Rig": "rig",
     "load_rig": "rig",
     "save_rig": "rig",
+    # cameras from images: fitting, boards, calibration, gravity
+    "fit": "calib.fitting",
+    "fit_points": "calib.fitting",
+    "FitResult": "calib.fitting",
+    "FitWarning": "calib.fitting",
+    "EstimationError": "calib.errors",
+    "CalibrationWarning": "calib.errors",
+    "Board": "calib.board",
+    "Detection": "calib.board",
+    "load_board": "calib.board",
+    "calibrate": "calib.calibrate",
+    "calibrate_rig": "calib.calibrate",
+    "compare_models": "calib.calibrate",
+    "CalibrationResult": "calib.calibrate",
+    "estimate_gravity": "calib.gravity",
+    "GravityEstimate": "calib.gravity",
+    "self_calibrate": "calib.selfcal",
+    "SelfCalibrationResult": "calib.selfcal",
+    "detect_image_circle": "calib.circle",
+    "ImageCircle": "calib.circle",
 }
 
 __all__ = [*cameras.__all__, *_CAMERA_CLASSES, *_LAZY]
 
 
 #: Subpackages reachable as attributes without an explicit import (``camgeo.io.CameraFileError``).
-_SUBMODULES = ("io", "rig", "cameras", "erp", "warping", "maps", "depth", "rotation", "colmap", "fitting", "pointcloud")
+_SUBMODULES = ("io", "rig", "cameras", "erp", "warping", "maps", "depth", "rotation", "colmap", "fitting", "calib",
+               "pointcloud")
 
 
 __getattr__, __dir__ = lazy_exports(__name__, _LAZY, _SUBMODULES)

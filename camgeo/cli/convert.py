@@ -19,7 +19,7 @@ from ._util import (
 
 def _cmd_convert(args: argparse.Namespace) -> int:
     from ..cameras import list_camera_models
-    from ..fitting import fit
+    from ..calib.fitting import fit
     from ..io import list_formats, save_camera
 
     label, cam = _camera_arg(args)

@@ -31,7 +31,7 @@ _BANDS = ((30, "."), (60, ":"), (90, "-"), (120, "="), (150, "+"), (181, "#"))
 
 
 def _summary(cam: CameraModel, grid: int = 256) -> Dict[str, Any]:
-    from ..fitting import centre_resolution
+    from ..calib.fitting import centre_resolution
 
     fov = cam.fov()
     h = max(2, int(round(grid * cam.height / max(cam.width, cam.height))))
