@@ -67,8 +67,10 @@ nav:
       - Warping: geometry/warp.md
       - Depth: geometry/depth.md
       - Batched and differentiable cameras: geometry/batched.md
+      - Calibration boards and detection: geometry/boards.md
       - Calibration from board photos: geometry/calibration.md
-      - Gravity and self-calibration: geometry/gravity.md
+      - Gravity from straight lines: geometry/gravity.md
+      - Self-calibration and image circles: geometry/self_calibration.md
   - Camera files: io.md
   - Command line: cli.md
   - Depth Any Camera:
