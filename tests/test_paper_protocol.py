@@ -26,7 +26,7 @@ from dac_models.data.sample import Sample  # noqa: E402
 from dac_models.data.testsets import KITTI360_CAMERAS, KITTI_INTRINSICS, NYU_INTRINSICS  # noqa: E402
 from dac_models.evaluate import main  # noqa: E402
 from dac_models.evaluate.paper import evaluate_paper, find_ego_masks, run_network  # noqa: E402
-from dac_models.evaluate.paper_input import PAPER_TEST_SETS, dac_sampling_grid, paper_input, patch_size  # noqa: E402
+from dac_models.evaluate.paper_loader import PAPER_TEST_SETS, dac_sampling_grid, paper_input, patch_size  # noqa: E402
 
 CANO = 1400
 FWD = {"matterport3d": (512, 1024), "gv2": (512, 1024), "scannetpp": (500, 750), "kitti360": (700, 700),

@@ -41,7 +41,7 @@ nearest-neighbour sampling, never mixing valid and invalid pixels.
 gravity-aligned frame (Pano3D's spherical weighting); ``None`` is DAC's
 unweighted protocol.
 
-Layout: :mod:`.paper_input` (the loaders' inputs), :mod:`.paper` (:func:`evaluate_paper`),
+Layout: :mod:`.paper_loader` (the loaders' inputs: :func:`paper_input`), :mod:`.paper` (:func:`evaluate_paper`),
 :mod:`.protocol` (:func:`evaluate`), :mod:`.predictors` (accepted predictors and outputs),
 :mod:`.report` (:class:`EvalReport`), :mod:`.tables` (Markdown / CSV / JSON), :mod:`.baseline`
 (Metric3D), :mod:`.cli` (``dac eval``).
@@ -49,33 +49,31 @@ Layout: :mod:`.paper_input` (the loaders' inputs), :mod:`.paper` (:func:`evaluat
 
 from __future__ import annotations
 
-from .baseline import Metric3DBaseline, canonical_to_metric, metric3d_focal
-from .cli import main
-from .paper import PAPER_METRICS, evaluate_paper
-from .paper_input import PAPER_TEST_SETS, PaperInput, PaperTestSet, paper_input
-from .predictors import GroundTruthPredictor, Prediction
-from .protocol import evaluate
-from .report import EvalReport
-from .tables import DATASET_TITLES, TABLE_METRICS, load_reports, results_table, write_table
+from camgeo._lookup import lazy_exports
 
-__all__ = [
-    "EvalReport",
-    "Prediction",
-    "evaluate",
-    "evaluate_paper",
-    "paper_input",
-    "PaperInput",
-    "PaperTestSet",
-    "PAPER_TEST_SETS",
-    "PAPER_METRICS",
-    "write_table",
-    "results_table",
-    "load_reports",
-    "canonical_to_metric",
-    "metric3d_focal",
-    "Metric3DBaseline",
-    "GroundTruthPredictor",
-    "DATASET_TITLES",
-    "TABLE_METRICS",
-    "main",
-]
+# name -> the module that defines it (relative to this package), imported on first use
+_EXPORTS = {
+    "EvalReport": "report",
+    "Prediction": "predictors",
+    "GroundTruthPredictor": "predictors",
+    "evaluate": "protocol",
+    "evaluate_paper": "paper",
+    "PAPER_METRICS": "paper",
+    "paper_input": "paper_loader",
+    "PaperInput": "paper_loader",
+    "PaperTestSet": "paper_loader",
+    "PAPER_TEST_SETS": "paper_loader",
+    "write_table": "tables",
+    "results_table": "tables",
+    "load_reports": "tables",
+    "DATASET_TITLES": "tables",
+    "TABLE_METRICS": "tables",
+    "canonical_to_metric": "baseline",
+    "metric3d_focal": "baseline",
+    "Metric3DBaseline": "baseline",
+    "main": "cli",
+}
+
+__all__ = list(_EXPORTS)
+
+__getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)

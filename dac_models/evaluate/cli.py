@@ -22,7 +22,7 @@ from camgeo.cli._util import ArgumentParser, one_line, run_command
 
 from ..metrics import MIN_DEPTH
 from .paper import PAPER_METRICS, evaluate_paper
-from .paper_input import PAPER_TEST_SETS
+from .paper_loader import PAPER_TEST_SETS
 from .predictors import resolve_predictor
 from .protocol import _SPACES, evaluate
 from .report import EvalReport

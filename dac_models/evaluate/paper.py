@@ -5,7 +5,7 @@
 :func:`dac_models.load`) over one of the six test sets and scores it the way the authors'
 ``scripts/test_dac.py`` does:
 
-* every view is rebuilt as its test loader hands it over (:func:`~.paper_input.paper_input`:
+* every view is rebuilt as its test loader hands it over (:func:`~.paper_loader.paper_input`:
   ERP patch at the published ``fwd_sz``, ground truth nearest-resampled into it, crops on it);
 * the network output times ``pred_scale_factor`` is scored on the loader's mask only;
 * metrics as ``dac/utils/metrics.py``: delta, AbsRel, SqRel, log10 pooled over the pixels of
@@ -28,7 +28,7 @@ from typing import Any, Dict, Iterable, List, Mapping, Optional, Sequence, Union
 import numpy as np
 
 from ..metrics import DATASET_CAPS, METRIC_NAMES, MIN_DEPTH, MetricAccumulator
-from .paper_input import PAPER_TEST_SETS, PaperInput, PaperTestSet, paper_input
+from .paper_loader import PAPER_TEST_SETS, PaperInput, PaperTestSet, paper_input
 from .report import EvalReport
 
 __all__ = ["evaluate_paper", "paper_test_set", "find_ego_masks", "run_network", "PAPER_METRICS",

@@ -13,7 +13,7 @@ import numpy as np
 import camgeo
 from dac_models.data.sample import Sample
 from dac_models.data.testsets import KITTI360_CAMERAS, KITTI_INTRINSICS, NYU_INTRINSICS
-from dac_models.evaluate.paper_input import PAPER_TEST_SETS, paper_input
+from dac_models.evaluate.paper_loader import PAPER_TEST_SETS, paper_input
 
 
 def cameras():
