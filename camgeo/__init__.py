@@ -8,19 +8,48 @@ and imported lazily where needed.
 
 from __future__ import annotations
 
-from . import cameras
+from typing import TYPE_CHECKING
+
 from ._lookup import lazy_exports
-from .cameras import *  # noqa: F403  (the camera API, listed once: camgeo.cameras.__all__)
+
+if TYPE_CHECKING:  # what type checkers and editors see of the camera API served lazily below
+    from .cameras import *  # noqa: F403
+    from .cameras.division import Division
+    from .cameras.equirectangular import Equirectangular
+    from .cameras.field_of_view import FieldOfView
+    from .cameras.fisheye624 import Fisheye624
+    from .cameras.kannala_brandt import KannalaBrandt
+    from .cameras.opencv import OpenCV
+    from .cameras.pinhole import Pinhole
+    from .cameras.thin_prism import ThinPrismFisheye
+    from .cameras.unified import DoubleSphere, ExtendedUnified, Mei, UnifiedCamera
 
 __version__ = "0.1.0"
 
-#: Camera classes by class name (``camgeo.Pinhole``), built from the model registry: the
-#: built-in camera modules are imported with :mod:`camgeo.cameras` anyway.
-_CAMERA_CLASSES = {cls.__name__: cls for cls in map(cameras.model_class, cameras.list_camera_models())}
-globals().update(_CAMERA_CLASSES)
-
-# Other public names, served lazily: name -> module (relative to camgeo).
+# Public names, served lazily: name -> the module that defines it (relative to camgeo).
 _LAZY = {
+    # the camera API (camgeo.cameras.__all__) and every built-in camera class by its class name
+    # (tests/test_import.py checks this list against the model registry)
+    "CameraModel": "cameras.base",
+    "FovExtent": "cameras.base",
+    "INVALID_PIXEL": "cameras.base",
+    "camera_from_dict": "cameras.base",
+    "list_camera_models": "cameras.base",
+    "model_class": "cameras.base",
+    "register_model": "cameras.base",
+    "stack": "cameras.base",
+    "Pinhole": "cameras.pinhole",
+    "OpenCV": "cameras.opencv",
+    "Division": "cameras.division",
+    "KannalaBrandt": "cameras.kannala_brandt",
+    "ThinPrismFisheye": "cameras.thin_prism",
+    "Fisheye624": "cameras.fisheye624",
+    "FieldOfView": "cameras.field_of_view",
+    "UnifiedCamera": "cameras.unified",
+    "Mei": "cameras.unified",
+    "ExtendedUnified": "cameras.unified",
+    "DoubleSphere": "cameras.unified",
+    "Equirectangular": "cameras.equirectangular",
     "from_colmap": "colmap",
     "to_colmap": "colmap",
     # rotations
@@ -86,7 +115,7 @@ _LAZY = {
     "ImageCircle": "calib.circle",
 }
 
-__all__ = [*cameras.__all__, *_CAMERA_CLASSES, *_LAZY]
+__all__ = list(_LAZY)
 
 
 #: Subpackages reachable as attributes without an explicit import (``camgeo.io.CameraFileError``).

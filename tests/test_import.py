@@ -107,7 +107,8 @@ def test_import_does_not_load_heavy_modules() -> None:
 
 
 @pytest.mark.parametrize("package", ["camgeo", "camgeo.warping", "camgeo.io", "camgeo.cli", "dac_models", "dac_models.cli",
-                                     "dac_models.infer", "dac_models.data", "dac_models.train", "dac_models.heads"])
+                                     "dac_models.infer", "dac_models.data", "dac_models.train", "dac_models.heads",
+                                     "dac_models.evaluate", "camgeo.calib"])
 def test_every_name_a_facade_lists_resolves(package: str) -> None:
     """Each public name of a lazy facade imports (a table entry pointing at a moved module fails here)."""
     if package.startswith("dac_models"):
@@ -121,3 +122,20 @@ def test_every_name_a_facade_lists_resolves(package: str) -> None:
             missing.append(f"{name}: {exc}")
     assert missing == []
     assert set(mod.__all__) <= set(dir(mod))
+
+
+def test_camgeo_facade_lists_the_camera_api_and_every_builtin_camera_class() -> None:
+    """camgeo's table of lazily served names holds camgeo.cameras' API and every registered built-in
+    camera class under its class name, pointing at the module that defines it (a model added to the
+    registry but not to the table, or a class moved to another module, fails here)."""
+    import camgeo
+    import camgeo.cameras as cameras
+
+    table = camgeo._LAZY
+    for name in cameras.__all__:
+        assert name in table, name
+        assert getattr(camgeo, name) is getattr(cameras, name)
+    builtin = [cameras.model_class(m) for m in cameras.list_camera_models()]
+    for cls in builtin:
+        assert table.get(cls.__name__) == cls.__module__.removeprefix("camgeo."), cls.__name__
+        assert getattr(camgeo, cls.__name__) is cls
