@@ -8,13 +8,19 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import Any, Mapping, Optional, Tuple, Union
+from typing import TYPE_CHECKING, Any, Mapping, Optional, Tuple, Union
 
 import numpy as np
 
 __all__ = ["load_image", "image_size", "image_array", "image_tensor", "as_camera", "camera_for_size"]
 
 PathLike = Union[str, "os.PathLike[str]"]
+
+if TYPE_CHECKING:
+    from camgeo.cameras.base import CameraModel
+
+#: What the predictor accepts as a camera: a camgeo camera, a camera dict, or a camera file.
+CameraLike = Union["CameraModel", Mapping[str, Any], str, "os.PathLike[str]"]
 
 
 def _torch() -> Any:
@@ -59,7 +65,8 @@ def image_size(path: PathLike) -> Tuple[int, int]:
     return size
 
 
-def camera_for_size(camera: Any, width: int, height: int, tolerance: float = 1.0) -> Tuple[Any, Optional[float]]:
+def camera_for_size(camera: CameraModel, width: int, height: int,
+                    tolerance: float = 1.0) -> Tuple[CameraModel, Optional[float]]:
     """The camera of a ``width x height`` image of ``camera``: ``(camera, None)`` or ``(scaled camera, scale)``.
 
     An image of another size than the calibration with the same aspect ratio is taken to be the
@@ -84,7 +91,7 @@ def camera_for_size(camera: Any, width: int, height: int, tolerance: float = 1.0
     return camera.scaled(w / W, h / H), w / W
 
 
-def image_array(image: Any, camera: Any, name: str = "") -> np.ndarray:
+def image_array(image: Any, camera: CameraModel, name: str = "") -> np.ndarray:
     """Image (path, HW/HWC NumPy, CHW Torch) -> float32 ``(H, W, 3)`` NumPy array in [0, 1].
 
     uint8 and uint16 are divided by 255 / 65535; floats must lie in ``[0, 1]``; errors name the
@@ -136,7 +143,7 @@ def image_array(image: Any, camera: Any, name: str = "") -> np.ndarray:
     return np.ascontiguousarray(f)
 
 
-def image_tensor(image: Any, camera: Any, name: str = "") -> Any:
+def image_tensor(image: Any, camera: CameraModel, name: str = "") -> Any:
     """Image (path, HW/HWC NumPy, CHW Torch) -> float32 ``(3, H, W)`` tensor in [0, 1] (CPU).
 
     The same values as :func:`image_array`, in CHW layout.
@@ -154,7 +161,7 @@ def _check_unit_range(a: np.ndarray, where: str) -> None:
                          "(pass uint8 for 0..255 images)")
 
 
-def as_camera(camera: Any, where: str = "") -> Any:
+def as_camera(camera: Any, where: str = "") -> CameraModel:
     from camgeo.cameras.base import CameraModel, camera_from_dict
 
     if isinstance(camera, CameraModel):

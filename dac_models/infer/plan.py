@@ -17,11 +17,15 @@ from __future__ import annotations
 
 import hashlib
 import math
-from typing import Any, Optional, Tuple
+from typing import TYPE_CHECKING, Any, Optional, Tuple
 
 import numpy as np
 
 from camgeo._cache import LRUCache
+
+if TYPE_CHECKING:
+    from camgeo.cameras.base import CameraModel
+    from camgeo.cameras.equirectangular import Equirectangular
 
 __all__ = ["forward_ratio", "InferencePlan", "PlanCache", "SAMPLERS"]
 
@@ -146,7 +150,7 @@ class InferencePlan:
         z_factor: ``(H, W)`` float32 ``range -> z`` factor (``ray_z`` where ``z_valid``, else 0).
     """
 
-    def __init__(self, camera: Any, patch: Any, canonical_hw: Tuple[int, int], canonical_height: int,
+    def __init__(self, camera: CameraModel, patch: Equirectangular, canonical_hw: Tuple[int, int], canonical_height: int,
                  pitch: float = 0.0, roll: float = 0.0, *, mask: Optional[np.ndarray] = None,
                  device: Any = "cpu", sampler: str = "auto", resample: str = "bilinear",
                  view: Optional[Any] = None) -> None:
@@ -198,7 +202,7 @@ class InferencePlan:
 
     # ---------------------------------------------------------------- building
     @classmethod
-    def create(cls, camera: Any, *, erp_height: int, patch_size: Tuple[int, int], resolution: Any = "train",
+    def create(cls, camera: CameraModel, *, erp_height: int, patch_size: Tuple[int, int], resolution: Any = "train",
                pitch: float = 0.0, roll: float = 0.0, min_patch: int = 8, mask: Optional[np.ndarray] = None,
                device: Any = "cpu", sampler: str = "auto", resample: str = "bilinear",
                view: Optional[Any] = None) -> InferencePlan:

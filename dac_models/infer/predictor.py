@@ -7,13 +7,16 @@ import functools
 import math
 import os
 import warnings
-from typing import Any, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple
+from typing import TYPE_CHECKING, Any, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
 from ..weights.checkpoint import PathLike
-from .images import as_camera, image_array
+from .images import CameraLike, as_camera, image_array
 from .plan import InferencePlan, PlanCache, forward_ratio, mask_digest, resolve_sampler
+
+if TYPE_CHECKING:
+    from camgeo.cameras.base import CameraModel
 
 __all__ = ["DepthAnyCamera", "DepthPrediction"]
 
@@ -70,7 +73,7 @@ class DepthPrediction:
     erp_valid: np.ndarray
     erp_support: np.ndarray
     patch: Any
-    camera: Any
+    camera: CameraModel
     pitch: float
     roll: float
     scale_factor: float
@@ -120,6 +123,20 @@ def _finite_angle(x: Any, name: str) -> float:
     if abs(v) > math.pi / 2 + 1e-12:
         raise ValueError(f"{name} must lie in [-pi/2, pi/2] radians, got {v!r} (degrees? use math.radians)")
     return v
+
+
+def _level_view(pitch: float, roll: float) -> Any:
+    """The :class:`camgeo.ErpView` of checked angles, kept for the next frames of the same pose (a video
+    or a fixed camera builds it once, not per call).  Keyed with the angles' signs: ``-0.0`` and ``0.0``
+    give rotations that differ in the sign of a zero, which can move a pixel across the ERP seam."""
+    return _view_of(pitch, roll, math.copysign(1.0, pitch), math.copysign(1.0, roll))
+
+
+@functools.lru_cache(maxsize=256)
+def _view_of(pitch: float, roll: float, _pitch_sign: float, _roll_sign: float) -> Any:
+    from camgeo.warping.view import ErpView
+
+    return ErpView.from_angles(pitch=pitch, roll=roll)
 
 
 def _per_item(value: Any, n: int, name: str) -> List[Any]:
@@ -244,7 +261,7 @@ class DepthAnyCamera:
         return cls(os.fspath(path), **kwargs)
 
     # -------------------------------------------------------------- planning
-    def plan(self, camera: Any, pitch: float = 0.0, roll: float = 0.0, mask: Any = None, *,
+    def plan(self, camera: CameraLike, pitch: float = 0.0, roll: float = 0.0, mask: Any = None, *,
              view: Optional[Any] = None) -> InferencePlan:
         """The :class:`InferencePlan` of ``camera`` (patch, resolution, metric factor and every map), cached.
 
@@ -268,9 +285,9 @@ class DepthAnyCamera:
                 raise ValueError("view must be one camera's pitch and roll (no batch, yaw or tangent-plane "
                                  "augmentation: the predictor chooses the patch and its scale)")
             return view
-        return ErpView.from_angles(pitch=_finite_angle(pitch, "pitch"), roll=_finite_angle(roll, "roll"))
+        return _level_view(_finite_angle(pitch, "pitch"), _finite_angle(roll, "roll"))
 
-    def _plan(self, camera: Any, view: Any, mask: Any) -> InferencePlan:
+    def _plan(self, camera: CameraModel, view: Any, mask: Any) -> InferencePlan:
         """:meth:`plan` of a camera and a view already checked (the mask is checked by the plan)."""
         m = self._mask(mask)
         key = (camera, view, mask_digest(m), str(self.device), self.sampler, self.resample)
@@ -371,7 +388,7 @@ class DepthAnyCamera:
                     raw[i] = out[j]
         return [self._finish(raw[i], plans[i]) for i in range(n)]
 
-    def predict_video(self, source: Any, camera: Any, pitch: Any = 0.0, roll: Any = 0.0, mask: Any = None,
+    def predict_video(self, source: Any, camera: CameraLike, pitch: Any = 0.0, roll: Any = 0.0, mask: Any = None,
                       **kwargs: Any) -> Iterator[DepthPrediction]:
         """Predict every frame of a video, a folder, a glob or an iterable of images, one camera.
 
@@ -393,7 +410,7 @@ class DepthAnyCamera:
         a = m.detach().cpu().numpy() if isinstance(m, torch.Tensor) else np.asarray(m)
         return a.astype(bool)
 
-    def _network_input(self, plan: InferencePlan, image: Any, camera: Any, name: str) -> Any:
+    def _network_input(self, plan: InferencePlan, image: Any, camera: CameraModel, name: str) -> Any:
         """The normalised, masked ``(3, h, w)`` patch (NumPy for a cv2 plan, a device tensor otherwise)."""
         x = plan.warp_image(image_array(image, camera, name))
         if isinstance(x, np.ndarray):

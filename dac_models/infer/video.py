@@ -20,9 +20,14 @@ import queue
 import re
 import threading
 from pathlib import Path
-from typing import Any, Dict, Iterable, Iterator, List, Optional, Tuple, Union
+from typing import TYPE_CHECKING, Any, Dict, Iterable, Iterator, List, Optional, Tuple, Union
 
 import numpy as np
+
+from .images import CameraLike
+
+if TYPE_CHECKING:
+    from camgeo.cameras.base import CameraModel
 
 __all__ = ["Frame", "FrameSource", "predict_video", "write_sequence", "prefetch", "VIDEO_EXTENSIONS", "IMAGE_EXTENSIONS"]
 
@@ -266,7 +271,7 @@ def prefetch(it: Iterable[Any], depth: int = 2) -> Iterator[Any]:
 def predict_video(
     predictor: Any,
     source: Any,
-    camera: Any,
+    camera: CameraLike,
     pitch: float = 0.0,
     roll: float = 0.0,
     mask: Any = None,
@@ -334,7 +339,7 @@ def _predict_frames(predictor: Any, src: FrameSource, cam: Any, plan: Any, rank:
             bar.close()
 
 
-def _run(predictor: Any, frames: List[Frame], camera: Any, plan: Any, bar: Any) -> Iterator[Any]:
+def _run(predictor: Any, frames: List[Frame], camera: CameraModel, plan: Any, bar: Any) -> Iterator[Any]:
     preds = predictor.predict_planned([f.image for f in frames], [camera] * len(frames), [plan] * len(frames),
                                       names=[f"frame {f.name}" for f in frames])
     for f, p in zip(frames, preds):
@@ -344,7 +349,7 @@ def _run(predictor: Any, frames: List[Frame], camera: Any, plan: Any, bar: Any) 
         yield p
 
 
-def write_sequence(predictor: Any, source: Any, camera: Any, writer: Any, *, pitch: float = 0.0, roll: float = 0.0,
+def write_sequence(predictor: Any, source: Any, camera: CameraLike, writer: Any, *, pitch: float = 0.0, roll: float = 0.0,
                    mask: Any = None, batch_size: int = 1, progress: Union[bool, str] = False,
                    dist: Any = None) -> Dict[str, Any]:
     """Predict a sequence into a :class:`~dac_models.infer.writers.SequenceWriter`, sharded when a process group runs.
