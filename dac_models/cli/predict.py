@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any, Dict, List, Optional, Sequence, Tuple
 
 from camgeo.cli._util import check_writable, finite_float, int_in_range, positive_finite
 
+from ..infer.gravity import AUTO
 from ..infer.video import IMAGE_EXTENSIONS
 from ..infer.writers import unique_names, write_prediction
 from ._common import (
@@ -122,8 +123,7 @@ def _cmd_predict(args: argparse.Namespace) -> int:
     check_writable(out, "-o", folder=True)
     check_device(args.device)
     inputs = _Inputs(args)  # every input and the camera checked before torch or a model is loaded
-    pitch = math.radians(args.pitch_deg)
-    roll = math.radians(args.roll_deg)
+    pitch, roll = _angles(args)
     info = init_distributed("cuda" if _wants_cuda(args.device) else "cpu")
     if info.distributed and _wants_cuda(args.device):
         args.device = f"cuda:{info.local_rank}"
@@ -135,9 +135,9 @@ def _cmd_predict(args: argparse.Namespace) -> int:
         if untrained and info.is_main:
             print(f"dac predict: warning: {args.random_init} is randomly initialised (UNTRAINED): its depth is "
                   "meaningless", file=sys.stderr)
-        for cam in dict.fromkeys([*inputs.cameras, *inputs.seq_cameras]):
-            dac.plan(cam, pitch, roll)  # FoV / pitch errors before any prediction
-        n_img = _predict_images(args, dac, inputs, out, info, untrained)
+        for cam in dict.fromkeys([*inputs.cameras, *inputs.seq_cameras]):  # FoV / pitch errors before any prediction
+            dac.plan(cam, 0.0 if pitch == AUTO else pitch, 0.0 if roll == AUTO else roll)
+        n_img = _predict_images(args, dac, inputs, out, info, untrained, (pitch, roll))
         folders = unique_names([src.name for src in inputs.sources])  # fixed up front: every rank agrees
         for seq, src, cam, name in zip(inputs.seqs, inputs.sources, inputs.seq_cameras, folders):
             _predict_sequence(args, dac, cam, seq, src, out / name, info, untrained)
@@ -153,6 +153,16 @@ def _cmd_predict(args: argparse.Namespace) -> int:
     return 0
 
 
+def _angles(args: argparse.Namespace) -> Tuple[Any, Any]:
+    """``(pitch, roll)`` in radians, or ``("auto", "auto")`` with ``--gravity auto``."""
+    if args.gravity == AUTO:
+        given = [f for f, v in (("--pitch-deg", args.pitch_deg), ("--roll-deg", args.roll_deg)) if v is not None]
+        if given:
+            raise CLIError(f"--gravity auto estimates pitch and roll from the image: drop {' and '.join(given)}")
+        return AUTO, AUTO
+    return math.radians(args.pitch_deg or 0.0), math.radians(args.roll_deg or 0.0)
+
+
 def _wants_cuda(device: Optional[str]) -> bool:
     if device is not None:
         return str(device).startswith("cuda")
@@ -162,7 +172,7 @@ def _wants_cuda(device: Optional[str]) -> bool:
 
 
 def _predict_images(args: argparse.Namespace, dac: Any, inputs: _Inputs, out: Path, info: Any,
-                    untrained: bool) -> int:
+                    untrained: bool, angles: Tuple[Any, Any]) -> int:
     """Per-image files (``write_prediction``); image ``i`` is written by rank ``i % world_size``."""
     from ..distributed import shard_indices
     from ..infer import load_image
@@ -179,8 +189,7 @@ def _predict_images(args: argparse.Namespace, dac: Any, inputs: _Inputs, out: Pa
         path = images[i]
         image = inputs.first if i == 0 else load_image(path)
         try:
-            pred = dac.predict(image, inputs.cameras[i], pitch=math.radians(args.pitch_deg),
-                               roll=math.radians(args.roll_deg))
+            pred = dac.predict(image, inputs.cameras[i], pitch=angles[0], roll=angles[1])
         except ValueError as exc:
             raise CLIError(f"{path}: {exc}") from None
         write_prediction(pred, image, out, names[i], png_scale=args.png_scale, png_kind=args.png_kind,
@@ -206,7 +215,8 @@ def _predict_sequence(args: argparse.Namespace, dac: Any, camera: CameraModel, s
               "precision": dac.precision,
               "processes": info.world_size})
     try:
-        write_sequence(dac, src, camera, writer, pitch=math.radians(args.pitch_deg), roll=math.radians(args.roll_deg),
+        pitch, roll = _angles(args)
+        write_sequence(dac, src, camera, writer, pitch=pitch, roll=roll, gravity_every=args.gravity_every,
                        batch_size=args.batch_size, progress=False if args.no_progress else f"dac predict {name}",
                        dist=info)
     except ValueError as exc:
@@ -229,8 +239,15 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--camera", required=True, help="camera file (any camgeo format) or example:NAME")
     add_image_size_arg(p)
     add_model_args(p, "use an untrained randomly initialised model (default dac_tiny) -- for testing only")
-    p.add_argument("--pitch-deg", type=finite_float("--pitch-deg"), default=0.0, help="camera pitch up, degrees")
-    p.add_argument("--roll-deg", type=finite_float("--roll-deg"), default=0.0, help="camera roll, degrees")
+    p.add_argument("--pitch-deg", type=finite_float("--pitch-deg"), default=None,
+                   help="camera pitch up, degrees (default 0: level)")
+    p.add_argument("--roll-deg", type=finite_float("--roll-deg"), default=None, help="camera roll, degrees (default 0)")
+    p.add_argument("--gravity", choices=("given", "auto"), default="given",
+                   help="auto: estimate pitch and roll from each image's straight lines (camgeo.estimate_gravity; "
+                        "smoothed over a video's frames; an image without usable lines is taken as level, with a "
+                        "warning); the values used are written to the *_meta.json / meta.json files")
+    p.add_argument("--gravity-every", type=int_in_range("--gravity-every", 1, 1_000_000), default=1, metavar="N",
+                   help="with --gravity auto on videos: estimate on every N-th frame")
     p.add_argument("--resolution", type=resolution_arg, default="train", metavar="RULE",
                    help="test resolution: train (default), paper (the paper's rule), area, canonical, or a "
                         "ratio in (0, 1] (see dac_models.infer.forward_ratio)")

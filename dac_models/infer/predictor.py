@@ -12,6 +12,7 @@ from typing import TYPE_CHECKING, Any, Dict, Iterator, List, Mapping, Optional, 
 import numpy as np
 
 from ..weights.checkpoint import PathLike
+from .gravity import GravityInfo, is_auto, resolve_gravity
 from .images import CameraLike, as_camera, image_array
 from .plan import InferencePlan, PlanCache, forward_ratio, mask_digest, resolve_sampler
 
@@ -59,6 +60,9 @@ class DepthPrediction:
             (:func:`camgeo.erp_depth_to_image` with ``mode="valid_bilinear"`` / ``"nearest"``).
         frame: the :class:`~dac_models.infer.video.Frame` (index, name, RGB image) this
             prediction was made from, for :meth:`DepthAnyCamera.predict_video`; else ``None``.
+        gravity: where :attr:`pitch` and :attr:`roll` came from
+            (:class:`~dac_models.infer.gravity.GravityInfo`: given, estimated with ``"auto"``,
+            smoothed over a sequence, or level after a failed estimate).
 
     ``rays`` is the plan's cached array, shared by every prediction of that camera (read-only).
     :attr:`points` is computed on first access (most video uses never need it).
@@ -80,6 +84,7 @@ class DepthPrediction:
     canonical_hw: Tuple[int, int]
     resample: str = "bilinear"
     frame: Any = None
+    gravity: Optional[GravityInfo] = None
 
     @functools.cached_property
     def points(self) -> np.ndarray:
@@ -311,8 +316,11 @@ class DepthAnyCamera:
             image: ``(H, W, 3)`` uint8 / uint16 / float-in-[0, 1] NumPy RGB, a ``(3, H, W)``
                 Torch tensor, an image file path, or a list of those (then a list comes back).
             camera: the image's ``camgeo`` camera (or a camera dict / file), or one per image.
-            pitch: upward camera pitch in radians (gravity-aligned patch), or one per image.
-            roll: camera roll in radians, or one per image.
+            pitch: upward camera pitch in radians (gravity-aligned patch), or one per image;
+                ``"auto"``: estimated from the image's straight lines (:func:`camgeo.estimate_gravity`;
+                an image without usable lines warns and is taken as level, see
+                :mod:`dac_models.infer.gravity`).
+            roll: camera roll in radians, ``"auto"``, or one per image.
             mask: optional boolean ``(H, W)`` mask of usable pixels (e.g. a fisheye's image
                 circle or the ego vehicle removed), or one per image.
 
@@ -339,13 +347,14 @@ class DepthAnyCamera:
         Args:
             images: list of images (see :meth:`predict`).
             cameras: one camera for all, or one per image.
-            pitch: radians, one value or one per image.
-            roll: radians, one value or one per image.
+            pitch: radians or ``"auto"``, one value or one per image.
+            roll: radians or ``"auto"``, one value or one per image.
             masks: ``None``, one mask, or one per image.
             batch_size: most images per network call.
 
         Returns:
-            One :class:`DepthPrediction` per image, in order.
+            One :class:`DepthPrediction` per image, in order (:attr:`DepthPrediction.gravity` says
+            where its angles came from).
         """
         n = len(images)
         if n == 0:
@@ -358,8 +367,17 @@ class DepthAnyCamera:
         mlist = masks if isinstance(masks, (list, tuple)) else [masks] * n
         if len(mlist) != n:
             raise ValueError(f"masks has {len(mlist)} entries but there are {n} images")
-        plans = [self._plan(c, self._view(p, r), m) for c, p, r, m in zip(cams, pitches, rolls, mlist)]
-        return self.predict_planned(images, cams, plans, batch_size=batch_size)
+        if any(map(is_auto, pitches)) or any(map(is_auto, rolls)):  # the images are read once, here
+            images = [image_array(im, c, f"item {i}" if n > 1 else "") for i, (im, c) in enumerate(zip(images, cams))]
+            infos = [resolve_gravity(im, c, p, r, mask=m, where=f" of item {i}" if n > 1 else "")
+                     for i, (im, c, p, r, m) in enumerate(zip(images, cams, pitches, rolls, mlist))]
+        else:
+            infos = [GravityInfo(p, r) for p, r in zip(pitches, rolls)]
+        plans = [self._plan(c, self._view(g.pitch, g.roll), m) for c, g, m in zip(cams, infos, mlist)]
+        preds = self.predict_planned(images, cams, plans, batch_size=batch_size)
+        for pred, g in zip(preds, infos):
+            pred.gravity = dataclasses.replace(g, pitch=pred.pitch, roll=pred.roll)
+        return preds
 
     def predict_planned(self, images: Sequence[Any], cameras: Sequence[Any], plans: Sequence[InferencePlan],
                         names: Optional[Sequence[str]] = None, batch_size: int = 8) -> List[DepthPrediction]:

@@ -24,6 +24,7 @@ from typing import TYPE_CHECKING, Any, Dict, Iterable, Iterator, List, Optional,
 
 import numpy as np
 
+from .gravity import GravityInfo, GravitySmoother, is_auto
 from .images import CameraLike
 
 if TYPE_CHECKING:
@@ -281,6 +282,7 @@ def predict_video(
     shard: Optional[Tuple[int, int]] = None,
     progress: Union[bool, str] = False,
     prefetch_frames: int = 2,
+    gravity_every: int = 1,
 ) -> Iterator[Any]:
     """Predict every frame of ``source`` with one camera, reusing its plan.
 
@@ -288,14 +290,18 @@ def predict_video(
         predictor: a :class:`~dac_models.infer.DepthAnyCamera`.
         source: a :class:`FrameSource` or what it accepts (video file, folder, glob, iterable).
         camera: the camera of every frame (a camgeo camera, dict or file).
-        pitch: camera pitch up (radians), the same for every frame.
-        roll: camera roll (radians).
+        pitch: camera pitch up (radians), the same for every frame; ``"auto"``: estimated from
+            the frames' straight lines and smoothed over the sequence
+            (:class:`~dac_models.infer.gravity.GravitySmoother`: confidence-weighted, the previous
+            direction as the prior, rounded to 0.25 degrees so a steady camera keeps one plan).
+        roll: camera roll (radians), or ``"auto"``.
         mask: optional boolean ``(H, W)`` mask of usable pixels.
         view: the camera's pose as a :class:`camgeo.ErpView` instead of ``pitch`` / ``roll``.
         batch_size: frames per network call.
         shard: ``(rank, world_size)``: predict only this process's frames.
         progress: show a tqdm bar in frames/s (a string is its label).
         prefetch_frames: frames decoded ahead in a background thread (0: none).
+        gravity_every: with ``"auto"``, estimate on every n-th frame (the others keep the running value).
 
     Yields:
         :class:`~dac_models.infer.DepthPrediction` per frame in order, ``.frame`` set.
@@ -310,13 +316,19 @@ def predict_video(
         raise ValueError(f"batch_size must be a positive integer, got {batch_size!r}")
     src = source if isinstance(source, FrameSource) else FrameSource(source)
     cam = as_camera(camera)
+    smoother = GravitySmoother(pitch, roll, every=gravity_every)
+    if smoother.active and view is not None:
+        raise ValueError("pitch/roll 'auto' estimates the view: pass view=None")
     # FoV / pitch / mask errors before any frame is read; the camera and the view are checked once
-    plan = predictor._plan(cam, predictor._view(pitch, roll, view), mask)
+    # (with "auto", a level camera stands in for the angles to estimate)
+    plan = predictor._plan(cam, predictor._view(0.0 if is_auto(pitch) else pitch, 0.0 if is_auto(roll) else roll,
+                                                view), mask)
     rank, world = _check_shard(shard)
-    return _predict_frames(predictor, src, cam, plan, rank, world, batch_size, progress, prefetch_frames)
+    run = _Run(predictor, cam, plan, mask, smoother if smoother.active else None)
+    return _predict_frames(run, src, rank, world, batch_size, progress, prefetch_frames)
 
 
-def _predict_frames(predictor: Any, src: FrameSource, cam: Any, plan: Any, rank: int, world: int, batch_size: int,
+def _predict_frames(run: _Run, src: FrameSource, rank: int, world: int, batch_size: int,
                     progress: Union[bool, str], prefetch_frames: int) -> Iterator[Any]:
     bar = None
     if progress:
@@ -330,28 +342,52 @@ def _predict_frames(predictor: Any, src: FrameSource, cam: Any, plan: Any, rank:
         for frame in prefetch(src.frames((rank, world)), prefetch_frames):
             chunk.append(frame)
             if len(chunk) == batch_size:
-                yield from _run(predictor, chunk, cam, plan, bar)
+                yield from run(chunk, bar)
                 chunk = []
         if chunk:
-            yield from _run(predictor, chunk, cam, plan, bar)
+            yield from run(chunk, bar)
     finally:
         if bar is not None:
             bar.close()
 
 
-def _run(predictor: Any, frames: List[Frame], camera: CameraModel, plan: Any, bar: Any) -> Iterator[Any]:
-    preds = predictor.predict_planned([f.image for f in frames], [camera] * len(frames), [plan] * len(frames),
-                                      names=[f"frame {f.name}" for f in frames])
-    for f, p in zip(frames, preds):
-        p.frame = f
-        if bar is not None:
-            bar.update(1)
-        yield p
+@dataclasses.dataclass
+class _Run:
+    """What every chunk of a sequence is predicted with: one camera, its plan (or, with gravity
+    ``"auto"``, a smoother that picks each frame's view and so its plan from the predictor's cache)."""
+
+    predictor: Any
+    camera: CameraModel
+    plan: Any
+    mask: Any
+    smoother: Optional[GravitySmoother]
+
+    def __call__(self, frames: List[Frame], bar: Any) -> Iterator[Any]:
+        n = len(frames)
+        names = [f"frame {f.name}" for f in frames]
+        images: List[Any] = [f.image for f in frames]
+        infos: List[Optional[GravityInfo]] = [None] * n
+        plans = [self.plan] * n
+        if self.smoother is not None:
+            from .images import image_array
+
+            images = [image_array(im, self.camera, nm) for im, nm in zip(images, names)]
+            infos = [self.smoother.update(im, self.camera, mask=self.mask, where=f" of {nm}")
+                     for im, nm in zip(images, names)]
+            plans = [self.predictor._plan(self.camera, self.predictor._view(g.pitch, g.roll), self.mask)
+                     for g in infos if g is not None]
+        preds = self.predictor.predict_planned(images, [self.camera] * n, plans, names=names)
+        for f, p, g in zip(frames, preds, infos):
+            p.frame = f
+            p.gravity = GravityInfo(p.pitch, p.roll) if g is None else dataclasses.replace(g, pitch=p.pitch, roll=p.roll)
+            if bar is not None:
+                bar.update(1)
+            yield p
 
 
-def write_sequence(predictor: Any, source: Any, camera: CameraLike, writer: Any, *, pitch: float = 0.0, roll: float = 0.0,
+def write_sequence(predictor: Any, source: Any, camera: CameraLike, writer: Any, *, pitch: Any = 0.0, roll: Any = 0.0,
                    mask: Any = None, batch_size: int = 1, progress: Union[bool, str] = False,
-                   dist: Any = None) -> Dict[str, Any]:
+                   dist: Any = None, gravity_every: int = 1) -> Dict[str, Any]:
     """Predict a sequence into a :class:`~dac_models.infer.writers.SequenceWriter`, sharded when a process group runs.
 
     Every process predicts and writes the PNG / PLY files of its own frames
@@ -364,12 +400,14 @@ def write_sequence(predictor: Any, source: Any, camera: CameraLike, writer: Any,
         source: what :class:`FrameSource` accepts.
         camera: the camera of every frame.
         writer: the :class:`~dac_models.infer.writers.SequenceWriter` (one per process).
-        pitch: camera pitch up (radians).
-        roll: camera roll (radians).
+        pitch: camera pitch up (radians), or ``"auto"`` (see :func:`predict_video`; sharded, each
+            process smooths over its own frames).
+        roll: camera roll (radians), or ``"auto"``.
         mask: optional boolean ``(H, W)`` mask.
         batch_size: frames per network call.
         progress: tqdm bar on rank 0 (a string is its label).
         dist: a :class:`~dac_models.distributed.DistInfo` (default: the running process group).
+        gravity_every: with ``"auto"``, estimate on every n-th frame.
 
     Returns:
         The ``meta.json`` content on rank 0, ``{}`` on the others.
@@ -378,7 +416,8 @@ def write_sequence(predictor: Any, source: Any, camera: CameraLike, writer: Any,
 
     info = current() if dist is None else dist
     preds = predict_video(predictor, source, camera, pitch, roll, mask, batch_size=batch_size,
-                          shard=(info.rank, info.world_size), progress=progress if info.is_main else False)
+                          shard=(info.rank, info.world_size), progress=progress if info.is_main else False,
+                          gravity_every=gravity_every)
     if not info.distributed:
         for p in preds:
             writer.write(p)
@@ -395,7 +434,8 @@ def write_sequence(predictor: Any, source: Any, camera: CameraLike, writer: Any,
                 writer.write_preview(rng, ok)
         if all_ranks(p is None, info):
             break
-    parts = gather_to_main((names, writer.saturated), info)
+    parts = gather_to_main((names, writer.saturated, writer.gravity), info)
     if parts is None:
         return {}
-    return writer.close(frames=merge_shards([n for n, _ in parts]), saturated=sum(s for _, s in parts))
+    return writer.close(frames=merge_shards([n for n, _, _ in parts]), saturated=sum(s for _, s, _ in parts),
+                        gravity=[g for _, _, gs in parts for g in gs])

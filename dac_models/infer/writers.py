@@ -196,7 +196,9 @@ def quantize_depth(depth: np.ndarray, valid: np.ndarray, scale: float) -> Tuple[
 def _geometry_meta(pred: Any) -> Dict[str, Any]:
     """The camera, pitch / roll (degrees), ERP patch and metric factor of a prediction, for a sidecar JSON."""
     return {"camera": pred.camera.to_dict(), "pitch_deg": math.degrees(pred.pitch),
-            "roll_deg": math.degrees(pred.roll), "erp_patch": pred.patch.to_dict(),
+            "roll_deg": math.degrees(pred.roll),
+            **({"gravity": pred.gravity.to_dict()} if getattr(pred, "gravity", None) is not None else {}),
+            "erp_patch": pred.patch.to_dict(),
             "scale_factor": pred.scale_factor}
 
 
@@ -249,6 +251,7 @@ class SequenceWriter:
         self.preview_frames = 0
         self._video: Any = None
         self._geometry: Optional[Dict[str, Any]] = None  # of the first prediction, for meta.json
+        self.gravity: List[Tuple[int, Dict[str, Any]]] = []  # (frame index, GravityInfo.to_dict()) when estimated
         self.out_dir.mkdir(parents=True, exist_ok=True)
 
     # ---------------------------------------------------------------- files
@@ -262,6 +265,9 @@ class SequenceWriter:
         files: Dict[str, str] = {}
         if self._geometry is None:
             self._geometry = _geometry_meta(pred)
+        g = getattr(pred, "gravity", None)
+        if g is not None and g.source != "given":
+            self.gravity.append((index, {"name": name, **g.to_dict()}))
         if self.png:
             depth, ok = (pred.range, pred.valid) if self.png_kind == "range" else (pred.z, pred.z_valid)
             q, over = quantize_depth(depth, ok, self.png_scale)
@@ -315,12 +321,16 @@ class SequenceWriter:
         return files
 
     # ---------------------------------------------------------------- close
-    def close(self, frames: Optional[List[str]] = None, saturated: Optional[int] = None) -> Dict[str, Any]:
+    def close(self, frames: Optional[List[str]] = None, saturated: Optional[int] = None,
+              gravity: Optional[List[Tuple[int, Dict[str, Any]]]] = None) -> Dict[str, Any]:
         """Finish the preview and write ``meta.json``; returns its content.
 
         Args:
             frames: every frame name written (sharded runs: all processes'; default: this writer's).
             saturated: pixels saturated in the PNGs (default: this writer's count).
+            gravity: ``(frame index, entry)`` of every frame whose pitch / roll were estimated
+                (sharded runs: all processes'; default: this writer's); written as ``gravity.frames``
+                in frame order.
         """
         if self._video is not None:
             self._video.release()
@@ -340,6 +350,10 @@ class SequenceWriter:
             "ply_stride": self.ply_stride,
         }
         meta.update(self._geometry or {})
+        grav = sorted(self.gravity if gravity is None else gravity, key=lambda g: g[0])
+        if grav:
+            meta["gravity"] = {"mode": "auto", "frames": [g for _, g in grav],
+                               "level_fallbacks": sum(g["source"] == "level" for _, g in grav)}
         meta.update(self.meta)
         (self.out_dir / "meta.json").write_text(json.dumps(meta, indent=2) + "\n", encoding="utf-8")
         return meta
