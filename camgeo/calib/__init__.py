@@ -11,28 +11,17 @@ from __future__ import annotations
 
 from .._lookup import lazy_exports
 
-_EXPORTS = {
-    "fit": "fitting",
-    "fit_points": "fitting",
-    "FitResult": "fitting",
-    "FitWarning": "fitting",
-    "centre_resolution": "fitting",
-    "EstimationError": "errors",
-    "CalibrationWarning": "errors",
-    "Board": "board",
-    "Detection": "board",
-    "load_board": "board",
-    "calibrate": "calibrate",
-    "calibrate_rig": "calibrate",
-    "compare_models": "calibrate",
-    "CalibrationResult": "calibrate",
-    "estimate_gravity": "gravity",
-    "GravityEstimate": "gravity",
-    "self_calibrate": "selfcal",
-    "SelfCalibrationResult": "selfcal",
-    "detect_image_circle": "circle",
-    "ImageCircle": "circle",
+# module -> the public names it defines (each imported on first use)
+_BY_MODULE = {
+    "fitting": ("fit", "fit_points", "FitResult", "FitWarning", "centre_resolution"),
+    "errors": ("EstimationError", "CalibrationWarning"),
+    "board": ("Board", "Detection", "load_board"),
+    "calibrate": ("calibrate", "calibrate_rig", "compare_models", "CalibrationResult"),
+    "gravity": ("estimate_gravity", "GravityEstimate"),
+    "selfcal": ("self_calibrate", "SelfCalibrationResult"),
+    "circle": ("detect_image_circle", "ImageCircle"),
 }
+_EXPORTS = {name: module for module, names in _BY_MODULE.items() for name in names}
 
 __all__ = list(_EXPORTS)
 

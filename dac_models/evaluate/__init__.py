@@ -51,28 +51,18 @@ from __future__ import annotations
 
 from camgeo._lookup import lazy_exports
 
-# name -> the module that defines it (relative to this package), imported on first use
-_EXPORTS = {
-    "EvalReport": "report",
-    "Prediction": "predictors",
-    "GroundTruthPredictor": "predictors",
-    "evaluate": "protocol",
-    "evaluate_paper": "paper",
-    "PAPER_METRICS": "paper",
-    "paper_input": "paper_loader",
-    "PaperInput": "paper_loader",
-    "PaperTestSet": "paper_loader",
-    "PAPER_TEST_SETS": "paper_loader",
-    "write_table": "tables",
-    "results_table": "tables",
-    "load_reports": "tables",
-    "DATASET_TITLES": "tables",
-    "TABLE_METRICS": "tables",
-    "canonical_to_metric": "baseline",
-    "metric3d_focal": "baseline",
-    "Metric3DBaseline": "baseline",
-    "main": "cli",
+# module (relative to this package) -> the public names it defines, each imported on first use
+_BY_MODULE = {
+    "report": ("EvalReport",),
+    "predictors": ("Prediction", "GroundTruthPredictor"),
+    "protocol": ("evaluate",),
+    "paper": ("evaluate_paper", "PAPER_METRICS"),
+    "paper_loader": ("paper_input", "PaperInput", "PaperTestSet", "PAPER_TEST_SETS"),
+    "tables": ("write_table", "results_table", "load_reports", "DATASET_TITLES", "TABLE_METRICS"),
+    "baseline": ("canonical_to_metric", "metric3d_focal", "Metric3DBaseline"),
+    "cli": ("main",),
 }
+_EXPORTS = {name: module for module, names in _BY_MODULE.items() for name in names}
 
 __all__ = list(_EXPORTS)
 
