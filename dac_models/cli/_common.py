@@ -104,6 +104,18 @@ def fit_camera(camera: CameraModel, size: Size, name: str, spec: str, cache: Dic
     return cam
 
 
+def camera_of_image(spec: str, image_size: Optional[Size], image: str, notes: list) -> CameraModel:
+    """The camera of the one image file ``image`` (``--camera spec``, ``--image-size``): read, sized, and
+    scaled when the image is the calibrated one resized; what was assumed goes to ``notes``."""
+    from ..infer import image_size as read_size
+
+    size = read_size(image)
+    calibrated, note = load_camera(spec, image_size, lambda: (size, image))
+    if note:
+        notes.append(note)
+    return fit_camera(calibrated, size, image, spec, {}, notes)
+
+
 def size_arg(text: str) -> Size:
     """``argparse`` type of ``--image-size WxH``."""
     try:

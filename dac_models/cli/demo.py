@@ -10,15 +10,7 @@ from typing import Any
 
 from camgeo.cli._util import check_writable, finite_float, positive_finite
 
-from ._common import (
-    CLIError,
-    add_image_size_arg,
-    add_model_args,
-    check_device,
-    fit_camera,
-    load_camera,
-    predictor,
-)
+from ._common import CLIError, add_image_size_arg, add_model_args, camera_of_image, check_device, predictor
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -31,16 +23,12 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     if args.depth is not None and args.image is None:
         raise CLIError("--depth needs --image and --camera")
     if args.image is not None:  # the image and its camera checked before the model loads
-        from ..infer import image_size
-
         if not Path(args.image).is_file():
             raise CLIError(f"image {args.image!r} does not exist")
         if args.depth is not None and not Path(args.depth).is_file():
             raise CLIError(f"ground-truth depth {args.depth!r} does not exist")
-        size = image_size(args.image)
-        calibrated, note = load_camera(args.camera, args.image_size, lambda: (size, args.image))
-        notes = [note] if note else []
-        camera = fit_camera(calibrated, size, args.image, args.camera, {}, notes)
+        notes: list = []
+        camera = camera_of_image(args.camera, args.image_size, args.image, notes)
         for line in notes:
             print(f"dac demo: {line}")
     elif args.image_size is not None:
