@@ -14,15 +14,18 @@ from ._lookup import lazy_exports
 
 if TYPE_CHECKING:  # what type checkers and editors see of the camera API served lazily below
     from .cameras import *  # noqa: F403
-    from .cameras.division import Division
-    from .cameras.equirectangular import Equirectangular
-    from .cameras.field_of_view import FieldOfView
-    from .cameras.fisheye624 import Fisheye624
-    from .cameras.kannala_brandt import KannalaBrandt
-    from .cameras.opencv import OpenCV
-    from .cameras.pinhole import Pinhole
-    from .cameras.thin_prism import ThinPrismFisheye
-    from .cameras.unified import DoubleSphere, ExtendedUnified, Mei, UnifiedCamera
+    from .cameras.division import Division as Division
+    from .cameras.equirectangular import Equirectangular as Equirectangular
+    from .cameras.field_of_view import FieldOfView as FieldOfView
+    from .cameras.fisheye624 import Fisheye624 as Fisheye624
+    from .cameras.kannala_brandt import KannalaBrandt as KannalaBrandt
+    from .cameras.opencv import OpenCV as OpenCV
+    from .cameras.pinhole import Pinhole as Pinhole
+    from .cameras.thin_prism import ThinPrismFisheye as ThinPrismFisheye
+    from .cameras.unified import DoubleSphere as DoubleSphere
+    from .cameras.unified import ExtendedUnified as ExtendedUnified
+    from .cameras.unified import Mei as Mei
+    from .cameras.unified import UnifiedCamera as UnifiedCamera
 
 __version__ = "0.1.0"
 
