@@ -38,6 +38,7 @@ __all__ = [
     "split_great_circles",
     "fit_lines",
     "grey_image",
+    "chains_of_grey",
 ]
 
 
@@ -69,6 +70,7 @@ class GreatCircle:
         pixels: ``(N, 2)`` float64 pixel positions of the piece.
         rays: ``(N, 3)`` float64 unit rays of the piece.
         chain: index of the :func:`edge_chains` chain the piece came from.
+        pixel_angle: the angle one pixel spans along the piece (its arc over its pixel length), radians.
     """
 
     normal: np.ndarray
@@ -77,6 +79,7 @@ class GreatCircle:
     pixels: np.ndarray
     rays: np.ndarray
     chain: int
+    pixel_angle: float = 0.0
 
 
 # ------------------------------------------------------------------ image and edges
@@ -223,9 +226,17 @@ def edge_chains(image: Any, *, mask: Any = None, low: float = 20.0, high: float 
         TypeError / ValueError: an ``image`` or ``mask`` of the wrong type or shape, thresholds not
             ``0 <= low <= high``, a negative ``sigma``, ``min_length`` < 2.
     """
-    cv2 = _cv2()
     grey, valid = grey_image(image)
-    valid = valid & _check_mask(mask, grey.shape)
+    return chains_of_grey(grey, valid & _check_mask(mask, grey.shape), low=low, high=high, sigma=sigma,
+                          min_length=min_length, max_turn=max_turn, border=border)
+
+
+def chains_of_grey(grey: np.ndarray, valid: np.ndarray, *, low: float = 20.0, high: float = 45.0,
+                   sigma: float = 1.0, min_length: int = 12, max_turn: float = math.radians(40.0),
+                   border: int = 3) -> List[np.ndarray]:
+    """:func:`edge_chains` of a float grey image on a 0..255 scale (``grey_image``'s output) and its
+    bool ``valid`` mask, both ``(H, W)``; the arguments are those of :func:`edge_chains`."""
+    cv2 = _cv2()
     if not (0 <= low <= high) or not math.isfinite(high):
         raise ValueError(f"low and high must satisfy 0 <= low <= high, got low={low!r}, high={high!r}")
     if not (math.isfinite(sigma) and sigma >= 0):
@@ -393,20 +404,73 @@ def split_great_circles(rays: Any, tol: float, *, min_points: int = 8) -> List[T
     return sorted(out)
 
 
-def _pixel_angle(ch: LiftedChain) -> float:
-    """Angle (radians) one pixel spans along the chain: its arc over its pixel length."""
-    dr = np.linalg.norm(np.diff(ch.rays, axis=0), axis=1).sum()
-    dp = np.linalg.norm(np.diff(ch.pixels, axis=0), axis=1).sum()
-    return float(dr / max(dp, 1e-12))
+def _segments(starts: np.ndarray, total: int) -> np.ndarray:
+    """Segment id of every row of a concatenation whose segments start at ``starts``."""
+    seg = np.zeros(total, np.int64)
+    seg[starts[1:]] = 1
+    return np.cumsum(seg)
+
+
+def _batched_fit(r: np.ndarray, starts: np.ndarray) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Least-squares circles of the segments of ``r`` starting at ``starts``: normals ``(S, 3)`` (oriented
+    along first x last ray), RMS and largest ``|n . r|``."""
+    stops = np.append(starts[1:], len(r))
+    M = np.add.reduceat((r[:, :, None] * r[:, None, :]).reshape(-1, 9), starts, axis=0).reshape(-1, 3, 3)
+    _, vecs = np.linalg.eigh(M)
+    n = vecs[:, :, 0]
+    flip = np.einsum("sc,sc->s", n, _cross(r[starts], r[stops - 1])) < 0
+    n = np.where(flip[:, None], -n, n)
+    d = np.abs(np.einsum("nc,nc->n", r, n[_segments(starts, len(r))]))
+    counts = stops - starts
+    rms = np.sqrt(np.add.reduceat(d * d, starts) / counts)
+    return n, rms, np.maximum.reduceat(d, starts)
+
+
+def _pixel_angles(r: np.ndarray, p: np.ndarray, starts: np.ndarray) -> np.ndarray:
+    """Per segment: the arc length of its rays over the length of its pixel path (radians per pixel)."""
+    dr = np.linalg.norm(np.diff(r, axis=0), axis=1)
+    dp = np.linalg.norm(np.diff(p, axis=0), axis=1)
+    inside = np.ones(len(r) - 1, bool)
+    inside[starts[1:] - 1] = False  # steps across a segment boundary
+    seg = _segments(starts, len(r))[:-1]
+    n_seg = len(starts)
+    arc = np.bincount(seg, weights=np.where(inside, dr, 0.0), minlength=n_seg)
+    pix = np.bincount(seg, weights=np.where(inside, dp, 0.0), minlength=n_seg)
+    return np.asarray(arc / np.maximum(pix, 1e-12))
+
+
+def _pieces(rays: List[np.ndarray], pixels: List[np.ndarray], chain: List[int], tol_px: float, min_span: float,
+            max_res: float) -> Tuple[List[GreatCircle], List[int]]:
+    """Batched fit of whole pieces: the circles that pass, and the indices of the pieces that need a split."""
+    if not rays:
+        return [], []
+    r, p = np.concatenate(rays), np.concatenate(pixels)
+    starts = np.cumsum([0] + [len(x) for x in rays[:-1]])
+    n, rms, worst = _batched_fit(r, starts)
+    scale = _pixel_angles(r, p, starts)
+    stops = np.append(starts[1:], len(r))
+    span = np.arccos(np.clip(np.einsum("sc,sc->s", r[starts], r[stops - 1]), -1.0, 1.0))
+    good: List[GreatCircle] = []
+    split: List[int] = []
+    for i in range(len(rays)):
+        if not scale[i] > 0:
+            continue
+        if worst[i] > tol_px * scale[i]:
+            split.append(i)
+        elif span[i] >= min_span and rms[i] <= max_res * scale[i]:
+            good.append(GreatCircle(n[i], float(rms[i]), float(span[i]), pixels[i], rays[i], chain[i],
+                                    float(scale[i])))
+    return good, split
 
 
 def fit_lines(lifted: Sequence[LiftedChain], *, tol_px: float = 1.0, min_points: int = 12,
               min_span: float = math.radians(2.0), max_residual_px: Optional[float] = None) -> List[GreatCircle]:
     """The straight-line pieces of lifted chains, each with its least-squares great circle.
 
-    Each chain is cut by :func:`split_great_circles` with a tolerance of ``tol_px`` pixels, converted to
-    an angle by the chain's own pixel scale (its arc length on the sphere over its length in pixels), so
-    the same setting works at a fisheye's centre and at its rim.
+    A chain whose least-squares circle holds all its rays within ``tol_px`` pixels is one line; any other
+    is cut by :func:`split_great_circles` with that tolerance, converted to an angle by the chain's own
+    pixel scale (its arc length on the sphere over its length in pixels), so the same setting works at a
+    fisheye's centre and at its rim.
 
     Args:
         lifted: :class:`LiftedChain` list from :func:`lift_chains`.
@@ -422,20 +486,20 @@ def fit_lines(lifted: Sequence[LiftedChain], *, tol_px: float = 1.0, min_points:
     if not (math.isfinite(tol_px) and tol_px > 0):
         raise ValueError(f"tol_px must be a finite number > 0, got {tol_px!r}")
     max_res = tol_px / 2 if max_residual_px is None else max_residual_px
-    out: List[GreatCircle] = []
-    for ch in lifted:
-        if len(ch.rays) < min_points:
-            continue
-        scale = _pixel_angle(ch)
-        if not scale > 0:
-            continue
+    chains = [ch for ch in lifted if len(ch.rays) >= min_points]
+    out, split = _pieces([c.rays for c in chains], [c.pixels for c in chains], [c.chain for c in chains],
+                         tol_px, min_span, max_res)
+    rays: List[np.ndarray] = []
+    pixels: List[np.ndarray] = []
+    index: List[int] = []
+    for i in split:
+        ch = chains[i]
+        scale = float(_pixel_angles(ch.rays, ch.pixels, np.zeros(1, np.int64))[0])
         for a, b in split_great_circles(ch.rays, tol_px * scale, min_points=min_points):
-            r = ch.rays[a:b]
-            span = float(np.arccos(np.clip(np.dot(r[0], r[-1]), -1.0, 1.0)))
-            if span < min_span:
-                continue
-            n, res = _fit(r)
-            if res <= max_res * scale:
-                out.append(GreatCircle(n, res, span, ch.pixels[a:b], r, ch.chain))
+            rays.append(ch.rays[a:b])
+            pixels.append(ch.pixels[a:b])
+            index.append(ch.chain)
+    more, _ = _pieces(rays, pixels, index, math.inf, min_span, max_res)
+    out += more
     out.sort(key=lambda c: c.span, reverse=True)
     return out
