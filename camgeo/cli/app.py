@@ -6,6 +6,7 @@ Commands (``camgeo COMMAND --help`` shows each one with examples)::
     camgeo convert CAMERA --to FORMAT|MODEL -o OUT
     camgeo warp    IMAGE|DIR --from CAMERA --to CAMERA|erp -o OUT
     camgeo rays    CAMERA -o rays.npz
+    camgeo calibrate PHOTOS... --board SPEC|FILE [--model M ...] -o OUT
     camgeo examples
 
 ``CAMERA`` is a camera file in any format camgeo reads (see ``docs/io.md``) or
@@ -127,6 +128,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("-o", "--output", required=True, metavar="OUT.npz|OUT.npy",
                    help=".npz: arrays rays + valid; .npy: rays, and the mask in OUT_valid.npy")
     p.set_defaults(func=_cmd_rays)
+
+    from .calibrate import add_parser as add_calibrate
+
+    add_calibrate(cmd)
 
     p = cmd("examples", "list the embedded example cameras", "camgeo examples")
     p.set_defaults(func=_cmd_examples)
