@@ -11,6 +11,7 @@ from __future__ import annotations
 import json
 import math
 import warnings
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -230,3 +231,18 @@ def test_cli_gravity_auto_refuses_given_angles(cli_setup, capsys):
     rc = cli.main(["predict", str(root / "imgs"), "--camera", str(root / "cam.json"), "--weights", str(weights),
                    "--gravity", "auto", "--pitch-deg", "3", "-o", str(root / "o")])
     assert rc != 0 and "drop --pitch-deg" in capsys.readouterr().err
+
+
+@pytest.mark.parametrize("pitch, roll", [(0.25, -0.05), (-0.35, 0.08)])
+def test_auto_recovers_the_pose_of_a_rendered_room(dac, pitch, roll):
+    """End to end, with the real estimator: a Manhattan room seen by a 200 degree fisheye at a known pose."""
+    from camgeo.calib._room import render_room
+
+    kb = camgeo.load_camera(Path(camgeo.__file__).parent / "examples" / "kb_fisheye_200.json")
+    cam = kb.scaled(480 / kb.width)
+    img = render_room(cam, pitch=pitch, roll=roll, seed=2, color=True)
+    pred = dac.predict(img, cam, pitch="auto", roll="auto")
+    assert pred.gravity.source == "estimated" and pred.gravity.confidence > 0.5
+    err = math.degrees(math.acos(min(1.0, float(up_from_pitch_roll(pred.pitch, pred.roll)
+                                                @ up_from_pitch_roll(pitch, roll)))))
+    assert err < 1.0, err  # the estimator's accuracy is tested in tests/test_gravity.py; 1 deg: the issue's median
