@@ -83,16 +83,26 @@ def _strongest(lines: LineSet, limit: int) -> LineSet:
 
 
 def best_frame(lines: LineSet, rng: np.random.Generator, count: int = 800, limit: int = 300,
-               chunk: int = 200) -> Optional[np.ndarray]:
-    """The highest-scoring random Manhattan frame (rows: directions), or ``None`` without hypotheses.
-
-    Hypotheses are drawn from and scored on the ``limit`` lines with the most votes."""
+               chunk: int = 200) -> Optional[Tuple[np.ndarray, np.ndarray, np.ndarray]]:
+    """Random Manhattan frames scored on the ``limit`` lines with the most votes: ``(best (3, 3) rows =
+    directions, every hypothesis (H, 3, 3), their scores (H,))``, or ``None`` without hypotheses."""
     strong = _strongest(lines, limit)
     hyp = manhattan_hypotheses(strong, rng, count)
     if len(hyp) == 0:
         return None
     scores = np.concatenate([_scores(strong, hyp[a:a + chunk]) for a in range(0, len(hyp), chunk)])
-    return np.asarray(hyp[int(np.argmax(scores))])
+    return np.asarray(hyp[int(np.argmax(scores))]), hyp, scores
+
+
+def rival_ratio(hyp: np.ndarray, scores: np.ndarray, up: np.ndarray, angle: float) -> float:
+    """The best score of the hypotheses whose axis nearest ``up`` lies more than ``angle`` from it, over
+    the best score of all: near 1 when a different vertical explains the lines about as well."""
+    near = np.abs(np.einsum("hkc,c->hk", hyp, up)).max(axis=1)
+    rivals = near < math.cos(angle)
+    best = float(scores.max())
+    if not rivals.any() or best <= 0:
+        return 0.0
+    return float(scores[rivals].max()) / best
 
 
 def _skew(v: np.ndarray) -> np.ndarray:

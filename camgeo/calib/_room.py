@@ -230,13 +230,12 @@ def _face_coords(face: int, p: np.ndarray, hi_y: float) -> Tuple[np.ndarray, np.
 def _shade(room: _Room, origin: np.ndarray, d: np.ndarray) -> np.ndarray:
     """RGB radiance in [0, 1] of world rays ``d`` (n, 3) from ``origin``."""
     with np.errstate(divide="ignore", invalid="ignore"):
-        t_hi = np.where(d > 0, (room.hi - origin) / d, np.inf)
-        t_lo = np.where(d < 0, (room.lo - origin) / d, np.inf)
-    t_axis = np.minimum(t_hi, t_lo)
+        t_axis = (np.where(d > 0, room.hi, room.lo) - origin) / d  # the wall ahead on each axis
+    t_axis[~(t_axis > 0)] = np.inf  # d == 0 gives inf or nan: never that axis
     axis = np.argmin(t_axis, axis=1)
     rows = np.arange(len(d))
     t = t_axis[rows, axis]
-    face = 2 * axis + (t_hi[rows, axis] <= t_lo[rows, axis])
+    face = 2 * axis + (d[rows, axis] > 0)
     p = origin + t[:, None] * d
     rgb = np.zeros((len(d), 3))
     normals = np.zeros((len(d), 3))

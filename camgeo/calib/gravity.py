@@ -23,13 +23,13 @@ latitude ``-p``; then ``up = R_erp_from_cam.T @ (0, -1, 0) = (-sin r cos p, -cos
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, replace
 from typing import Any, Optional, Tuple
 
 import numpy as np
 
 from ..rotation import rotation_from_pitch_roll
-from ._gravity_vp import LineSet, best_direction, best_frame, refine_direction, refine_frame
+from ._gravity_vp import LineSet, best_direction, best_frame, refine_direction, refine_frame, rival_ratio
 from .errors import EstimationError
 from .lines import GreatCircle, chains_of_grey, fit_lines, grey_image, lift_chains
 
@@ -40,6 +40,8 @@ CONFIDENCE_ANGLE = math.radians(2.0)
 #: calibration of the predicted error (docs/geometry/gravity.md, benchmarks/bench_gravity.py)
 _SIGMA_SCALE = 1.0
 _SIGMA_FLOOR = math.radians(0.2)
+#: a hypothesis whose vertical lies this far from the answer is a rival (an ambiguous image)
+_RIVAL_ANGLE = math.radians(5.0)
 
 
 @dataclass(frozen=True)
@@ -199,11 +201,12 @@ def _choose_axis(R: np.ndarray, prior: np.ndarray) -> Tuple[int, float, float]:
 
 
 def _manhattan(lines: LineSet, rng: np.random.Generator, prior: np.ndarray,
-               min_axis_lines: int) -> Optional[Tuple[np.ndarray, float, np.ndarray, np.ndarray, float]]:
-    """``(up, variance, labels (vertical = 0), frame R_cam_from_manhattan, margin)`` or ``None``."""
-    rows = best_frame(lines, rng)
-    if rows is None:
+               min_axis_lines: int) -> Optional[Tuple[np.ndarray, float, np.ndarray, np.ndarray, float, float]]:
+    """``(up, variance, labels (vertical = 0), frame R_cam_from_manhattan, margin, rival ratio)`` or ``None``."""
+    found = best_frame(lines, rng)
+    if found is None:
         return None
+    rows, hyp, scores = found
     fit = refine_frame(lines, rows)
     if int(np.sum(fit.counts >= min_axis_lines)) < 2:
         return None
@@ -218,7 +221,7 @@ def _manhattan(lines: LineSet, rng: np.random.Generator, prior: np.ndarray,
     frame = np.stack([np.cross(down, z), down, z], axis=1)
     relabel = {a: 0, b: 1, c: 2, -1: -1}
     labels = np.array([relabel[int(k)] for k in fit.labels])
-    return up, var, labels, frame, margin
+    return up, var, labels, frame, margin, rival_ratio(hyp, scores, up, _RIVAL_ANGLE)
 
 
 def _vertical(lines: LineSet, rng: np.random.Generator, prior: np.ndarray,
@@ -238,22 +241,30 @@ def _vertical(lines: LineSet, rng: np.random.Generator, prior: np.ndarray,
     return (v if v @ prior >= 0 else -v), var, m
 
 
-def _confidence(var: float, margin: float, support: float, vertical_count: int) -> float:
-    """P(error < 2 deg) of a Rayleigh-distributed error with the calibrated RMS, times the odds that the
-    right axis is vertical (margin), the share of lines explained and the number of vertical lines."""
+def _confidence(var: float, margin: float, support: float, inliers: int, rival: float, single: bool) -> float:
+    """P(error < 2 deg): a Rayleigh-distributed error of the calibrated RMS, times the odds that the right
+    axis is vertical (``margin`` to the next axis), that no rival frame explains the lines about as well
+    (``rival`` score ratio), and factors for few inliers, a small share of lines explained, and a single
+    direction without a Manhattan frame."""
     rms = _SIGMA_SCALE * math.sqrt(max(var, 0.0)) + _SIGMA_FLOOR
     p = 1.0 - math.exp(-(CONFIDENCE_ANGLE / rms) ** 2)
     axis = min(1.0, max(0.0, margin / math.radians(20.0)))
+    unique = min(1.0, max(0.0, (1.0 - rival) / 0.3))
     share = min(1.0, support / 0.4)
-    count = 1.0 - math.exp(-vertical_count / 3.0)
-    return float(min(1.0, max(0.0, p * axis * share * (0.5 + 0.5 * count))))
+    count = 1.0 - math.exp(-max(inliers - 3, 0) / 10.0)
+    return float(min(1.0, max(0.0, p * axis * unique * share * count * (0.7 if single else 1.0))))
 
 
 def _lines_of(grey: np.ndarray, valid: np.ndarray, camera: Any, max_side: int, low: float,
               high: float) -> Tuple[GreatCircle, ...]:
+    """The great circles of the image, found on the working (downscaled) image; their ``pixels`` are
+    those of the input image, their ``pixel_angle`` that of a working pixel (the noise scale)."""
     g, v, cam = _working_image(grey, valid, camera, max_side)
-    chains = chains_of_grey(g, v, low=low, high=high)
-    return tuple(fit_lines(lift_chains(chains, cam)))
+    lines = fit_lines(lift_chains(chains_of_grey(g, v, low=low, high=high), cam))
+    if cam is camera:
+        return tuple(lines)
+    s = np.array([camera.width / cam.width, camera.height / cam.height])
+    return tuple(replace(ln, pixels=(ln.pixels + 0.5) * s - 0.5) for ln in lines)
 
 
 def estimate_gravity(image: Any, camera: Any, prior_up: Any = None, *, mask: Any = None, max_side: int = 1024,
@@ -305,7 +316,7 @@ def estimate_gravity(image: Any, camera: Any, prior_up: Any = None, *, mask: Any
     rng = np.random.default_rng(seed)
     found = _manhattan(ls, rng, prior, 3)
     if found is not None:
-        up, var, labels, frame, margin = found
+        up, var, labels, frame, margin, rival = found
         dirs = np.stack([up, frame[:, 0], frame[:, 2]])
         method: str = "manhattan"
     else:
@@ -316,12 +327,12 @@ def estimate_gravity(image: Any, camera: Any, prior_up: Any = None, *, mask: Any
                                   f"{math.degrees(max_prior_angle):.0f} deg of the prior up)")
         up, var, m = single
         labels = np.where(m, 0, -1)
-        dirs, frame, margin, method = up[None], None, math.pi / 2, "vertical"
+        dirs, frame, margin, method, rival = up[None], None, math.pi / 2, "vertical", 0.0
     keep = labels >= 0
     support = float(ls.votes[keep].sum() / ls.votes.sum())
     n_vert = int(np.sum(labels == 0))
     pitch, roll = pitch_roll_from_up(up)
-    conf = _confidence(var, margin, support, n_vert)
+    conf = _confidence(var, margin, support, int(keep.sum()), rival, method == "vertical")
     return GravityEstimate(up=up, pitch=pitch, roll=roll, confidence=conf, sigma=math.sqrt(max(var, 0.0)),
                            method=method, vanishing_directions=dirs, manhattan_frame=frame,
                            lines=tuple(ln for ln, k in zip(lines, keep) if k), labels=labels[keep],
