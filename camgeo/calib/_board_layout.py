@@ -179,16 +179,26 @@ def paint(kind: str, p: Dict[str, Any], x: np.ndarray, y: np.ndarray) -> np.ndar
 def supersampled(kind: str, p: Dict[str, Any], x0: float, y0: float, step: float, shape: Tuple[int, int],
                  samples: int) -> np.ndarray:
     """Mean reflectance over each pixel of a raster whose pixel ``(v, u)`` covers
-    ``[x0 + u step, x0 + (u+1) step) x [y0 + v step, y0 + (v+1) step)``, from ``samples**2`` points each."""
+    ``[x0 + u step, x0 + (u+1) step) x [y0 + v step, y0 + (v+1) step)``: one sample at each pixel centre,
+    ``samples**2`` in the pixels whose centre differs from a neighbour's (the pixels an edge crosses)."""
     h, w = shape
-    acc = np.zeros((h, w), np.float64)
-    offs = (np.arange(samples) + 0.5) / samples
-    for oy in offs:
-        yy = y0 + (np.arange(h)[:, None] + oy) * step
-        for ox in offs:
-            xx = x0 + (np.arange(w)[None, :] + ox) * step
-            acc += paint(kind, p, np.broadcast_to(xx, (h, w)), np.broadcast_to(yy, (h, w)))
-    return acc / (samples * samples)
+    xs = x0 + (np.arange(w) + 0.5) * step
+    ys = y0 + (np.arange(h) + 0.5) * step
+    out = paint(kind, p, *np.broadcast_arrays(xs[None, :], ys[:, None])).astype(np.float64)
+    if samples <= 1:
+        return out
+    pad = np.pad(out, 1, mode="edge")
+    edge = np.zeros((h, w), bool)
+    for dv in (-1, 0, 1):
+        for du in (-1, 0, 1):
+            edge |= pad[1 + dv:1 + dv + h, 1 + du:1 + du + w] != out
+    v, u = np.nonzero(edge)
+    offs = (np.arange(samples) + 0.5) / samples - 0.5
+    ou, ov = (a.ravel() for a in np.meshgrid(offs, offs))
+    sx = (xs[u][:, None] + ou[None] * step).ravel()
+    sy = (ys[v][:, None] + ov[None] * step).ravel()
+    out[v, u] = paint(kind, p, sx, sy).reshape(len(u), -1).mean(axis=1)
+    return out
 
 
 def clean_radius(kind: str, p: Dict[str, Any]) -> float:

@@ -8,7 +8,7 @@ from __future__ import annotations
 
 import os
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Optional, Tuple
+from typing import TYPE_CHECKING, Any, Tuple
 
 import numpy as np
 
@@ -16,10 +16,9 @@ from . import _board_layout as lay
 from ._detect_refine import refine_corners, tag_edge_corners
 
 if TYPE_CHECKING:
-    from ..cameras.base import CameraModel
-    from .board import Board, Detection
+    from .board import Board
 
-__all__ = ["as_gray", "detect", "detect_raw"]
+__all__ = ["as_gray", "detect_raw", "finish"]
 
 Corners = Tuple[np.ndarray, np.ndarray]
 
@@ -185,28 +184,15 @@ def detect_raw(board: Board, gray: np.ndarray, thorough: bool = True) -> Corners
     return fn(board, gray, thorough)  # type: ignore[operator]
 
 
-def _finish(board: Board, gray: np.ndarray, ids: np.ndarray, uv: np.ndarray, min_corners: int,
-            refine: bool) -> Detection:
-    from .board import Detection
-
-    size = (gray.shape[1], gray.shape[0])
-    if refine:
-        ids, uv = refine_corners(board, gray, ids, uv)
-    need = len(board) if board.kind == "chessboard" else min_corners
-    if len(ids) < max(need, 1):
-        return Detection.empty(size)
-    return Detection(ids, uv, board.points[ids], size)
-
-
-def detect(board: Board, image: Any, camera: Optional[CameraModel], min_corners: int, refine: bool) -> Detection:
-    """``Board.detect``."""
+def finish(board: Board, gray: np.ndarray, ids: np.ndarray, uv: np.ndarray, min_corners: int,
+           refine: bool) -> Corners:
+    """The refined corners (``refine``), or none when fewer than ``min_corners`` remain (a chessboard:
+    fewer than all of them)."""
     if isinstance(min_corners, bool) or not isinstance(min_corners, (int, np.integer)) or min_corners < 1:
         raise ValueError(f"min_corners must be a positive integer, got {min_corners!r}")
-    gray = as_gray(image)
-    if camera is None:
-        ids, uv = detect_raw(board, gray)
-        return _finish(board, gray, ids, uv, int(min_corners), refine)
-    from ._detect_views import detect_with_views
-
-    ids, uv = detect_with_views(board, gray, camera)
-    return _finish(board, gray, ids, uv, int(min_corners), refine)
+    if refine:
+        ids, uv = refine_corners(board, gray, ids, uv)
+    need = len(board) if board.kind == "chessboard" else int(min_corners)
+    if len(ids) < max(need, 1):
+        return np.zeros(0, np.int64), np.zeros((0, 2))
+    return ids, uv

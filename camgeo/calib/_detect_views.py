@@ -16,6 +16,8 @@ from typing import TYPE_CHECKING, Any, List, Tuple
 
 import numpy as np
 
+from ._detect import detect_raw
+
 if TYPE_CHECKING:
     from ..cameras.base import CameraModel
     from .board import Board
@@ -88,7 +90,6 @@ def _in_view(board: Board, gray: np.ndarray, camera: CameraModel, R: np.ndarray)
     """``(ids, photo pixels, weight)`` of the corners found in one view; the weight is the cosine of the
     corner's angle from the view's axis."""
     from ..warping.core import warp
-    from ._detect import detect_raw
 
     view = _view_camera(camera, R)
     img, valid = warp(gray, camera, view, R=R)
@@ -108,8 +109,6 @@ def _in_view(board: Board, gray: np.ndarray, camera: CameraModel, R: np.ndarray)
 def detect_with_views(board: Board, gray: np.ndarray, camera: Any) -> Tuple[np.ndarray, np.ndarray]:
     """The board's corners in the photo ``gray`` from the photo itself and its rectified views (raw, to be
     refined in the photo)."""
-    from ._detect import detect_raw
-
     camera = _check_camera(camera, (gray.shape[1], gray.shape[0]))
     ids0, uv0 = detect_raw(board, gray)
     rays0, _ = camera.unproject(uv0)

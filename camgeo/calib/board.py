@@ -283,9 +283,17 @@ class Board:
             TypeError / ValueError: ``image`` is not an image (naming ``image``, or the file);
                 ``camera`` is not a camera of the image's size.
         """
-        from ._detect import detect
+        from ._detect import as_gray, detect_raw, finish
 
-        return detect(self, image, camera, min_corners, refine)
+        gray = as_gray(image)
+        if camera is None:
+            ids, uv = detect_raw(self, gray)
+        else:
+            from ._detect_views import detect_with_views
+
+            ids, uv = detect_with_views(self, gray, camera)
+        ids, uv = finish(self, gray, ids, uv, min_corners, refine)
+        return Detection(ids, uv, self._points[ids], (gray.shape[1], gray.shape[0]))
 
 
 def load_board(path: PathLike) -> Board:

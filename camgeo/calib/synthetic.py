@@ -70,22 +70,22 @@ def _shade(board: Board, camera: CameraModel, R: np.ndarray, t: np.ndarray, uv: 
     """Grey value seen along the rays of pixels ``uv`` (N, 2); ``bg`` the background at those pixels."""
     black, white, outside = levels
     rays, valid = camera.unproject(uv)
-    d = rays @ R  # ray directions in the board frame (R^T d)
     c = -(R.T @ t)  # camera centre in the board frame
     out = np.where(valid, bg, outside)
     if c[2] >= 0:  # the camera is behind the board (or in its plane): the front is never seen
         return out
-    with np.errstate(divide="ignore", invalid="ignore"):
-        lam = -c[2] / d[:, 2]
-    hit = valid & (d[:, 2] > 0) & np.isfinite(lam)
-    x = c[0] + lam * d[:, 0]
-    y = c[1] + lam * d[:, 1]
+    dz = rays @ R[:, 2]  # the rays' components along the board normal (R^T d)_z
+    hit = np.flatnonzero(valid & (dz > 1e-12))
+    d = rays[hit]
+    lam = -c[2] / dz[hit]
+    x = c[0] + lam * (d @ R[:, 0])
+    y = c[1] + lam * (d @ R[:, 1])
     x0, y0, x1, y1 = lay.extent(board.kind, board.params)
     pad = margin * lay.unit(board.kind, board.params)
-    hit &= (x >= x0 - pad) & (x <= x1 + pad) & (y >= y0 - pad) & (y <= y1 + pad)
-    if hit.any():
-        refl = lay.paint(board.kind, board.params, x[hit], y[hit])
-        out[hit] = black + (white - black) * refl
+    on = (x >= x0 - pad) & (x <= x1 + pad) & (y >= y0 - pad) & (y <= y1 + pad)
+    if on.any():
+        refl = lay.paint(board.kind, board.params, x[on], y[on])
+        out[hit[on]] = black + (white - black) * refl
     return out
 
 
@@ -101,7 +101,8 @@ def _lattice(n: int) -> np.ndarray:
 
 
 def _edges(img: np.ndarray) -> np.ndarray:
-    """Pixels whose value differs from one of their 8 neighbours (or is such a neighbour's neighbour)."""
+    """Pixels whose centre value differs from one of their 8 neighbours': every pixel that a straight edge
+    crosses is one of them (the edge passes within 0.71 px of its centre, so a neighbour lies beyond it)."""
     p = np.pad(img, 1, mode="edge")
     h, w = img.shape
     diff = np.zeros((h, w), bool)
@@ -113,7 +114,7 @@ def _edges(img: np.ndarray) -> np.ndarray:
 
 
 def render_board(board: Board, camera: CameraModel, R: Any, t: Any, *, background: Any = 128.0,
-                 blur_px: float = 0.0, noise: float = 0.0, supersample: int = 64, margin: float = 0.5,
+                 blur_px: float = 0.0, noise: float = 0.0, supersample: int = 32, margin: float = 0.5,
                  black: float = 25.0, white: float = 230.0, outside: float = 0.0,
                  rng: Union[None, int, np.random.Generator] = None) -> Tuple[np.ndarray, Detection]:
     """A grey photo of ``board`` taken by ``camera`` and the true pixels of its visible corners.
