@@ -29,18 +29,19 @@ def assign(normals: np.ndarray, frame: np.ndarray, tol: float) -> np.ndarray:
     return np.where(d[np.arange(len(k)), k] < math.sin(tol), k, -1)
 
 
-def _hypothesis(na: np.ndarray, nb: np.ndarray, nc: np.ndarray) -> Optional[np.ndarray]:
-    v1 = np.cross(na, nb)
-    s1 = float(np.linalg.norm(v1))
-    if s1 < math.sin(math.radians(5.0)):
-        return None
-    v1 /= s1
-    v2 = np.cross(v1, nc)
-    s2 = float(np.linalg.norm(v2))
-    if s2 < math.sin(math.radians(5.0)):
-        return None
-    v2 /= s2
-    return np.stack([v1, v2, np.cross(v1, v2)], axis=1)
+def _unit(v: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    s = np.linalg.norm(v, axis=-1, keepdims=True)
+    return v / np.maximum(s, 1e-300), s[..., 0]
+
+
+def _hypotheses(normals: np.ndarray, rng: np.random.Generator, p: np.ndarray, count: int) -> np.ndarray:
+    """``(K, 3, 3)`` frames from random triples of circles (degenerate triples dropped)."""
+    idx = np.stack([rng.choice(len(normals), 3, replace=False, p=p) for _ in range(count)])
+    na, nb, nc = normals[idx[:, 0]], normals[idx[:, 1]], normals[idx[:, 2]]
+    v1, s1 = _unit(np.cross(na, nb))
+    v2, s2 = _unit(np.cross(v1, nc))
+    keep = (s1 > math.sin(math.radians(5.0))) & (s2 > math.sin(math.radians(5.0)))
+    return np.stack([v1, v2, np.cross(v1, v2)], axis=-1)[keep]
 
 
 def manhattan_frame(normals: np.ndarray, weights: np.ndarray, rng: np.random.Generator, tol: float,
@@ -50,23 +51,13 @@ def manhattan_frame(normals: np.ndarray, weights: np.ndarray, rng: np.random.Gen
     A frame needs ``MIN_PER_AXIS`` circles on each of at least two axes (one direction alone leaves the
     frame free to turn about it).
     """
-    n = len(normals)
-    if n < 2 * MIN_PER_AXIS:
+    if len(normals) < 2 * MIN_PER_AXIS:
         return None
-    best, best_score = None, 0.0
-    p = weights / weights.sum()
-    for _ in range(iterations):
-        a, b, c = rng.choice(n, 3, replace=False, p=p)
-        V = _hypothesis(normals[a], normals[b], normals[c])
-        if V is None:
-            continue
-        d = np.abs(normals @ V)
-        score = float(weights[d.min(axis=1) < math.sin(tol)].sum())
-        if score > best_score:
-            best, best_score = V, score
-    if best is None:
+    frames = _hypotheses(normals, rng, weights / weights.sum(), iterations)
+    if len(frames) == 0:
         return None
-    best = refine_frame(normals, weights, best, tol)
+    near = np.abs(np.einsum("nc,kca->kna", normals, frames)).min(axis=2) < math.sin(tol)  # (K, n)
+    best = refine_frame(normals, weights, frames[int(np.argmax(near @ weights))], tol)
     k = assign(normals, best, tol)
     if np.sum(np.bincount(k[k >= 0], minlength=3) >= MIN_PER_AXIS) < 2:
         return None

@@ -14,7 +14,9 @@ frame).  Residuals, in pixels (approximately):
 
 Levenberg-Marquardt with Huber weights (iteratively reweighted), forward-difference Jacobian columns
 for the camera parameters and analytic ones for the rotations (left increments ``V <- exp([w]) V``).
-NumPy only.
+The rays of a trial camera come from Newton steps through its *projection*, started at the current
+rays (:class:`Linearisation`): the exact inverse is used once per solve, so no inverse (for
+Kannala-Brandt a table) is built for every trial camera.  NumPy only.
 """
 
 from __future__ import annotations
@@ -73,81 +75,90 @@ class Parametrisation:
         return np.where(big, 1e-5 * np.maximum(np.abs(x), 1.0), 1e-5)
 
 
-def _orient(rays: np.ndarray, starts: np.ndarray, counts: np.ndarray) -> np.ndarray:
-    """``(J, 3)`` the cross product of each piece's end rays (orients the normals continuously)."""
-    a, b = rays[starts], rays[starts + counts - 1]
-    return np.cross(a, b)
-
-
 def normals(rays: np.ndarray, prob: Problem) -> np.ndarray:
-    """``(J, 3)`` unit normals of the pieces' least-squares great circles."""
+    """``(J, 3)`` unit normals of the pieces' least-squares great circles (invalid rays are zero),
+    oriented along the cross product of each piece's end rays (continuous in the camera)."""
     outer = (rays[:, :, None] * rays[:, None, :]).reshape(-1, 9)
     scatter = np.add.reduceat(outer, prob.starts, axis=0).reshape(-1, 3, 3)
     _, vecs = np.linalg.eigh(scatter)
     n = vecs[:, :, 0]
-    flip = np.sum(n * _orient(rays, prob.starts, prob.counts), axis=1) < 0
-    return np.where(flip[:, None], -n, n)
+    ends = np.cross(rays[prob.starts], rays[prob.starts + prob.counts - 1])
+    return np.where((np.sum(n * ends, axis=1) < 0)[:, None], -n, n)
 
 
 @dataclass(frozen=True)
 class Linearisation:
     """The rays of the line points through one camera, with the inverse of the projection's 2x2
-    Jacobian in a tangent basis ``(t1, t2)`` at each ray: one Newton step from them gives the rays of
-    a nearby camera through its projection alone (no inverse to build for each trial camera)."""
+    Jacobian in a tangent basis ``(t1, t2)`` at each ray; Newton steps from them give the rays of a
+    nearby camera through its projection alone."""
 
     rays: np.ndarray
     ok: np.ndarray
     t1: np.ndarray
     t2: np.ndarray
     jinv: np.ndarray  # (M, 2, 2)
+    det: np.ndarray  # (M,) |det| of the projection's Jacobian: pixels^2 per steradian
 
     @staticmethod
-    def of(cam: CameraModel, pixels: np.ndarray, eps: float = 1e-6) -> Linearisation:
+    def of(cam: CameraModel, pixels: np.ndarray) -> Linearisation:
+        """From the camera's exact inverse."""
         rays, ok = cam.unproject(pixels)
-        rays = np.asarray(rays, dtype=np.float64)
-        ok = np.asarray(ok, dtype=bool) & np.all(np.isfinite(rays), axis=1)
+        return Linearisation.at(cam, np.asarray(rays, dtype=np.float64), np.asarray(ok, dtype=bool))
+
+    @staticmethod
+    def at(cam: CameraModel, rays: np.ndarray, ok: np.ndarray, eps: float = 1e-6) -> Linearisation:
+        """At given rays of ``cam`` (projections only)."""
+        ok = ok & np.all(np.isfinite(rays), axis=1)
+        rays = np.where(ok[:, None], rays, np.array([0.0, 0.0, 1.0]))
         helper = np.where(np.abs(rays[:, 2:3]) < 0.9, np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]))
         t1 = np.cross(rays, helper)
-        t1 /= np.maximum(np.linalg.norm(t1, axis=1, keepdims=True), 1e-300)
+        t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
         t2 = np.cross(rays, t1)
         u0, _ = cam.project(rays)
         u1, _ = cam.project(rays + eps * t1)
         u2, _ = cam.project(rays + eps * t2)
         jac = np.stack([(np.asarray(u1) - u0) / eps, (np.asarray(u2) - u0) / eps], axis=-1)  # (M, 2, 2)
         det = jac[:, 0, 0] * jac[:, 1, 1] - jac[:, 0, 1] * jac[:, 1, 0]
-        ok &= np.abs(det) > 1e-12
-        det = np.where(ok, det, 1.0)
+        ok = ok & (np.abs(det) > 1e-12)
+        safe = np.where(ok, det, 1.0)
         jinv = np.stack([np.stack([jac[:, 1, 1], -jac[:, 0, 1]], -1),
-                         np.stack([-jac[:, 1, 0], jac[:, 0, 0]], -1)], axis=1) / det[:, None, None]
-        return Linearisation(rays, ok, t1, t2, jinv)
+                         np.stack([-jac[:, 1, 0], jac[:, 0, 0]], -1)], axis=1) / safe[:, None, None]
+        return Linearisation(rays, ok, t1, t2, jinv, np.abs(det))
 
-    def rays_of(self, cam: CameraModel, pixels: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
-        """Rays of ``pixels`` through ``cam`` (near the linearised camera): one Newton step."""
-        uv, ok = cam.project(self.rays)
-        d = pixels - np.asarray(uv)
-        ab = np.einsum("mij,mj->mi", self.jinv, d)
-        r = self.rays + ab[:, :1] * self.t1 + ab[:, 1:] * self.t2
-        r /= np.linalg.norm(r, axis=1, keepdims=True)
-        return r, self.ok & np.asarray(ok, dtype=bool)
+    def rays_of(self, cam: CameraModel, pixels: np.ndarray, steps: int = 1,
+                tol_px: Optional[float] = None) -> Tuple[np.ndarray, np.ndarray]:
+        """Rays of ``pixels`` through ``cam`` (near the linearised camera) by ``steps`` chord-Newton steps
+        (the Jacobian held); with ``tol_px``, rays whose projection misses its pixel by more are invalid.
+        Invalid rays are zero."""
+        r, good = self.rays, self.ok.copy()
+        for _ in range(steps):
+            uv, ok = cam.project(r)
+            ab = np.einsum("mij,mj->mi", self.jinv, pixels - np.asarray(uv))
+            r = r + ab[:, :1] * self.t1 + ab[:, 1:] * self.t2
+            norm = np.linalg.norm(r, axis=1, keepdims=True)
+            good &= np.asarray(ok, dtype=bool) & np.isfinite(norm[:, 0]) & (norm[:, 0] > 0.5)
+            r = np.where(good[:, None], r / np.where(good[:, None], norm, 1.0), self.rays)
+        if tol_px is not None:
+            uv, ok = cam.project(r)
+            good &= np.asarray(ok, dtype=bool) & (np.linalg.norm(pixels - np.asarray(uv), axis=1) < tol_px)
+        return np.where(good[:, None], r, 0.0), good
+
+    def pixel_scale(self) -> np.ndarray:
+        """Pixels per radian at each ray (the square root of the projection's area scale)."""
+        s = np.sqrt(self.det)
+        fallback = float(np.median(s[self.ok])) if self.ok.any() else 1.0
+        return np.where(self.ok, s, fallback)
 
 
-def residuals(cam: CameraModel, prob: Problem, frames: Sequence[Optional[np.ndarray]],
-              near: Optional[Linearisation] = None) -> Tuple[np.ndarray, np.ndarray]:
-    """``(residuals, normals)``: plumb residuals (M,) then Manhattan residuals (one per piece, 0 if none).
-
-    The rays come from ``cam``'s exact inverse, or, given ``near``, from one Newton step from the rays of
-    a nearby camera (for the finite differences of the Jacobian).
-    """
-    if near is None:
-        rays, ok = cam.unproject(prob.pixels)
-        rays = np.asarray(rays, dtype=np.float64)
-        ok = np.asarray(ok, dtype=bool) & np.all(np.isfinite(rays), axis=1)
-    else:
-        rays, ok = near.rays_of(cam, prob.pixels)
+def residuals(cam: CameraModel, prob: Problem, frames: Sequence[Optional[np.ndarray]], near: Linearisation,
+              steps: int = 1, tol_px: Optional[float] = None) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """``(residuals, normals, rays, ok)``: plumb residuals (M,) then Manhattan residuals (one per piece, 0
+    if none); the rays by Newton steps through ``cam`` from ``near`` (:meth:`Linearisation.rays_of`)."""
+    rays, ok = near.rays_of(cam, prob.pixels, steps, tol_px)
     n = normals(rays, prob)
     seg = np.repeat(np.arange(len(prob.starts)), prob.counts)
     plumb = np.where(ok, np.sum(rays * n[seg], axis=1) * prob.scale, _INVALID_PX)
-    return np.concatenate([plumb, _manhattan(n, prob, frames)]), n
+    return np.concatenate([plumb, _manhattan(n, prob, frames)]), n, rays, ok
 
 
 def _weights_manhattan(prob: Problem) -> np.ndarray:
@@ -189,30 +200,31 @@ def _huber(e: np.ndarray, delta: float) -> Tuple[float, np.ndarray]:
     return float(cost.sum()), np.minimum(1.0, delta / np.maximum(a, 1e-300))
 
 
-def _jacobian(par: Parametrisation, x: np.ndarray, e0: np.ndarray, n0: np.ndarray, prob: Problem,
-              frames: Sequence[Optional[np.ndarray]], frame_ids: Sequence[int]) -> np.ndarray:
+def _jacobian(par: Parametrisation, x: np.ndarray, n0: np.ndarray, prob: Problem,
+              frames: Sequence[Optional[np.ndarray]], frame_ids: Sequence[int], near: Linearisation) -> np.ndarray:
+    """Forward differences over the camera parameters (rays by one Newton step from ``near``, the current
+    rays; the base point goes through the same step), analytic columns for the rotations."""
     cols = []
-    near = Linearisation.of(par.camera(x), prob.pixels)
-    base, _ = residuals(par.camera(x), prob, frames, near)  # e0 through the same Newton step
+    base = residuals(par.camera(x), prob, frames, near)[0]
     for k, h in enumerate(par.steps(x)):
         xk = x.copy()
         xk[k] += h
         try:
-            ek, _ = residuals(par.camera(xk), prob, frames, near)
-        except ValueError:
+            ek = residuals(par.camera(xk), prob, frames, near)[0]
+        except ValueError:  # at the edge of a parameter's range: step the other way
             xk[k] -= 2 * h
-            ek, _ = residuals(par.camera(xk), prob, frames, near)
+            ek = residuals(par.camera(xk), prob, frames, near)[0]
             h = -h
         cols.append((ek - base) / h)
     m = len(prob.pixels)
     used, d = _axes(prob, frames)
     c = _weights_manhattan(prob)
     for i in frame_ids:  # d(n . exp([w]) v) / dw = v x n
-        g = np.zeros((len(e0), 3))
+        g = np.zeros((len(base), 3))
         sel = used & (prob.image == i)
         g[m + np.flatnonzero(sel)] = c[sel, None] * np.cross(d[sel], n0[sel])
         cols.append(g)
-    return np.column_stack(cols) if cols else np.zeros((len(e0), 0))
+    return np.column_stack(cols) if cols else np.zeros((len(base), 0))
 
 
 def _apply(par: Parametrisation, x: np.ndarray, frames: List[Optional[np.ndarray]], frame_ids: Sequence[int],
@@ -236,13 +248,6 @@ class SolveResult:
     iterations: int
 
 
-def _probe_rays(cam: CameraModel, prob: Problem) -> np.ndarray:
-    """Rays of a subset of the line points, where a change of the camera is measured (pixels)."""
-    step = max(1, len(prob.pixels) // 400)
-    rays, ok = cam.unproject(prob.pixels[::step])
-    return np.asarray(rays)[np.asarray(ok)]
-
-
 def _moved_px(a: CameraModel, b: CameraModel, rays: np.ndarray) -> float:
     """Largest pixel distance between the projections of ``rays`` through two cameras."""
     ua, oka = a.project(rays)
@@ -258,61 +263,44 @@ def solve(par: Parametrisation, start: CameraModel, prob: Problem, max_iteration
 
     Stops when an iteration lowers the cost by less than ``ftol`` (relative) or moves the image of the
     lines' rays by less than ``xtol_px`` pixels (the distortion terms of rich models trade off along
-    valleys in which the mapping no longer changes).
+    valleys in which the mapping no longer changes), or when no damping finds a lower cost.
     """
     x = par.vector(start)
     frames = [None if f is None else np.array(f, dtype=np.float64) for f in prob.frames]
     frame_ids = [i for i, f in enumerate(frames) if f is not None and np.any((prob.image == i) & (prob.axis >= 0))]
     cam = par.camera(x)
-    probe = _probe_rays(cam, prob)
-    e, n = residuals(cam, prob, frames)
+    near = Linearisation.of(cam, prob.pixels)
+    probe = near.rays[near.ok][:: max(1, len(prob.pixels) // 400)]
+    e, n, _, _ = residuals(cam, prob, frames, near, steps=0)
     cost, w = _huber(e, prob.huber_px)
     lam, converged, it = 1e-4, False, 0
     for it in range(1, max_iterations + 1):
-        J = _jacobian(par, x, e, n, prob, frames, frame_ids)
+        J = _jacobian(par, x, n, prob, frames, frame_ids, near)
         A = J.T @ (J * w[:, None])
         g = J.T @ (w * e)
-        improved = False
+        D = np.diag(np.maximum(np.diag(A), 1e-12))
+        improved, rel = False, 1.0
         for _ in range(10):
-            D = np.diag(np.maximum(np.diag(A), 1e-12))
             try:
                 delta = -np.linalg.solve(A + lam * D, g)
-            except np.linalg.LinAlgError:
-                lam *= 10.0
-                continue
-            x_new, f_new = _apply(par, x, frames, frame_ids, delta)
-            try:
+                x_new, f_new = _apply(par, x, frames, frame_ids, delta)
                 cam_new = par.camera(x_new)
-                e_new, n_new = residuals(cam_new, prob, f_new)
-            except ValueError:  # a parameter left its range
+                e_new, n_new, rays, ok = residuals(cam_new, prob, f_new, near, steps=4, tol_px=1e-3)
+            except (np.linalg.LinAlgError, ValueError):  # singular, or a parameter left its range
                 lam *= 10.0
                 continue
             cost_new, w_new = _huber(e_new, prob.huber_px)
             if cost_new < cost:
                 improved = True
-                rel = (cost - cost_new) / max(cost, 1e-300)
-                if _moved_px(cam, cam_new, probe) < xtol_px:
-                    rel = 0.0
+                rel = 0.0 if _moved_px(cam, cam_new, probe) < xtol_px else (cost - cost_new) / max(cost, 1e-300)
                 x, frames, cam, e, n, cost, w = x_new, f_new, cam_new, e_new, n_new, cost_new, w_new
+                near = Linearisation.at(cam, rays, ok)
                 lam = max(lam / 10.0, 1e-15)
                 break
             lam *= 10.0
         if callback is not None:
             callback(it, cost)
         if not improved or rel < ftol:
-            converged = (not improved) or rel < ftol
+            converged = True
             break
     return SolveResult(cam, frames, e, n, converged, it)
-
-
-def pixel_scale(cam: CameraModel, pixels: np.ndarray) -> np.ndarray:
-    """Pixels per radian at each pixel: one over the geometric mean of the angles one pixel spans in u and v."""
-    r0, ok0 = cam.unproject(pixels)
-    ru, oku = cam.unproject(pixels + np.array([0.5, 0.0]))
-    rv, okv = cam.unproject(pixels + np.array([0.0, 0.5]))
-    au = np.linalg.norm(np.asarray(ru) - np.asarray(r0), axis=1) * 2.0
-    av = np.linalg.norm(np.asarray(rv) - np.asarray(r0), axis=1) * 2.0
-    s = 1.0 / np.sqrt(np.maximum(au * av, 1e-300))
-    ok = np.asarray(ok0) & np.asarray(oku) & np.asarray(okv) & np.isfinite(s)
-    fallback = float(np.median(s[ok])) if ok.any() else 1.0
-    return np.where(ok, s, fallback)

@@ -49,7 +49,7 @@ from ._selfcal_manhattan import assign, manhattan_frame
 from .circle import ImageCircle, detect_image_circle
 from .errors import CalibrationWarning, EstimationError
 
-__all__ = ["SelfCalibrationResult", "self_calibrate", "DEFAULT_FOV_DEG"]
+__all__ = ["SelfCalibrationResult", "self_calibrate", "focal_at_centre", "DEFAULT_FOV_DEG"]
 
 #: nominal full field of view (degrees) of a circular fisheye started from its image circle
 DEFAULT_FOV_DEG = 180.0
@@ -61,6 +61,7 @@ _ROUNDS = ((3.0, 3.0, 2.0), (1.5, 1.5, 1.0), (1.0, 1.0, 1.0))
 _MIN_POINTS = 20  # fewest points of a line piece
 _MIN_SPAN = math.radians(4.0)  # shortest arc of a line piece
 _MIN_LINES = 8  # fewest line pieces in all images
+_SUBSAMPLE = 2  # every other point of a piece enters the solve (neighbours' edge noise is correlated)
 
 
 @dataclass(frozen=True)
@@ -100,7 +101,10 @@ class SelfCalibrationResult:
 
 
 def focal_at_centre(camera: CameraModel) -> float:
-    """Pixels per radian at the principal point (one over the angle of a 1-pixel step from it)."""
+    """The focal length at the principal point: pixels per radian there (one over the angle between the
+    rays of ``(cx, cy)`` and ``(cx + 1, cy)``).  The same quantity for every model -- ``fx`` of a pinhole
+    or an equidistant lens, ``fx / (1 + xi)`` of Mei and double sphere -- and the one plumb lines pin down
+    (with a Manhattan frame) when a model's own ``fx`` trades off against its distortion terms."""
     p = camera.params
     rays, ok = camera.unproject(np.array([[p["cx"], p["cy"]], [p["cx"] + 1.0, p["cy"]]]))
     ang = math.acos(min(1.0, float(np.dot(rays[0], rays[1]))))
@@ -129,7 +133,7 @@ def _circles(images: Sequence[np.ndarray]) -> List[Optional[ImageCircle]]:
     out: List[Optional[ImageCircle]] = []
     for im in images:
         try:
-            out.append(detect_image_circle(im))
+            out.append(detect_image_circle(im, n_rays=360))
         except EstimationError:
             out.append(None)
     return out
@@ -205,12 +209,13 @@ def _problem(per_image: Sequence[Sequence[Any]], cam: CameraModel, frames: List[
             k = assign(normals, frame, axis_tol)
         for g, a in zip(pieces, k):
             starts.append(n)
-            n += len(g.pixels)
-            pix.append(g.pixels)
+            sub = g.pixels[::_SUBSAMPLE]
+            n += len(sub)
+            pix.append(sub)
             img.append(i)
             axes.append(int(a))
     allp = np.concatenate(pix)
-    return solver.Problem(allp, np.asarray(starts), solver.pixel_scale(cam, allp), np.asarray(img),
+    return solver.Problem(allp, np.asarray(starts), solver.Linearisation.of(cam, allp).pixel_scale(), np.asarray(img),
                           np.asarray(axes), list(frames), huber_px)
 
 
