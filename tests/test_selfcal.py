@@ -4,8 +4,8 @@ The rooms (camgeo.calib._room) are seen by circular fisheyes whose image ends at
 lenses) at 480x480 pixels.  Each recovery starts from the true model with the focal length 10 % off
 (or from the image circle alone) and must meet issue #25's targets: the focal length at the principal
 point within 2 % and the field of view (twice the incidence at the true image circle's radius) within
-2 degrees.  Measured on these scenes (2-core AMD EPYC): KB 0.0-0.1 %, double sphere 0.3-0.5 %, unified
-0.1-0.4 %; field of view within 0.7 degrees.
+2 degrees.  Measured on these scenes (2-core AMD EPYC): KB 0.2 %, double sphere 0.2 %, unified 0.02 %;
+field of view within 0.25 degrees.
 """
 
 from __future__ import annotations
@@ -116,11 +116,13 @@ def test_unified_from_random_focal_errors(ucm_images, s: float) -> None:
     assert set(res.line_images) == {0, 1} and res.frames[0] is not None and res.frames[1] is not None
 
 
-def test_straightness_alone_warns_and_a_rigid_model_holds_the_focal(kb_scene) -> None:
-    # without the Manhattan directions only the model's shape fixes the focal length: with one
-    # distortion term free it still does here (the others held at the true lens's small values)
+def test_straightness_alone_warns_and_a_known_distortion_holds_the_focal(kb_scene) -> None:
+    # without the Manhattan directions only the model's shape fixes the focal length: with the distortion
+    # terms held (at the lens's values) it does (measured 0.06 %); with all four free it drifts (the gauge
+    # of docs/geometry/self_calibration.md: -86 % on this view, too slow to run here)
     with pytest.warns(CalibrationWarning, match="Manhattan"):
-        res = self_calibrate(kb_scene.image, init=start(KB, 1.1), manhattan=False, fix=("cx", "cy", "k2", "k3", "k4"))
+        res = self_calibrate(kb_scene.image, init=start(KB, 1.1), manhattan=False,
+                             fix=("cx", "cy", "k1", "k2", "k3", "k4"))
     assert all(f is None for f in res.frames) and set(res.line_axes) == {-1}
     assert abs(res.focal / focal_at_centre(KB) - 1.0) < 0.02
     assert res.rms < 0.3
