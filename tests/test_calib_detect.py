@@ -113,8 +113,8 @@ def test_off_axis_in_a_fisheye_with_a_nominal_camera(kind):
             if d.found:
                 e = _errors(d, truth)
                 assert np.median(e) < 0.15 and e.max() < 1.0
-    if kind == "aprilgrid":  # measured: 43 -> 94 corners over these three poses
-        assert views >= 1.5 * plain
+    if kind == "aprilgrid":  # measured: 75 -> 98 corners over these three poses (bench_boards.py --off-axis:
+        assert views >= 1.2 * plain  # 48 -> 132 at 80 degrees, 51 -> 99 at 95 over three poses each)
     else:
         assert views > 0
 

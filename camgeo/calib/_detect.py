@@ -165,7 +165,11 @@ def _aprilgrid(board: Board, gray: np.ndarray, thorough: bool) -> Corners:
     import cv2
 
     d = cv2.aruco.getPredefinedDictionary(cv2.aruco.DICT_APRILTAG_36h11)
-    corners, ids, _ = cv2.aruco.ArucoDetector(d, _marker_params(2)).detectMarkers(gray)
+    prm = _marker_params(2)
+    # 36h11 codes lie 11 bits apart: correcting up to OpenCV's 5 bits stays unambiguous, and finds a quarter
+    # more tags in fisheye photos (measured: 216 -> 276 corners over 8 renders)
+    prm.errorCorrectionRate = 1.0
+    corners, ids, _ = cv2.aruco.ArucoDetector(d, prm).detectMarkers(gray)
     if ids is None or len(ids) == 0:
         return np.zeros(0, np.int64), np.zeros((0, 2))
     tag = np.asarray(ids, np.int64).reshape(-1)
