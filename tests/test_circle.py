@@ -22,7 +22,7 @@ from hypothesis import given, settings
 from hypothesis import strategies as st
 
 import camgeo
-from camgeo.calib._room import render_room
+from camgeo.calib._room import render_room, render_room_scene
 from camgeo.calib.circle import ImageCircle, detect_image_circle
 from camgeo.calib.errors import EstimationError
 
@@ -97,6 +97,22 @@ def test_room_through_a_fisheye() -> None:
     f = img.astype(np.float64)
     f[img.max(axis=2) == 0] = np.nan
     assert_circle(detect_image_circle(f), 241.3, 236.8, 130 * math.radians(95.0), 0.25)
+
+
+def test_clipped_room_circle_with_nan_outside() -> None:
+    # a unified camera whose 95-degree circle leaves the frame at the top and left; NaN outside it.  (A
+    # regression: nearly collinear RANSAC samples made huge circles with a tolerance of many pixels that
+    # took every border point as an inlier.)
+    ucm = camgeo.UnifiedCamera(width=480, height=480, fx=140, fy=140, cx=241.3, cy=236.8, alpha=0.6)
+    th = math.radians(95.0)
+    uv, _ = ucm.project(np.array([math.sin(th), 0.0, math.cos(th)]))
+    scene = render_room_scene(ucm, seed=12, yaw=2.0, pitch=0.25, roll=0.05, max_angle=th)
+    img = scene.image.astype(np.float64)
+    img[~scene.valid] = np.nan
+    for n_rays in (360, 720):
+        c = detect_image_circle(img, n_rays=n_rays)
+        assert_circle(c, 241.3, 236.8, float(uv[0]) - 241.3, 0.25)
+        assert c.clipped
 
 
 @settings(max_examples=5, deadline=None)

@@ -144,6 +144,8 @@ def test_wrong_inputs(kb_scene) -> None:
         self_calibrate("photo.png", init=KB)
     with pytest.raises(TypeError, match="images"):
         self_calibrate([], init=KB)
+    with pytest.raises(ValueError, match="at least 16x16"):
+        self_calibrate(np.zeros((8, 8), np.uint8), init=KB)
     with pytest.raises(ValueError, match=r"images\[1\]"):
         self_calibrate([img, img[:240]], init=KB)
     with pytest.raises(ValueError, match="init is 240x240"):

@@ -59,7 +59,7 @@ class ImageCircle:
         centre: ``(cx, cy)`` in pixels, camgeo's convention (top-left pixel centre at ``(0, 0)``).
         radius: radius in pixels.
         confidence: fraction in ``[0, 1]`` of the circle's visible arc (the part inside the frame)
-            on which a border point agrees with the fit (within ``max(1 px, 0.5 % radius)``).
+            on which a border point agrees with the fit (within 0.5 % of the radius, 1 to 3 px).
         rms: root mean square distance (pixels) of the inlier border points to the circle.
         n_points: number of inlier border points.
         image_size: ``(width, height)`` of the image it was found in.
@@ -327,7 +327,8 @@ def _circle3(p: np.ndarray) -> Optional[Tuple[float, float, float]]:
 
 
 def _tolerance(r: float) -> float:
-    return max(1.0, 0.005 * r)
+    """Inlier distance (pixels) from a circle of radius ``r``: 0.5 % of it, within [1, 3] px."""
+    return min(max(1.0, 0.005 * r), 3.0)
 
 
 def _visible_rays(circle: Any, origin: np.ndarray, shape: Tuple[int, ...], n_rays: int) -> np.ndarray:
@@ -352,10 +353,12 @@ def _robust_circle(pts: np.ndarray, ray_ids: np.ndarray, rng: np.random.Generato
     """
     if len(pts) < 8:
         return None
+    max_r = 2.0 * math.hypot(shape[0], shape[1])  # a larger circle leaves no border in the frame
     best, best_score = None, 0.0
     for _ in range(iterations):
         c = _circle3(pts[rng.choice(len(pts), 3, replace=False)])
-        if c is None or not c[2] > 4.0 or math.hypot(origin[0] - c[0], origin[1] - c[1]) >= c[2]:
+        if (c is None or not 4.0 < c[2] < max_r
+                or math.hypot(origin[0] - c[0], origin[1] - c[1]) >= c[2]):
             continue
         res = np.abs(np.hypot(pts[:, 0] - c[0], pts[:, 1] - c[1]) - c[2])
         n = np.unique(ray_ids[res < _tolerance(c[2])]).size

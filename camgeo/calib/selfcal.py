@@ -114,10 +114,10 @@ def focal_at_centre(camera: CameraModel) -> float:
 def _as_images(images: Any) -> List[np.ndarray]:
     if isinstance(images, np.ndarray) or hasattr(images, "__array_interface__"):
         arr = np.asarray(images)
-        if arr.ndim in (2, 3) and not (arr.ndim == 3 and arr.shape[2] > 4):
-            return [arr]
-        raise ValueError(f"images must be one (H, W) / (H, W, C) image or a sequence of them, got shape {arr.shape}")
-    if not isinstance(images, (list, tuple)) or len(images) == 0:
+        if arr.ndim == 3 and arr.shape[2] > 4:
+            raise ValueError(f"images must be one (H, W) / (H, W, C) image or a list of them, got shape {arr.shape}")
+        images = [arr]
+    elif not isinstance(images, (list, tuple)) or len(images) == 0:
         raise TypeError(f"images must be an image array or a non-empty list of them, got {type(images).__name__}")
     out = [np.asarray(im) for im in images]
     for i, im in enumerate(out):
