@@ -122,14 +122,16 @@ def render_board(board: Board, camera: CameraModel, R: Any, t: Any, *, backgroun
     Args:
         board: the board (:class:`camgeo.Board`).
         camera: any scalar camgeo camera; the image has its size.
-        R, t: the board's pose, ``X_cam = R @ X_board + t`` (3x3 rotation, metres).
+        R: the board's orientation, ``X_cam = R @ X_board + t`` (3x3 rotation).
+        t: the board's origin in the camera frame (metres).
         background: grey level (0-255) of rays that miss the sheet, or a grey ``(H, W)`` image.
         blur_px: standard deviation of a Gaussian blur, pixels (0: none).
         noise: standard deviation of additive Gaussian noise, grey levels.
         supersample: rays per pixel at edges (1: one ray through each pixel centre), spread over the
             pixel on a rank-1 lattice.
         margin: the white paper around the pattern, in squares (tags).
-        black, white: grey levels of the ink and the paper.
+        black: grey level of the ink.
+        white: grey level of the paper.
         outside: grey level of pixels without a valid ray (outside a fisheye's image circle).
         rng: seed or generator of the noise.
 
