@@ -13,7 +13,7 @@ compares with the errors (the share of views within 2 degrees in each confidence
 
 Run:  python benchmarks/bench_gravity.py              (20 views per camera, ~1-2 min on 2 cores)
       python benchmarks/bench_gravity.py --n 5
-      python benchmarks/bench_gravity.py --degraded --n 30
+      python benchmarks/bench_gravity.py --degraded --n 12   (the confidence table of docs/geometry/gravity.md)
 """
 
 from __future__ import annotations
@@ -126,8 +126,9 @@ def main() -> None:
     print(f"cv2 threads: {cv2.getNumThreads()}")
     print(table(results))
     if args.degraded:
-        rows = degraded_views(args.n, args.seed) + [r for rs in results.values() for r in rs]
+        rows = degraded_views(args.n, args.seed)
         print()
+        print(f"degraded views: {len(rows)}")
         print(calibration(rows))
 
 

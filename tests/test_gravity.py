@@ -158,6 +158,9 @@ def test_downscaled_processing_keeps_the_answer() -> None:
     cam, scene = _scene("kannala_brandt", -20 * DEG, 5 * DEG, seed=3)
     est = estimate_gravity(scene.image, cam, max_side=200)
     assert _angle(est.up, scene.up) < 1.0
+    for ln in est.lines[:20]:  # the lines come back in the input image's pixels, next to their rays
+        rays, ok = cam.unproject(ln.pixels)
+        assert ok.all() and np.all(np.einsum("nc,nc->n", rays, ln.rays) > math.cos(0.05 * DEG))
 
 
 def test_deterministic_for_a_seed() -> None:

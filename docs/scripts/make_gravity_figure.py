@@ -35,7 +35,7 @@ def draw(image: np.ndarray, camera: Any, est: Any, all_lines: Optional[Any] = No
     for ln in all_lines or ():
         cv2.polylines(out, [np.round(ln.pixels).astype(np.int32)], False, (120, 120, 120), thick, cv2.LINE_AA)
     for ln, k in zip(est.lines, est.labels):
-        cv2.polylines(out, [np.round(ln.pixels).astype(np.int32)], False, COLOURS[int(k)], thick + 1, cv2.LINE_AA)
+        cv2.polylines(out, [np.round(ln.pixels).astype(np.int32)], False, COLOURS[int(k)], thick, cv2.LINE_AA)
     # the horizon: rays perpendicular to up, projected through the lens
     up = est.up
     a = np.cross(up, [0.0, 0.0, 1.0] if abs(up[2]) < 0.9 else [1.0, 0.0, 0.0])
