@@ -442,8 +442,10 @@ class RigCalibrationResult:
         for n in names[1:]:
             T = self.rig.transform(n, names[0])
             rot = math.degrees(math.acos(max(-1.0, min(1.0, (float(np.trace(T[:3, :3])) - 1) / 2))))
-            lines.append(f"T_{n}_{names[0]}: t = [{', '.join(f'{v:.5f}' for v in T[:3, 3])}] m "
-                         f"(baseline {float(np.linalg.norm(T[:3, 3])):.5f} m), rotation {rot:.4f} deg")
+            sr = math.degrees(math.sqrt(sum(self.std.get(f"{n}.r{a}", 0.0) ** 2 for a in "xyz")))
+            st = math.sqrt(sum(self.std.get(f"{n}.t{a}", 0.0) ** 2 for a in "xyz"))
+            lines.append(f"T_{n}_{names[0]}: t = [{', '.join(f'{v:.5f}' for v in T[:3, 3])}] m +- {st:.2g} m "
+                         f"(baseline {float(np.linalg.norm(T[:3, 3])):.5f} m), rotation {rot:.4f} +- {sr:.2g} deg")
         for n, d in self.dropped.items():
             lines += [f"{n} skipped time {k}: {why}" for k, why in sorted(d.items())]
         if self.warnings:
