@@ -17,6 +17,8 @@ import pickle
 import numpy as np
 import pytest
 from conftest import assert_file_error, requires_cv2
+from hypothesis import given, settings
+from hypothesis import strategies as st
 
 from camgeo.calib.board import Board, Detection, load_board
 from camgeo.io import CameraFileError
@@ -307,3 +309,21 @@ def test_detection_record():
     assert not e.found and e.image_points.shape == (0, 2) and e.object_points.shape == (0, 3)
     with pytest.raises(ValueError, match="same length"):
         Detection([1, 2], np.zeros((3, 2)), np.zeros((3, 3)), (1, 1))
+
+
+@settings(max_examples=40)
+@given(kind=st.sampled_from(["chessboard", "charuco", "aprilgrid"]), cols=st.integers(3, 12), rows=st.integers(3, 12),
+       size=st.floats(1e-3, 2.0), ratio=st.floats(0.05, 0.95), legacy=st.booleans())
+def test_spec_and_dict_round_trip_any_board(kind, cols, rows, size, ratio, legacy):
+    """Any board survives its spec string and its mapping exactly (lengths printed with repr's round trip)."""
+    if kind == "chessboard":
+        b = Board.chessboard(cols, rows, size, square_y=size * (0.5 + ratio))
+    elif kind == "charuco":
+        b = Board.charuco(cols, rows, size, size * ratio, "DICT_6X6_250", legacy=legacy)
+    else:
+        b = Board.aprilgrid(cols, rows, size, ratio)
+    assert Board.parse(b.spec) == b and Board.from_dict(json.loads(json.dumps(b.to_dict()))) == b
+    assert np.isfinite(b.points).all() and (b.points[:, 2] == 0).all()
+    x0, y0, x1, y1 = b.extent
+    assert (b.points[:, 0] > x0).all() and (b.points[:, 0] < x1).all()
+    assert (b.points[:, 1] > y0).all() and (b.points[:, 1] < y1).all()
