@@ -365,3 +365,38 @@ def test_compare_models_ranks_by_held_out_error():
     assert wide.rows[-1].model == "opencv" and "failed" in wide.table() and wide.best == "kannala_brandt"
     with pytest.raises(ValueError, match="fewer than 3"):
         compare_models(views[:4], models=("ds",), image_size=cam.size, holdout=2)
+
+
+# ------------------------------------------------------------------------------------ photo path
+def test_photos_rendered_through_a_fisheye_calibrate_end_to_end(tmp_path):
+    """ChArUco photos rendered by camgeo.calib.synthetic (blur, noise, boards up to 65 degrees off-axis) and
+    one blank photo: detection, skipping, calibration; the same from files."""
+    cv2 = pytest.importorskip("cv2")
+    from camgeo.calib.synthetic import random_board_pose, render_board
+
+    cam = camgeo.KannalaBrandt(width=480, height=360, fx=150, fy=150.3, cx=241, cy=178, k1=0.02, k2=-0.005)
+    board = camgeo.Board.charuco(9, 7, 0.03, 0.022)
+    rng = np.random.default_rng(0)
+    photos, truth = [], []
+    for off in (0, 25, 40, 55, 60, 30, 45, 50, 65):
+        R, t = random_board_pose(board, off, 0.22, rng, max_tilt_deg=40)
+        img, tr = render_board(board, cam, R, t, blur_px=0.5, noise=2.0, rng=rng, supersample=8)
+        photos.append(img)
+        truth.append((R, t))
+    photos.insert(4, np.full_like(photos[0], 128))
+    res = calibrate(photos, board=board)
+    assert res.dropped == {4: "no board found"} and len(res.views_used) == 9
+    assert res.rms < 0.3 and abs(res.camera.fx / cam.fx - 1) < 0.01
+    covered = max(float(np.arccos(np.clip((board.points @ R.T + t)[:, 2] / np.linalg.norm(board.points @ R.T + t,
+                                                                                              axis=1), -1, 1)).max())
+                  for R, t in truth)
+    assert dense_error(cam, res.camera, min(covered, math.radians(80))) < 1.0
+    R_est, _ = res.poses[3]
+    assert np.degrees(np.linalg.norm(R_est - truth[3][0]) / math.sqrt(2)) < 1.0  # board 55 degrees off-axis
+    paths = []
+    for k in (0, 1, 2, 4, 5):
+        paths.append(str(tmp_path / f"p{k}.png"))
+        cv2.imwrite(paths[-1], photos[k])
+    from_files = calibrate(paths, board=board, model="ds")
+    from_arrays = calibrate([photos[k] for k in (0, 1, 2, 4, 5)], board=board, model="ds")
+    assert from_files.camera == from_arrays.camera and from_files.dropped == {3: "no board found"}
