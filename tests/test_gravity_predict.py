@@ -15,25 +15,18 @@ from pathlib import Path
 
 import numpy as np
 import pytest
-from hypothesis import given, settings
-from hypothesis import strategies as st
 
 torch = pytest.importorskip("torch")
 pytest.importorskip("cv2")
 
 import camgeo  # noqa: E402
 import dac_models  # noqa: E402
+from camgeo.calib.gravity import pitch_roll_from_up, up_from_pitch_roll  # noqa: E402
 from dac_models import cli  # noqa: E402
 from dac_models.data.io import write_rgb  # noqa: E402
 from dac_models.data.render import render_view  # noqa: E402
 from dac_models.infer import DepthAnyCamera, save_model  # noqa: E402
-from dac_models.infer.gravity import (  # noqa: E402
-    GravityInfo,
-    GravitySmoother,
-    GravityWarning,
-    pitch_roll_from_up,
-    up_from_pitch_roll,
-)
+from dac_models.infer.gravity import GravityInfo, GravitySmoother, GravityWarning  # noqa: E402
 
 CAM = camgeo.Pinhole(width=64, height=48, fx=45, fy=45, cx=31.5, cy=23.5)
 
@@ -68,24 +61,6 @@ def dac():
 @pytest.fixture(scope="module")
 def image():
     return render_view(CAM, seed=4).image
-
-
-@given(st.floats(-1.5, 1.5), st.floats(-1.5, 1.5))
-@settings(max_examples=60, deadline=None)
-def test_up_vector_matches_the_rotation_convention(pitch, roll):
-    """up = R_erp_from_cam^T (0, -1, 0) with camgeo's R_x(pitch) @ R_z(roll), and back to the angles."""
-    R = np.asarray(camgeo.rotation_from_pitch_roll(pitch, roll))
-    up = up_from_pitch_roll(pitch, roll)
-    np.testing.assert_allclose(up, R.T @ np.array([0.0, -1.0, 0.0]), atol=1e-12)
-    p, r = pitch_roll_from_up(up * 3.0)  # any length
-    assert p == pytest.approx(pitch, abs=1e-9) and r == pytest.approx(roll, abs=1e-9)
-
-
-def test_bad_up_vector_is_named():
-    with pytest.raises(ValueError, match="up must be"):
-        pitch_roll_from_up([0.0, 0.0, 0.0])
-    with pytest.raises(ValueError, match="up must be"):
-        pitch_roll_from_up([np.nan, 1.0, 0.0])
 
 
 def test_auto_uses_the_estimate_and_equals_giving_it(dac, image, monkeypatch):

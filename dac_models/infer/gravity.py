@@ -26,8 +26,7 @@ import numpy as np
 if TYPE_CHECKING:
     from camgeo.cameras.base import CameraModel
 
-__all__ = ["AUTO", "GravityInfo", "GravityWarning", "GravitySmoother", "is_auto", "resolve_gravity",
-           "pitch_roll_from_up", "up_from_pitch_roll"]
+__all__ = ["AUTO", "GravityInfo", "GravityWarning", "GravitySmoother", "is_auto", "resolve_gravity"]
 
 #: The value of ``pitch`` / ``roll`` that asks for an estimate from the image.
 AUTO = "auto"
@@ -71,24 +70,6 @@ class GravityInfo:
         if self.reason is not None:
             out["reason"] = self.reason
         return out
-
-
-def up_from_pitch_roll(pitch: float, roll: float) -> np.ndarray:
-    """The unit up direction in the camera frame (x right, y down, z forward) of a camera at ``pitch``, ``roll``:
-    ``R_erp_from_cam.T @ (0, -1, 0)`` = ``(-sin(roll) cos(pitch), -cos(roll) cos(pitch), sin(pitch))``."""
-    cp = math.cos(pitch)
-    return np.array([-math.sin(roll) * cp, -math.cos(roll) * cp, math.sin(pitch)])
-
-
-def pitch_roll_from_up(up: Any) -> Tuple[float, float]:
-    """``(pitch, roll)`` of an up direction in the camera frame (the inverse of :func:`up_from_pitch_roll`;
-    pitch in ``[-pi/2, pi/2]``, roll in ``(-pi, pi]``)."""
-    u = np.asarray(up, dtype=np.float64).reshape(3)
-    n = float(np.linalg.norm(u))
-    if not (math.isfinite(n) and n > 0):
-        raise ValueError(f"up must be a finite non-zero 3-vector, got {u.tolist()}")
-    u = u / n
-    return math.asin(max(-1.0, min(1.0, float(u[2])))), math.atan2(-float(u[0]), -float(u[1]))
 
 
 def _estimate(image: np.ndarray, camera: CameraModel, mask: Any, prior_up: Any) -> Tuple[Optional[Any], str]:
@@ -191,6 +172,8 @@ class GravitySmoother:
             w = 1.0 if self.up is None else self.alpha * float(np.clip(est.confidence, 0.0, 1.0))
             s = u if self.up is None else (1.0 - w) * self.up + w * u
             self.up = s / np.linalg.norm(s)
+        from camgeo.calib.gravity import pitch_roll_from_up
+
         p, r = pitch_roll_from_up(self.up)
         self._last = GravityInfo(self._round(p) if is_auto(self.pitch) else self.pitch,
                                  self._round(r) if is_auto(self.roll) else self.roll, "smoothed",
