@@ -91,16 +91,44 @@ def max_incidence(views: List[View], poses: List[Tuple[np.ndarray, np.ndarray]])
     return out
 
 
-def dense_error(true: CameraModel, estimate: CameraModel, max_angle: float, samples: int = 60) -> float:
-    """RMS pixel distance between the true camera's grid pixels and the estimate's projections of their
-    rays, over the pixels whose ray lies within ``max_angle`` of the axis (``inf`` if the estimate cannot
-    project one of them)."""
+def _dense_samples(true: CameraModel, max_angle: float, samples: int) -> Tuple[np.ndarray, np.ndarray]:
     w, h = true.size
     uu, vv = np.meshgrid(np.linspace(0, w - 1, samples), np.linspace(0, h - 1, max(2, samples * h // w)))
     uv = np.c_[uu.ravel(), vv.ravel()]
     rays, ok = true.unproject(uv)
     ok = np.asarray(ok) & (np.arccos(np.clip(np.asarray(rays)[:, 2], -1, 1)) <= max_angle)
-    pr, ok2 = estimate.project(np.asarray(rays)[ok])
+    return uv[ok], np.asarray(rays)[ok]
+
+
+def _best_rotation(estimate: CameraModel, rays: np.ndarray, uv: np.ndarray) -> np.ndarray:
+    """The rotation ``R`` minimising the pixel error of ``estimate.project(R ray)`` (Gauss-Newton)."""
+    R = np.eye(3)
+    for _ in range(8):
+        base, ok = estimate.project(rays @ R.T)
+        if not bool(np.all(ok)):
+            break
+        J = np.zeros((len(rays), 2, 3))
+        for a in range(3):
+            w = np.zeros(3)
+            w[a] = 1e-6
+            J[:, :, a] = (np.asarray(estimate.project(rays @ (so3_exp(w) @ R).T)[0]) - base) / 1e-6
+        step = np.linalg.lstsq(J.reshape(-1, 3), -(np.asarray(base) - uv).reshape(-1), rcond=None)[0]
+        R = so3_exp(step) @ R
+        if float(np.linalg.norm(step)) < 1e-12:
+            break
+    return R
+
+
+def dense_error(true: CameraModel, estimate: CameraModel, max_angle: float, samples: int = 60,
+                align: bool = False) -> float:
+    """RMS pixel distance between the true camera's grid pixels and the estimate's projections of their
+    rays, over the pixels whose ray lies within ``max_angle`` of the axis (``inf`` if the estimate cannot
+    project one of them).  ``align``: after turning the estimate's camera frame by the rotation that fits
+    best -- the error of the lens model itself, without the small rotation of the camera frame (principal
+    point against board poses) that boards leave nearly unobservable."""
+    uv, rays = _dense_samples(true, max_angle, samples)
+    R = _best_rotation(estimate, rays, uv) if align else np.eye(3)
+    pr, ok2 = estimate.project(rays @ R.T)
     if not bool(np.all(ok2)):
         return math.inf
-    return float(np.sqrt(np.mean(np.sum((np.asarray(pr) - uv[ok]) ** 2, axis=1))))
+    return float(np.sqrt(np.mean(np.sum((np.asarray(pr) - uv) ** 2, axis=1))))

@@ -303,11 +303,14 @@ class ModelComparison:
 
     @property
     def best(self) -> str:
-        """The name of the best-ranked model that could be calibrated."""
+        """The model to use: of those whose held-out error (training RMS without holdout) lies within 1 % of
+        the lowest, the one with the fewest parameters -- smaller differences are the noise of the views."""
         ok = [r for r in self.rows if r.error is None]
         if not ok:
             raise ValueError("no model could be calibrated: " + "; ".join(f"{r.model}: {r.error}" for r in self.rows))
-        return ok[0].model
+        score = [r.holdout_rms if self.holdout else r.rms for r in ok]
+        near = [r for r, s in zip(ok, score) if s <= 1.01 * min(score)]
+        return min(near, key=lambda r: (r.n_params, score[ok.index(r)])).model
 
     @property
     def results(self) -> Dict[str, CalibrationResult]:
@@ -315,15 +318,18 @@ class ModelComparison:
         return {r.model: r.result for r in self.rows if r.result is not None}
 
     def table(self) -> str:
-        """The ranking as a text table."""
-        rows = []
+        """The ranking as a text table (``*``: :attr:`best`), the reasons of failed models below it."""
+        rows, failed = [], []
+        best = self.best if any(r.error is None for r in self.rows) else ""
         for i, r in enumerate(self.rows):
             if r.error is not None:
-                rows.append([r.model, "-", "-", "-", f"{r.seconds:.2f}", f"failed: {r.error}"])
+                rows.append([r.model, "-", "-", "-", str(r.n_params or "-"), f"{r.seconds:.2f}"])
+                failed.append(f"  {r.model}: {r.error}")
             else:
-                rows.append([r.model, str(i + 1), f"{r.rms:.4f}", f"{r.holdout_rms:.4f}", f"{r.seconds:.2f}",
-                             str(r.n_params)])
-        return format_table(["model", "rank", "rms px", "held-out rms px", "time s", "params"], rows)
+                rows.append([r.model + (" *" if r.model == best else ""), str(i + 1), f"{r.rms:.4f}",
+                             f"{r.holdout_rms:.4f}", str(r.n_params), f"{r.seconds:.2f}"])
+        text = format_table(["model", "rank", "rms px", "held-out rms px", "params", "time s"], rows)
+        return text + ("\nfailed:\n" + "\n".join(failed) if failed else "")
 
     def __str__(self) -> str:
         return self.table()
@@ -348,10 +354,12 @@ def compare_models(
     fisheye, unobservable parameters) is listed last with the reason.
 
     Args:
-        images_or_views, board, image_size: as for :func:`calibrate` (the photos are read once).
+        images_or_views: as for :func:`calibrate` (photos are read and detected once).
         models: model names (or :data:`MODEL_ALIASES`).
+        board: as for :func:`calibrate`.
         holdout: the fraction of the usable views to hold back (evenly spread), a count, or their
             positions among the usable views; ``0`` holds nothing back.
+        image_size: as for :func:`calibrate`.
         **options: passed to :func:`calibrate` (``fix``, ``robust``, ``jacobian`` ...).
 
     Returns:
@@ -364,6 +372,8 @@ def compare_models(
     names = [resolve_model(m) for m in models]
     views, keep, size, dropped = parse(images_or_views, board, image_size, options.get("init"),
                                        int(options.get("min_corners", MIN_CORNERS)), options.pop("progress", None))
+    if resolve_method(str(options.get("jacobian", "auto"))) == "autograd":
+        import torch  # noqa: F401  (imported once here, so that no model's time includes it)
     held = holdout_indices(holdout, len(views))
     if any(not 0 <= i < len(views) for i in held):
         raise ValueError(f"holdout positions {held} are outside the {len(views)} usable views")
@@ -482,8 +492,14 @@ def calibrate_rig(
         image_sizes: ``(W, H)`` for every camera, one per camera, or a mapping (needed for pairs).
         names: camera names (default ``cam0``, ``cam1``, ...; a mapping's keys).  The first is the reference.
         init: ``None``, a camera, or one per camera (as ``init`` of :func:`calibrate`).
-        fix, free, robust, robust_scale, outlier_sigma, min_corners, max_iterations, jacobian:
-            as for :func:`calibrate` (``fix`` / ``free`` apply to every camera).
+        fix: as for :func:`calibrate`, for every camera.
+        robust: as for :func:`calibrate`.
+        free: as for :func:`calibrate`, for every camera.
+        robust_scale: as for :func:`calibrate`.
+        outlier_sigma: as for :func:`calibrate` (corner rejection per camera, then over the joint solve).
+        min_corners: as for :func:`calibrate`.
+        max_iterations: as for :func:`calibrate`.
+        jacobian: as for :func:`calibrate`.
 
     Returns:
         :class:`RigCalibrationResult`; ``result.rig`` is a :class:`camgeo.Rig`.
