@@ -21,13 +21,13 @@ Kannala-Brandt a table) is built for every trial camera.  NumPy only.
 
 from __future__ import annotations
 
-import math
 from dataclasses import dataclass, field
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
 from ..cameras.base import CameraModel
+from ._manhattan import rotation_exp
 
 #: residual (pixels) given to a point whose ray is invalid under a trial camera
 _INVALID_PX = 20.0
@@ -182,15 +182,6 @@ def _axes(prob: Problem, frames: Sequence[Optional[np.ndarray]]) -> Tuple[np.nda
 def _manhattan(n: np.ndarray, prob: Problem, frames: Sequence[Optional[np.ndarray]]) -> np.ndarray:
     used, d = _axes(prob, frames)
     return np.where(used, _weights_manhattan(prob) * np.sum(n * d, axis=1), 0.0)
-
-
-def rotation_exp(w: np.ndarray) -> np.ndarray:
-    """Rotation matrix of the rotation vector ``w`` (Rodrigues)."""
-    t = float(np.linalg.norm(w))
-    k = np.array([[0.0, -w[2], w[1]], [w[2], 0.0, -w[0]], [-w[1], w[0], 0.0]])
-    if t < 1e-12:
-        return np.eye(3) + k
-    return np.eye(3) + math.sin(t) / t * k + (1.0 - math.cos(t)) / (t * t) * (k @ k)
 
 
 def _huber(e: np.ndarray, delta: float) -> Tuple[float, np.ndarray]:

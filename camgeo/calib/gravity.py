@@ -29,7 +29,7 @@ from typing import Any, Optional, Tuple
 import numpy as np
 
 from ..rotation import rotation_from_pitch_roll
-from ._gravity_vp import LineSet, best_direction, best_frame, refine_direction, refine_frame, rival_ratio
+from ._manhattan import LineSet, best_direction, line_set, manhattan_frame, refine_direction, rival_ratio
 from .errors import EstimationError
 from .lines import GreatCircle, chains_of_grey, fit_lines, grey_image, lift_chains
 
@@ -158,18 +158,6 @@ def _working_image(grey: np.ndarray, valid: np.ndarray, camera: Any, max_side: i
     return g, v, camera.scaled(w2 / W, h2 / H)
 
 
-def _line_set(lines: Tuple[GreatCircle, ...]) -> LineSet:
-    """Each line's expected error of ``n . v``: its point noise spread over its arc (a short arc tilts more)."""
-    normals = np.array([ln.normal for ln in lines])
-    n_pts = np.array([len(ln.rays) for ln in lines], dtype=np.float64)
-    pix = np.array([ln.pixel_angle for ln in lines])
-    span = np.maximum(np.array([ln.span for ln in lines]), 1e-6)
-    noise = np.maximum(np.array([ln.residual for ln in lines]), 0.2 * pix)
-    sig = np.sqrt(noise ** 2 * (1.0 + 12.0 / span ** 2) / n_pts + (0.1 * pix) ** 2)
-    votes = n_pts
-    return LineSet(normals, sig, votes)
-
-
 def _check_inputs(image: Any, camera: Any, mask: Any) -> Tuple[np.ndarray, np.ndarray]:
     from ..cameras.base import CameraModel
 
@@ -203,13 +191,10 @@ def _choose_axis(R: np.ndarray, prior: np.ndarray) -> Tuple[int, float, float]:
 def _manhattan(lines: LineSet, rng: np.random.Generator, prior: np.ndarray,
                min_axis_lines: int) -> Optional[Tuple[np.ndarray, float, np.ndarray, np.ndarray, float, float]]:
     """``(up, variance, labels (vertical = 0), frame R_cam_from_manhattan, margin, rival ratio)`` or ``None``."""
-    found = best_frame(lines, rng)
+    found = manhattan_frame(lines, rng, min_per_axis=min_axis_lines)
     if found is None:
         return None
-    rows, hyp, scores = found
-    fit = refine_frame(lines, rows)
-    if int(np.sum(fit.counts >= min_axis_lines)) < 2:
-        return None
+    fit, hyp, scores = found
     a, sign, margin = _choose_axis(fit.R, prior)
     up = sign * fit.R[:, a]
     b, c = [k for k in range(3) if k != a]
@@ -312,7 +297,7 @@ def estimate_gravity(image: Any, camera: Any, prior_up: Any = None, *, mask: Any
     if len(lines) < min_lines:
         raise EstimationError(f"too few straight lines for gravity: {len(lines)} great circles found, "
                               f"{min_lines} needed (a featureless or blurred image, or no straight edges)")
-    ls = _line_set(lines)
+    ls = line_set(lines)
     rng = np.random.default_rng(seed)
     found = _manhattan(ls, rng, prior, 3)
     if found is not None:

@@ -45,7 +45,7 @@ import numpy as np
 
 from ..cameras.base import CameraModel
 from . import _selfcal_solve as solver
-from ._selfcal_manhattan import assign, manhattan_frame
+from ._manhattan import LineSet, assign, manhattan_frame
 from .circle import ImageCircle, detect_image_circle
 from .errors import CalibrationWarning, EstimationError
 
@@ -61,6 +61,7 @@ _ROUNDS = ((3.0, 3.0, 2.0), (1.5, 1.5, 1.0), (1.0, 1.0, 1.0))
 _MIN_POINTS = 20  # fewest points of a line piece
 _MIN_SPAN = math.radians(4.0)  # shortest arc of a line piece
 _MIN_LINES = 8  # fewest line pieces in all images
+_FRAME_HYPOTHESES = 600  # RANSAC hypotheses of an image's Manhattan frame
 _SUBSAMPLE = 2  # every other point of a piece enters the solve (neighbours' edge noise is correlated)
 
 
@@ -198,15 +199,15 @@ def _problem(per_image: Sequence[Sequence[Any]], cam: CameraModel, frames: List[
     for i, pieces in enumerate(per_image):
         if not pieces:
             continue
-        normals = np.array([g.normal for g in pieces])
-        weights = np.array([len(g.pixels) for g in pieces], dtype=np.float64)
+        lines = LineSet.with_tolerance(np.array([g.normal for g in pieces]),
+                                       np.array([len(g.pixels) for g in pieces]), axis_tol)
         k = np.full(len(pieces), -1)
         if find_frames:
-            found = manhattan_frame(normals, weights, rng, axis_tol)
-            frames[i] = None if found is None else found[0]
+            found = manhattan_frame(lines, rng, count=_FRAME_HYPOTHESES)
+            frames[i] = None if found is None else found[0].R
         frame = frames[i]
         if frame is not None:
-            k = assign(normals, frame, axis_tol)
+            k = assign(lines, frame)[0]
         for g, a in zip(pieces, k):
             starts.append(n)
             sub = g.pixels[::_SUBSAMPLE]
