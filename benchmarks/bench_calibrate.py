@@ -14,7 +14,9 @@ model's angle off the optical axis (95 degrees for the wide models, 30 for the p
   what boards pin down worst -- OpenCV's estimate shows the same, see its columns);
 * ``expected``: the dense error the result's own covariance predicts (the statistical limit of these
   views: any unbiased estimator scatters that much; one run lands within a factor ~1.5 of it);
-* ``time``: seconds of one calibration, after a warm-up (torch imported);
+* ``time``: seconds of one calibration with the numeric Jacobians (what ``jacobian="auto"`` uses in a
+  process without Torch), after a warm-up; ``autograd``: the same with Torch's autograd (imported first;
+  the import time is printed below the table);
 * references on the same views: ``cv2.calibrateCamera`` (opencv; its default k1, k2, p1, p2, k3),
   ``cv2.fisheye.calibrate`` (kannala_brandt), ``cv2.omnidir.calibrate`` (mei): RMS recomputed from their
   own poses with camgeo's projection (the same definition; where OpenCV drops views, camgeo's RMS over the
@@ -22,8 +24,8 @@ model's angle off the optical axis (95 degrees for the wide models, 30 for the p
   difference of fx, fy, cx, cy between camgeo's estimate and OpenCV's, in percent.  OpenCV's fisheye and
   omnidir models use ``x / z``, so they get a second row with boards closer to the axis (40 and 60 degrees).
 
-Run:  python benchmarks/bench_calibrate.py                   (about a minute on 2 shared cores)
-      python benchmarks/bench_calibrate.py --models kannala_brandt mei --views 20 --seed 1
+Run:  python benchmarks/bench_calibrate.py                   (about 40 s on 2 shared cores)
+      python benchmarks/bench_calibrate.py --models kannala_brandt mei --views 80 --seed 1 --no-autograd
 """
 
 from __future__ import annotations
@@ -142,12 +144,15 @@ def run_row(model: str, max_deg: float, args: argparse.Namespace) -> Dict[str, A
     cone = max_incidence(views, poses)
     with warnings.catch_warnings():
         warnings.simplefilter("ignore")
-        res, secs = _timed(lambda: camgeo.calibrate(views, model=model, image_size=(W, H), jacobian=args.jacobian))
+        res, secs = _timed(lambda: camgeo.calibrate(views, model=model, image_size=(W, H), jacobian="numeric"))
+        secs_ag = math.nan
+        if args.autograd:
+            _, secs_ag = _timed(lambda: camgeo.calibrate(views, model=model, image_size=(W, H), jacobian="autograd"))
     row: Dict[str, Any] = {
         "model": model, "views": f"{len(views)}x{sum(len(v[0]) for v in views) / len(views):.0f}",
         "deg": math.degrees(cone), "rms": res.rms, "dense": dense_error(cam, res.camera, cone),
         "aligned": dense_error(cam, res.camera, cone, align=True), "expected": expected_dense(cam, res, cone),
-        "time": secs}
+        "time": secs, "time_ag": secs_ag}
     if model in REF_FN and not args.no_opencv:
         try:
             (rc, rposes, used), rsecs = _timed(lambda: REF_FN[model](views))
@@ -182,7 +187,7 @@ def expected_dense(true: camgeo.CameraModel, res: Any, cone: float) -> float:
 
 def _fmt(row: Dict[str, Any]) -> List[str]:
     cells = [row["model"], row["views"], f"{row['deg']:.0f}", f"{row['rms']:.4f}", f"{row['dense']:.4f}",
-             f"{row['aligned']:.4f}", f"{row['expected']:.4f}", f"{row['time']:.2f}"]
+             f"{row['aligned']:.4f}", f"{row['expected']:.4f}", f"{row['time']:.2f}", f"{row['time_ag']:.2f}"]
     if "ref_rms" in row:
         rms = f"{row['ref_rms']:.4f}"
         if "rms_same" in row:
@@ -195,7 +200,8 @@ def _fmt(row: Dict[str, Any]) -> List[str]:
 
 
 def table(rows: List[Dict[str, Any]], markdown: bool) -> str:
-    head = ["model", "views", "max deg", "rms px", "dense px", "aligned px", "expected px", "time s", "reference",
+    head = ["model", "views", "max deg", "rms px", "dense px", "aligned px", "expected px", "time s",
+            "autograd s", "reference",
             "ref rms px",
             "ref dense px", "ref aligned px", "ref time s", "d% fx..cy"]
     body = [_fmt(r) + [""] * (len(head) - len(_fmt(r))) for r in rows]
@@ -213,23 +219,27 @@ def main(argv: Optional[List[str]] = None) -> None:
     ap.add_argument("--views", type=int, default=20)
     ap.add_argument("--noise", type=float, default=0.3)
     ap.add_argument("--seed", type=int, default=0)
-    ap.add_argument("--jacobian", default="auto", choices=("auto", "autograd", "numeric"))
+    ap.add_argument("--no-autograd", dest="autograd", action="store_false",
+                    help="time the numeric Jacobians only (no torch)")
     ap.add_argument("--no-opencv", action="store_true")
     ap.add_argument("--markdown", action="store_true")
     args = ap.parse_args(argv)
     t0 = time.perf_counter()
     warm = true_camera("kannala_brandt")
     v, _ = make_views(warm, 4, 60, 0.3, 99)
-    _, first = _timed(lambda: camgeo.calibrate(v, image_size=(W, H), jacobian=args.jacobian))  # imports torch
+    _, first = _timed(lambda: camgeo.calibrate(v, image_size=(W, H), jacobian="numeric"))
+    if args.autograd:
+        _, imp = _timed(lambda: __import__("torch"))
     rows = []
     for m in args.models:
         rows.append(run_row(m, TRUE[m][1], args))
         if m in NARROW and not args.no_opencv:
             rows.append(run_row(m, NARROW[m], args))
     print(table(rows, args.markdown))
-    print(f"\n{args.views} views, {args.noise} px noise, seed {args.seed}, jacobian={args.jacobian}; first call "
-          f"(imports) {first:.2f} s; total {time.perf_counter() - t0:.0f} s; {platform.processor() or platform.machine()}"
-          f", numpy {np.__version__}")
+    torch_note = f"; import torch {imp:.2f} s (not in the times)" if args.autograd else ""
+    print(f"\n{args.views} views, {args.noise} px noise, seed {args.seed}; first calibration in this process "
+          f"{first:.2f} s{torch_note}; total {time.perf_counter() - t0:.0f} s; "
+          f"{platform.processor() or platform.machine()}, numpy {np.__version__}")
 
 
 if __name__ == "__main__":

@@ -309,6 +309,13 @@ def test_fronto_parallel_boards_leave_the_focal_length_unobservable(noise):
     assert abs(calibrate(good, model="pinhole", image_size=cam.size).camera.fx - 420) < 2
 
 
+def test_one_view_cannot_fix_focal_length_and_principal_point():
+    cam = camgeo.Pinhole(width=W, height=H, fx=420, fy=420, cx=321, cy=238)
+    views, _ = synthetic_views(cam, BOARD, 2, max_angle=math.radians(25), noise=0.3, rng=np.random.default_rng(1))
+    with pytest.raises(EstimationError, match="focal length and the principal point.*only 1 view"):
+        calibrate(views[1:], model="pinhole", image_size=cam.size)
+
+
 def test_a_perspective_model_for_a_fisheye_view_names_the_angle():
     cam, _ = _true_camera(_mid, "kannala_brandt")
     views, _ = synthetic_views(cam, BOARD, 8, max_angle=math.radians(95), rng=np.random.default_rng(3))

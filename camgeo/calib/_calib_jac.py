@@ -10,12 +10,14 @@ validity ``(N,)``, ``d uv / d params[free]`` ``(N, 2, F)`` and ``d uv / d point`
   the edge of the parameter's domain) and six projections for the point derivatives (a step
   relative to each point's norm: the models are central, so only the direction matters).
 
-Both give the same numbers to ~1e-7 relative; ``"auto"`` picks autograd when Torch imports.
+Both give the same numbers to ~1e-7 relative; ``"auto"`` picks autograd when Torch is already imported
+(see :func:`resolve_method`).
 """
 
 from __future__ import annotations
 
 import importlib.util
+import sys
 from typing import Any, Dict, Optional, Sequence, Tuple
 
 import numpy as np
@@ -26,11 +28,19 @@ METHODS = ("auto", "autograd", "numeric")
 
 
 def resolve_method(method: str) -> str:
-    """``"autograd"`` or ``"numeric"`` for the ``jacobian=`` argument (``"auto"``: autograd if Torch imports)."""
+    """``"autograd"`` or ``"numeric"`` for the ``jacobian=`` argument.
+
+    ``"auto"`` is autograd when Torch is already imported, else numeric: importing Torch takes seconds
+    (2-4 s measured on the project's 2-core machine), more than the numeric Jacobians cost a whole
+    calibration (0.8 s for Kannala-Brandt, 20 views x 65 corners, against 0.4 s with autograd)."""
     if method not in METHODS:
         raise ValueError(f"jacobian must be one of {', '.join(METHODS)}, got {method!r}")
     if method == "auto":
-        return "autograd" if importlib.util.find_spec("torch") is not None else "numeric"
+        return "autograd" if "torch" in sys.modules else "numeric"
+    if method == "autograd" and importlib.util.find_spec("torch") is None:
+        from .._extras import install_hint
+
+        raise ModuleNotFoundError(f"jacobian='autograd' needs torch: {install_hint('torch')}", name="torch")
     return method
 
 

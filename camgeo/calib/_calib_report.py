@@ -48,18 +48,23 @@ class Analysis:
     error: Optional[str] = None
 
 
-def _null_message(names: Sequence[str], vec: np.ndarray) -> Tuple[str, bool]:
+def _null_message(names: Sequence[str], vec: np.ndarray, n_frames: int) -> Tuple[str, bool]:
     """The cause named by a null vector of the normal matrix; ``True`` when it is fatal."""
     involved = [n for n, v in zip(names, vec) if abs(v) > 0.25]
     base = [n.split(".")[-1] for n in involved]
-    if any(n in _FOCAL for n in base):
-        return ("the focal length is not observable from these views (the normal matrix is singular along "
-                f"{', '.join(involved)}): the boards are parallel to the image plane or otherwise leave the focal "
-                "length to the board distance; tilt the board by 30-60 degrees in several views"), True
-    if any(n in _CENTRE for n in base):
-        return ("the principal point is not observable from these views (the normal matrix is singular along "
-                f"{', '.join(involved)}): add views with the board tilted about both axes and spread over the "
-                "image"), True
+    along = f"(the normal matrix is singular along {', '.join(involved)})"
+    few = f"only {n_frames} view{'s' if n_frames != 1 else ''}: " if n_frames < 3 else ""
+    focal, centre = any(n in _FOCAL for n in base), any(n in _CENTRE for n in base)
+    if focal and centre:
+        return (f"the focal length and the principal point are not both observable from these views {along}: "
+                f"{few}take more views, with the board tilted 30-60 degrees about different axes"), True
+    if focal:
+        return (f"the focal length is not observable from these views {along}: {few}the boards are parallel to "
+                "the image plane or otherwise leave the focal length to the board distance; tilt the board by "
+                "30-60 degrees in several views"), True
+    if centre:
+        return (f"the principal point is not observable from these views {along}: {few}add views with the board "
+                "tilted about both axes and spread over the image"), True
     return (f"parameters {', '.join(involved)} are not determined by these views: hold them with "
             f"fix={tuple(base)!r} or add views that cover the image edges"), False
 
@@ -147,7 +152,7 @@ def analyse(pb: Problem, state: State, loss: Loss, names: List[str], parts: Sequ
         v = vec[:, j]
         if float(v @ Us @ v) < 1e-8 * float(np.linalg.eigvalsh(Us)[-1]):
             continue  # redundant: the projection itself does not change along v
-        msg, fatal = _null_message(names, v)
+        msg, fatal = _null_message(names, v, pb.n_frames)
         if fatal:
             return Analysis(names, np.full((len(names), len(names)), np.nan), {n: math.inf for n in names}, sigma,
                             [], msg)

@@ -247,7 +247,9 @@ def calibrate(
             solve repeated (up to 3 rounds); ``None``: keep every corner.
         min_corners: fewest corners a view needs to count.
         max_iterations: Jacobian evaluations allowed per solve.
-        jacobian: ``"autograd"`` (Torch), ``"numeric"`` (central differences, NumPy only) or ``"auto"``.
+        jacobian: ``"autograd"`` (Torch), ``"numeric"`` (central differences, NumPy only) or ``"auto"``:
+            autograd when Torch is already imported, else numeric (importing Torch costs more than it
+            saves in one calibration); the same result to ~1e-7 relative.
         progress: called as ``progress(done, total)`` after each input is read (e.g. a progress bar).
 
     Returns:
