@@ -64,6 +64,10 @@ def test_two_camera_rig_round_trip_and_writers(tmp_path):
     back = camgeo.load_rig(tmp_path / "camchain.yaml")
     assert back.cameras == rig.cameras
     assert np.allclose(back.transform("cam1", "cam0"), rig.transform("cam1", "cam0"), atol=1e-12)
+    kb_rig = camgeo.Rig({"cam0": rig["cam0"], "cam1": rig["cam0"].replace(fx=190.0)}, rig.transforms)
+    camgeo.save_rig(kb_rig, tmp_path / "orb.yaml", "orbslam3")  # ORB-SLAM3 stores pinhole / KB pairs
+    back = camgeo.load_rig(tmp_path / "orb.yaml")
+    assert np.allclose(back.transform("cam1", "cam0"), rig.transform("cam1", "cam0"), atol=1e-6)
     camgeo.save_rig(rig, tmp_path / "calib.json", "basalt", imu="cam0")  # camera-only: cam0 is the body frame
     back = camgeo.load_rig(tmp_path / "calib.json")
     assert back["cam0"] == rig["cam0"] and back["cam1"] == rig["cam1"]
