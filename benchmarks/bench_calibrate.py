@@ -40,7 +40,7 @@ from typing import Any, Callable, Dict, List, Optional, Tuple
 import numpy as np
 
 import camgeo
-from camgeo.calib._calib_synth import dense_error, grid_points, max_incidence, synthetic_views
+from camgeo.calib._calib_synth import dense_error, expected_dense, grid_points, max_incidence, synthetic_views
 
 W, H = 800, 600
 F = 240.0  # pixels per radian at the centre of the wide lenses: 800 px see ~190 degrees
@@ -169,20 +169,6 @@ def run_row(model: str, max_deg: float, args: argparse.Namespace) -> Dict[str, A
             why = next((ln for ln in lines[1:] if ln), lines[0] if lines else type(exc).__name__)
             row.update(ref=REFERENCE[model], ref_error=why.split(" (expected")[0][:70])
     return row
-
-
-def expected_dense(true: camgeo.CameraModel, res: Any, cone: float) -> float:
-    """The dense-ray error the result's own covariance predicts: sqrt(mean over the grid of
-    trace(J Sigma J^T)), J the pixels' derivatives by the estimated parameters (rays held)."""
-    from camgeo.calib._calib_jac import project_jacobian
-    from camgeo.calib._calib_synth import _dense_samples
-
-    _, rays = _dense_samples(true, cone, 60)
-    cam = res.camera
-    got = project_jacobian(type(cam), cam.size, dict(cam.params), list(res.free), rays, "numeric")
-    assert got is not None
-    J = got[2]
-    return float(np.sqrt(np.mean(np.einsum("nai,ij,naj->n", J, res.covariance, J))))
 
 
 def _fmt(row: Dict[str, Any]) -> List[str]:

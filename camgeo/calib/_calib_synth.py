@@ -11,7 +11,7 @@ cone of incidence angles the views covered (beyond it nothing was measured).
 from __future__ import annotations
 
 import math
-from typing import List, Optional, Tuple
+from typing import Any, List, Optional, Tuple
 
 import numpy as np
 
@@ -132,3 +132,17 @@ def dense_error(true: CameraModel, estimate: CameraModel, max_angle: float, samp
     if not bool(np.all(ok2)):
         return math.inf
     return float(np.sqrt(np.mean(np.sum((np.asarray(pr) - uv) ** 2, axis=1))))
+
+
+def expected_dense(true: CameraModel, res: Any, cone: float, samples: int = 60) -> float:
+    """The dense-ray error the result's own covariance predicts: sqrt(mean over the grid of
+    trace(J Sigma J^T)), J the pixels' derivatives by the estimated parameters (rays held)."""
+    from ._calib_jac import project_jacobian
+
+    _, rays = _dense_samples(true, cone, samples)
+    cam = res.camera
+    got = project_jacobian(type(cam), cam.size, dict(cam.params), list(res.free), rays, "numeric")
+    if got is None:
+        raise ValueError(f"{cam.model}: no parameter Jacobian for these rays")
+    J = got[2]
+    return float(np.sqrt(np.mean(np.einsum("nai,ij,naj->n", J, res.covariance, J))))
