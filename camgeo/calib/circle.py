@@ -35,7 +35,9 @@ from typing import TYPE_CHECKING, Any, Optional, Tuple
 
 import numpy as np
 
+from ._robust import huber_weights
 from .errors import EstimationError
+from .lines import _bilinear
 
 if TYPE_CHECKING:
     from ..cameras.base import CameraModel
@@ -88,9 +90,8 @@ class ImageCircle:
             if len(shape) < 2:
                 raise ValueError(f"shape must be (H, W) or (H, W, C), got {shape!r}")
             h, w = int(shape[0]), int(shape[1])
-        v, u = np.mgrid[0:h, 0:w].astype(np.float64)
         r = max(self.radius - float(margin), 0.0)
-        return np.asarray((u - self.centre[0]) ** 2 + (v - self.centre[1]) ** 2 <= r * r)
+        return _disc(h, w, self.centre, r)
 
     def camera(self, fov_deg: float = 180.0, model: str = "kannala_brandt") -> CameraModel:
         """A starting camera from the circle and a nominal field of view (degrees, full angle).
@@ -237,18 +238,6 @@ def _levels(gray: np.ndarray, threshold: Optional[float]) -> Tuple[float, float]
     return dark, t
 
 
-def _bilinear(gray: np.ndarray, u: np.ndarray, v: np.ndarray) -> np.ndarray:
-    h, w = gray.shape
-    u = np.clip(u, 0.0, w - 1.0)
-    v = np.clip(v, 0.0, h - 1.0)
-    u0 = np.minimum(np.floor(u).astype(np.intp), w - 2)
-    v0 = np.minimum(np.floor(v).astype(np.intp), h - 2)
-    a, b = u - u0, v - v0
-    g00, g01 = gray[v0, u0], gray[v0, u0 + 1]
-    g10, g11 = gray[v0 + 1, u0], gray[v0 + 1, u0 + 1]
-    return (g00 * (1 - a) + g01 * a) * (1 - b) + (g10 * (1 - a) + g11 * a) * b
-
-
 def _ray_lengths(origin: np.ndarray, d: np.ndarray, shape: Tuple[int, ...]) -> np.ndarray:
     """Distance from ``origin`` along each unit direction ``d`` to the frame of pixel centres."""
     h, w = shape[:2]
@@ -314,33 +303,45 @@ def _subpixel(vals: np.ndarray, ri: np.ndarray, si: np.ndarray, dark: float, n_s
     return win[rows, idx] + np.clip(frac, 0.0, 1.0)
 
 
-def _circle3(p: np.ndarray) -> Optional[Tuple[float, float, float]]:
-    """Circle through three points (``None`` when they are collinear)."""
-    (x1, y1), (x2, y2), (x3, y3) = p
+def _disc(h: int, w: int, centre: Tuple[float, float], r: float) -> np.ndarray:
+    """``(h, w)`` bool: the pixel centres within ``r`` of ``centre``."""
+    du2 = (np.arange(w, dtype=np.float64) - centre[0]) ** 2
+    dv2 = (np.arange(h, dtype=np.float64) - centre[1]) ** 2
+    return np.asarray(dv2[:, None] + du2[None, :] <= r * r)
+
+
+def _circles3(a: np.ndarray, b: np.ndarray, c: np.ndarray) -> np.ndarray:
+    """``(K, 3)`` circles ``(cx, cy, r)`` through point triples ``(K, 2)`` each; NaN rows where collinear."""
+    (x1, y1), (x2, y2), (x3, y3) = a.T, b.T, c.T
     det = 2.0 * (x1 * (y2 - y3) + x2 * (y3 - y1) + x3 * (y1 - y2))
-    if abs(det) < 1e-9:
-        return None
+    ok = np.abs(det) >= 1e-9
+    det = np.where(ok, det, 1.0)
     s1, s2, s3 = x1 * x1 + y1 * y1, x2 * x2 + y2 * y2, x3 * x3 + y3 * y3
     cx = (s1 * (y2 - y3) + s2 * (y3 - y1) + s3 * (y1 - y2)) / det
     cy = (s1 * (x3 - x2) + s2 * (x1 - x3) + s3 * (x2 - x1)) / det
-    return cx, cy, math.hypot(x1 - cx, y1 - cy)
+    out = np.stack([cx, cy, np.hypot(x1 - cx, y1 - cy)], axis=-1)
+    return np.where(ok[:, None], out, np.nan)
 
 
-def _tolerance(r: float) -> float:
-    """Inlier distance (pixels) from a circle of radius ``r``: 0.5 % of it, within [1, 3] px."""
-    return min(max(1.0, 0.005 * r), 3.0)
+def _tolerance(r: Any) -> np.ndarray:
+    """Inlier distance (pixels) from a circle of radius ``r`` (a number or an array): 0.5 % of it, within
+    [1, 3] px."""
+    return np.asarray(np.clip(0.005 * np.asarray(r, dtype=np.float64), 1.0, 3.0))
 
 
 def _visible_rays(circle: Any, origin: np.ndarray, shape: Tuple[int, ...], n_rays: int) -> np.ndarray:
-    """Which rays from ``origin`` (inside the circle) meet the circle inside the frame (1 px margin)."""
+    """Which rays from ``origin`` (inside the circle) meet the circle inside the frame (1 px margin):
+    ``(n_rays,)`` bool for one circle ``(cx, cy, r)``, ``(K, n_rays)`` for ``(K, 3)`` circles."""
     h, w = shape[:2]
+    c = np.asarray(circle, dtype=np.float64)
     phi = np.arange(n_rays) * (2.0 * math.pi / n_rays)
     d = np.stack([np.cos(phi), np.sin(phi)], axis=-1)
-    oc = origin - np.asarray(circle[:2], dtype=np.float64)
-    b = d @ oc
-    t = -b + np.sqrt(np.maximum(b * b - (oc @ oc - circle[2] ** 2), 0.0))
-    hit = origin[None, :] + d * t[:, None]
-    return np.asarray((hit[:, 0] >= 1.0) & (hit[:, 0] <= w - 2.0) & (hit[:, 1] >= 1.0) & (hit[:, 1] <= h - 2.0))
+    oc = origin - c[..., :2]  # (..., 2)
+    b = oc @ d.T  # (..., n_rays)
+    q = np.einsum("...i,...i->...", oc, oc) - c[..., 2] ** 2
+    t = -b + np.sqrt(np.maximum(b * b - q[..., None], 0.0))
+    hu, hv = origin[0] + d[:, 0] * t, origin[1] + d[:, 1] * t
+    return np.asarray((hu >= 1.0) & (hu <= w - 2.0) & (hv >= 1.0) & (hv <= h - 2.0))
 
 
 def _robust_circle(pts: np.ndarray, ray_ids: np.ndarray, rng: np.random.Generator, origin: np.ndarray,
@@ -354,22 +355,24 @@ def _robust_circle(pts: np.ndarray, ray_ids: np.ndarray, rng: np.random.Generato
     if len(pts) < 8:
         return None
     max_r = 2.0 * math.hypot(shape[0], shape[1])  # a larger circle leaves no border in the frame
-    best, best_score = None, 0.0
-    for _ in range(iterations):
-        c = _circle3(pts[rng.choice(len(pts), 3, replace=False)])
-        if (c is None or not 4.0 < c[2] < max_r
-                or math.hypot(origin[0] - c[0], origin[1] - c[1]) >= c[2]):
-            continue
-        res = np.abs(np.hypot(pts[:, 0] - c[0], pts[:, 1] - c[1]) - c[2])
-        n = np.unique(ray_ids[res < _tolerance(c[2])]).size
-        if n <= best_score:  # cannot win: the score is at most n
-            continue
-        score = n * n / max(int(_visible_rays(c, origin, shape, n_rays).sum()), n)
-        if score > best_score:
-            best, best_score = c, score
-    if best is None or best_score < 8:
+    idx = rng.integers(0, len(pts), size=(iterations, 3))
+    idx = idx[(idx[:, 0] != idx[:, 1]) & (idx[:, 0] != idx[:, 2]) & (idx[:, 1] != idx[:, 2])]
+    c = _circles3(pts[idx[:, 0]], pts[idx[:, 1]], pts[idx[:, 2]])
+    with np.errstate(invalid="ignore"):
+        ok = (c[:, 2] > 4.0) & (c[:, 2] < max_r) & (np.hypot(origin[0] - c[:, 0], origin[1] - c[:, 1]) < c[:, 2])
+    c = c[ok]
+    if len(c) == 0:
         return None
-    circle = np.asarray(best, dtype=np.float64)
+    res = np.abs(np.hypot(pts[None, :, 0] - c[:, :1], pts[None, :, 1] - c[:, 1:2]) - c[:, 2:])  # (K, M)
+    order = np.argsort(ray_ids, kind="stable")
+    first = np.flatnonzero(np.r_[True, np.diff(ray_ids[order]) != 0])
+    hit = np.logical_or.reduceat((res < _tolerance(c[:, 2])[:, None])[:, order], first, axis=1)
+    n = hit.sum(axis=1)  # distinct rays that agree with each hypothesis
+    score = n * n / np.maximum(_visible_rays(c, origin, shape, n_rays).sum(axis=1), np.maximum(n, 1))
+    k = int(np.argmax(score))
+    if score[k] < 8:
+        return None
+    circle = c[k]
     for _ in range(3):
         res = np.abs(np.hypot(pts[:, 0] - circle[0], pts[:, 1] - circle[1]) - circle[2])
         inl = res < _tolerance(circle[2])
@@ -397,7 +400,7 @@ def _refine(p: np.ndarray, c: np.ndarray, iterations: int = 10) -> np.ndarray:
         dx, dy = p[:, 0] - c[0], p[:, 1] - c[1]
         dist = np.maximum(np.hypot(dx, dy), 1e-12)
         res = dist - c[2]
-        w = np.minimum(1.0, 0.5 / np.maximum(np.abs(res), 1e-12))
+        w = huber_weights(res, 0.5)
         jac = np.stack([-dx / dist, -dy / dist, -np.ones_like(dist)], axis=-1)
         sw = np.sqrt(w)[:, None]
         step, *_ = np.linalg.lstsq(jac * sw, -res * sw[:, 0], rcond=None)
@@ -446,8 +449,7 @@ def _checked(circle: np.ndarray, pts: np.ndarray, ray_ids: np.ndarray, gray: np.
             f"is supported on {int(good.sum())} of {n_rays} rays spanning {math.degrees(span):.0f} degrees, "
             f"{100 * conf:.0f} % of its visible part (needs {_MIN_RAYS} rays, a span of "
             f"{math.degrees(_MIN_SPAN):.0f} degrees and {100 * _MIN_CONFIDENCE:.0f} %)")
-    v, u = np.mgrid[0:h, 0:w]
-    outside = (u - cx) ** 2 + (v - cy) ** 2 > (r + 2.0) ** 2
+    outside = ~_disc(h, w, (cx, cy), r + 2.0)
     frac = float(fg[outside].mean()) if outside.any() else 1.0
     if frac > _MAX_OUTSIDE_SCENE:
         raise EstimationError(

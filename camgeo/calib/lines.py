@@ -151,14 +151,21 @@ def _contour_runs(edges: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
 
 
 def _bilinear(img: np.ndarray, x: np.ndarray, y: np.ndarray) -> np.ndarray:
+    """Bilinear samples of a 2-D array at ``(x, y)`` (column, row; pixel centres at integers), the
+    positions clamped to the array (a position on the last row or column gives that row or column)."""
     H, W = img.shape
-    x = np.clip(x, 0.0, W - 1.000001)
-    y = np.clip(y, 0.0, H - 1.000001)
-    x0, y0 = np.floor(x).astype(np.int64), np.floor(y).astype(np.int64)
+    x = np.clip(x, 0.0, W - 1.0)
+    y = np.clip(y, 0.0, H - 1.0)
+    x0 = np.minimum(x.astype(np.intp), W - 2)  # (x >= 0: truncation is the floor)
+    y0 = np.minimum(y.astype(np.intp), H - 2)
     fx, fy = x - x0, y - y0
-    top = img[y0, x0] * (1 - fx) + img[y0, x0 + 1] * fx
-    bot = img[y0 + 1, x0] * (1 - fx) + img[y0 + 1, x0 + 1] * fx
-    return np.asarray(top * (1 - fy) + bot * fy)
+    flat = img.ravel()
+    i = y0 * W + x0
+    g00, g01 = np.take(flat, i), np.take(flat, i + 1)
+    g10, g11 = np.take(flat, i + W), np.take(flat, i + W + 1)
+    top = g00 + fx * (g01 - g00)
+    bot = g10 + fx * (g11 - g10)
+    return np.asarray(top + fy * (bot - top))
 
 
 def _subpixel(pts: np.ndarray, gx: np.ndarray, gy: np.ndarray, mag: np.ndarray) -> np.ndarray:
