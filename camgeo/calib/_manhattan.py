@@ -25,6 +25,7 @@ from typing import Any, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ._robust import cauchy_weights
 from .lines import _cross
 
 #: inlier threshold in standard deviations of ``n . v``
@@ -211,7 +212,7 @@ def refine_frame(lines: LineSet, rows: np.ndarray, iterations: int = 8) -> Frame
         r = np.einsum("lc,cl->l", n, R[:, k])
         J = -np.einsum("lc,cd,lde->le", n, R, skew(eye[k]))  # d r / d w for R <- R expm(w)
         sig = lines.sigma[m]
-        w = info[m] / (1.0 + (r / (2.0 * sig)) ** 2)  # Cauchy weights
+        w = info[m] * cauchy_weights(r, 2.0 * sig)
         H = (J * w[:, None]).T @ J + np.eye(3) * 1e-9
         step = -np.linalg.solve(H, (J * w[:, None]).T @ r)
         R = R @ rotation_exp(step)

@@ -15,19 +15,22 @@ frame).  Residuals, in pixels (approximately):
 Levenberg-Marquardt with Huber weights (iteratively reweighted), forward-difference Jacobian columns
 for the camera parameters and analytic ones for the rotations (left increments ``V <- exp([w]) V``).
 The rays of a trial camera come from Newton steps through its *projection*, started at the current
-rays (:class:`Linearisation`): the exact inverse is used once per solve, so no inverse (for
-Kannala-Brandt a table) is built for every trial camera.  NumPy only.
+rays (:class:`Linearisation`): the exact inverse is used at most once per solve (not at all when the
+caller has the rays of the start camera), so no inverse (for Kannala-Brandt a table) is built for every
+trial camera; a trial's Newton steps stop once every ray reprojects onto its pixel.  NumPy only.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
 from ..cameras.base import CameraModel
 from ._manhattan import rotation_exp
+from ._robust import huber
+from .lines import _cross
 
 #: residual (pixels) given to a point whose ray is invalid under a trial camera
 _INVALID_PX = 20.0
@@ -44,10 +47,16 @@ class Problem:
     axis: np.ndarray  # (J,) Manhattan axis 0..2 of each piece, -1 for none
     frames: List[Optional[np.ndarray]]  # per image: (3, 3) rotation or None
     huber_px: float = 1.0
+    start: Optional[Linearisation] = None  # at the rays of ``pixels`` through the start camera, when known
     counts: np.ndarray = field(init=False)
+    segment: np.ndarray = field(init=False)  # (M,) piece of each point
+    weight: np.ndarray = field(init=False)  # (J,) weight of each piece's Manhattan residual
 
     def __post_init__(self) -> None:
         self.counts = np.diff(np.r_[self.starts, len(self.pixels)])
+        self.segment = np.repeat(np.arange(len(self.starts)), self.counts)
+        mean_scale = np.add.reduceat(self.scale, self.starts) / self.counts
+        self.weight = np.sqrt(self.counts) * mean_scale
 
 
 @dataclass(frozen=True)
@@ -82,7 +91,7 @@ def normals(rays: np.ndarray, prob: Problem) -> np.ndarray:
     scatter = np.add.reduceat(outer, prob.starts, axis=0).reshape(-1, 3, 3)
     _, vecs = np.linalg.eigh(scatter)
     n = vecs[:, :, 0]
-    ends = np.cross(rays[prob.starts], rays[prob.starts + prob.counts - 1])
+    ends = _cross(rays[prob.starts], rays[prob.starts + prob.counts - 1])
     return np.where((np.sum(n * ends, axis=1) < 0)[:, None], -n, n)
 
 
@@ -106,15 +115,21 @@ class Linearisation:
         return Linearisation.at(cam, np.asarray(rays, dtype=np.float64), np.asarray(ok, dtype=bool))
 
     @staticmethod
-    def at(cam: CameraModel, rays: np.ndarray, ok: np.ndarray, eps: float = 1e-6) -> Linearisation:
-        """At given rays of ``cam`` (projections only)."""
+    def at(cam: CameraModel, rays: np.ndarray, ok: np.ndarray, eps: float = 1e-6,
+           uv: Optional[np.ndarray] = None) -> Linearisation:
+        """At given rays of ``cam`` (projections only; ``uv``: their projections, when known)."""
         ok = ok & np.all(np.isfinite(rays), axis=1)
         rays = np.where(ok[:, None], rays, np.array([0.0, 0.0, 1.0]))
         helper = np.where(np.abs(rays[:, 2:3]) < 0.9, np.array([0.0, 0.0, 1.0]), np.array([1.0, 0.0, 0.0]))
-        t1 = np.cross(rays, helper)
+        t1 = _cross(rays, helper)
         t1 /= np.linalg.norm(t1, axis=1, keepdims=True)
-        t2 = np.cross(rays, t1)
-        u0, _ = cam.project(rays)
+        t2 = _cross(rays, t1)
+        if uv is None:
+            u0 = np.asarray(cam.project(rays)[0])
+        else:
+            u0 = np.array(uv, dtype=np.float64)
+            if not ok.all():  # the stand-in rays of invalid points
+                u0[~ok] = np.asarray(cam.project(rays[~ok])[0])
         u1, _ = cam.project(rays + eps * t1)
         u2, _ = cam.project(rays + eps * t2)
         jac = np.stack([(np.asarray(u1) - u0) / eps, (np.asarray(u2) - u0) / eps], axis=-1)  # (M, 2, 2)
@@ -125,23 +140,33 @@ class Linearisation:
                          np.stack([-jac[:, 1, 0], jac[:, 0, 0]], -1)], axis=1) / safe[:, None, None]
         return Linearisation(rays, ok, t1, t2, jinv, np.abs(det))
 
-    def rays_of(self, cam: CameraModel, pixels: np.ndarray, steps: int = 1,
-                tol_px: Optional[float] = None) -> Tuple[np.ndarray, np.ndarray]:
-        """Rays of ``pixels`` through ``cam`` (near the linearised camera) by ``steps`` chord-Newton steps
-        (the Jacobian held); with ``tol_px``, rays whose projection misses its pixel by more are invalid.
+    def rays_of(self, cam: CameraModel, pixels: np.ndarray, steps: int = 1, tol_px: Optional[float] = None,
+                converged_px: float = 1e-8) -> Tuple[np.ndarray, np.ndarray, Optional[np.ndarray], bool]:
+        """``(rays, ok, projections, converged)`` of ``pixels`` through ``cam`` (near the linearised camera)
+        by up to ``steps`` chord-Newton steps (the Jacobian held).  With ``tol_px`` the steps stop once every
+        ray reprojects within ``converged_px`` of its pixel (``converged``), rays whose projection misses its
+        pixel by more than ``tol_px`` are invalid, and the rays' projections come back too (else ``None``).
         Invalid rays are zero."""
         r, good = self.rays, self.ok.copy()
-        for _ in range(steps):
-            uv, ok = cam.project(r)
-            ab = np.einsum("mij,mj->mi", self.jinv, pixels - np.asarray(uv))
+        uv, converged = None, False
+        for s in range(steps + 1):
+            if s == steps and tol_px is None:
+                break
+            uv_s, ok = cam.project(r)
+            uv, ok = np.asarray(uv_s), np.asarray(ok, dtype=bool)
+            err = pixels - uv
+            if tol_px is not None:
+                miss = np.sqrt(np.einsum("mi,mi->m", err, err))
+                converged = float(np.max(miss[good & ok], initial=0.0)) < converged_px
+                if converged or s == steps:
+                    good &= ok & (miss < tol_px)
+                    break
+            ab = np.einsum("mij,mj->mi", self.jinv, err)
             r = r + ab[:, :1] * self.t1 + ab[:, 1:] * self.t2
-            norm = np.linalg.norm(r, axis=1, keepdims=True)
-            good &= np.asarray(ok, dtype=bool) & np.isfinite(norm[:, 0]) & (norm[:, 0] > 0.5)
+            norm = np.sqrt(np.einsum("mc,mc->m", r, r))[:, None]
+            good &= ok & np.isfinite(norm[:, 0]) & (norm[:, 0] > 0.5)
             r = np.where(good[:, None], r / np.where(good[:, None], norm, 1.0), self.rays)
-        if tol_px is not None:
-            uv, ok = cam.project(r)
-            good &= np.asarray(ok, dtype=bool) & (np.linalg.norm(pixels - np.asarray(uv), axis=1) < tol_px)
-        return np.where(good[:, None], r, 0.0), good
+        return np.where(good[:, None], r, 0.0), good, (uv if tol_px is not None else None), converged
 
     def pixel_scale(self) -> np.ndarray:
         """Pixels per radian at each ray (the square root of the projection's area scale)."""
@@ -150,70 +175,70 @@ class Linearisation:
         return np.where(self.ok, s, fallback)
 
 
+@dataclass(frozen=True)
+class Evaluation:
+    """The residuals of one camera and frames: plumb residuals (M,) then Manhattan residuals (one per
+    piece, 0 if none), the pieces' normals, the rays (zero where invalid), their validity, when checked
+    their projections, and whether the rays reproject onto their pixels (:meth:`Linearisation.rays_of`)."""
+
+    residuals: np.ndarray
+    normals: np.ndarray
+    rays: np.ndarray
+    ok: np.ndarray
+    uv: Optional[np.ndarray]
+    converged: bool
+
+
 def residuals(cam: CameraModel, prob: Problem, frames: Sequence[Optional[np.ndarray]], near: Linearisation,
-              steps: int = 1, tol_px: Optional[float] = None) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
-    """``(residuals, normals, rays, ok)``: plumb residuals (M,) then Manhattan residuals (one per piece, 0
-    if none); the rays by Newton steps through ``cam`` from ``near`` (:meth:`Linearisation.rays_of`)."""
-    rays, ok = near.rays_of(cam, prob.pixels, steps, tol_px)
+              steps: int = 1, tol_px: Optional[float] = None) -> Evaluation:
+    """The :class:`Evaluation` of ``cam``: rays by Newton steps through ``cam`` from ``near``
+    (:meth:`Linearisation.rays_of`)."""
+    rays, ok, uv, converged = near.rays_of(cam, prob.pixels, steps, tol_px)
     n = normals(rays, prob)
-    seg = np.repeat(np.arange(len(prob.starts)), prob.counts)
-    plumb = np.where(ok, np.sum(rays * n[seg], axis=1) * prob.scale, _INVALID_PX)
-    return np.concatenate([plumb, _manhattan(n, prob, frames)]), n, rays, ok
-
-
-def _weights_manhattan(prob: Problem) -> np.ndarray:
-    mean_scale = np.add.reduceat(prob.scale, prob.starts) / prob.counts
-    return np.asarray(np.sqrt(prob.counts) * mean_scale)
+    plumb = np.where(ok, np.einsum("mc,mc->m", rays, n[prob.segment]) * prob.scale, _INVALID_PX)
+    return Evaluation(np.concatenate([plumb, _manhattan(n, prob, frames)]), n, rays, ok, uv, converged)
 
 
 def _axes(prob: Problem, frames: Sequence[Optional[np.ndarray]]) -> Tuple[np.ndarray, np.ndarray]:
     """``(used (J,) bool, direction (J, 3))`` of each piece's Manhattan axis."""
-    used = prob.axis >= 0
-    d = np.zeros((len(prob.axis), 3))
-    for j in np.flatnonzero(used):
-        frame = frames[int(prob.image[j])]
-        if frame is None:
-            used[j] = False
-        else:
-            d[j] = frame[:, int(prob.axis[j])]
-    return used, d
+    stack = np.zeros((len(frames), 3, 3))
+    has = np.zeros(len(frames), bool)
+    for i, f in enumerate(frames):
+        if f is not None:
+            stack[i], has[i] = f, True
+    used = (prob.axis >= 0) & has[prob.image]
+    d = stack[prob.image, :, np.maximum(prob.axis, 0)]  # (J, 3): column axis of the piece's frame
+    return used, np.where(used[:, None], d, 0.0)
 
 
 def _manhattan(n: np.ndarray, prob: Problem, frames: Sequence[Optional[np.ndarray]]) -> np.ndarray:
     used, d = _axes(prob, frames)
-    return np.where(used, _weights_manhattan(prob) * np.sum(n * d, axis=1), 0.0)
+    return np.where(used, prob.weight * np.einsum("jc,jc->j", n, d), 0.0)
 
 
-def _huber(e: np.ndarray, delta: float) -> Tuple[float, np.ndarray]:
-    """Huber cost and IRLS weights of residuals ``e``."""
-    a = np.abs(e)
-    cost = np.where(a <= delta, 0.5 * e * e, delta * (a - 0.5 * delta))
-    return float(cost.sum()), np.minimum(1.0, delta / np.maximum(a, 1e-300))
-
-
-def _jacobian(par: Parametrisation, x: np.ndarray, n0: np.ndarray, prob: Problem,
+def _jacobian(par: Parametrisation, x: np.ndarray, now: Evaluation, prob: Problem,
               frames: Sequence[Optional[np.ndarray]], frame_ids: Sequence[int], near: Linearisation) -> np.ndarray:
-    """Forward differences over the camera parameters (rays by one Newton step from ``near``, the current
-    rays; the base point goes through the same step), analytic columns for the rotations."""
+    """Forward differences over the camera parameters (the rays of a stepped camera by one Newton step
+    from ``near``, the linearisation at the current rays) from the current residuals ``now`` where its rays
+    have converged, else from the same one step of the current camera; analytic columns for the rotations."""
     cols = []
-    base = residuals(par.camera(x), prob, frames, near)[0]
+    base = now.residuals if now.converged else residuals(par.camera(x), prob, frames, near).residuals
     for k, h in enumerate(par.steps(x)):
         xk = x.copy()
         xk[k] += h
         try:
-            ek = residuals(par.camera(xk), prob, frames, near)[0]
+            ek = residuals(par.camera(xk), prob, frames, near).residuals
         except ValueError:  # at the edge of a parameter's range: step the other way
             xk[k] -= 2 * h
-            ek = residuals(par.camera(xk), prob, frames, near)[0]
+            ek = residuals(par.camera(xk), prob, frames, near).residuals
             h = -h
         cols.append((ek - base) / h)
     m = len(prob.pixels)
     used, d = _axes(prob, frames)
-    c = _weights_manhattan(prob)
     for i in frame_ids:  # d(n . exp([w]) v) / dw = v x n
         g = np.zeros((len(base), 3))
         sel = used & (prob.image == i)
-        g[m + np.flatnonzero(sel)] = c[sel, None] * np.cross(d[sel], n0[sel])
+        g[m + np.flatnonzero(sel)] = prob.weight[sel, None] * _cross(d[sel], now.normals[sel])
         cols.append(g)
     return np.column_stack(cols) if cols else np.zeros((len(base), 0))
 
@@ -260,15 +285,15 @@ def solve(par: Parametrisation, start: CameraModel, prob: Problem, max_iteration
     frames = [None if f is None else np.array(f, dtype=np.float64) for f in prob.frames]
     frame_ids = [i for i, f in enumerate(frames) if f is not None and np.any((prob.image == i) & (prob.axis >= 0))]
     cam = par.camera(x)
-    near = Linearisation.of(cam, prob.pixels)
+    near = prob.start if prob.start is not None else Linearisation.of(cam, prob.pixels)
     probe = near.rays[near.ok][:: max(1, len(prob.pixels) // 400)]
-    e, n, _, _ = residuals(cam, prob, frames, near, steps=0)
-    cost, w = _huber(e, prob.huber_px)
+    now = replace(residuals(cam, prob, frames, near, steps=0), converged=True)  # the exact inverse's rays
+    cost, w = huber(now.residuals, prob.huber_px)
     lam, converged, it = 1e-4, False, 0
     for it in range(1, max_iterations + 1):
-        J = _jacobian(par, x, n, prob, frames, frame_ids, near)
+        J = _jacobian(par, x, now, prob, frames, frame_ids, near)
         A = J.T @ (J * w[:, None])
-        g = J.T @ (w * e)
+        g = J.T @ (w * now.residuals)
         D = np.diag(np.maximum(np.diag(A), 1e-12))
         improved, rel = False, 1.0
         for _ in range(10):
@@ -276,16 +301,16 @@ def solve(par: Parametrisation, start: CameraModel, prob: Problem, max_iteration
                 delta = -np.linalg.solve(A + lam * D, g)
                 x_new, f_new = _apply(par, x, frames, frame_ids, delta)
                 cam_new = par.camera(x_new)
-                e_new, n_new, rays, ok = residuals(cam_new, prob, f_new, near, steps=4, tol_px=1e-3)
+                trial = residuals(cam_new, prob, f_new, near, steps=4, tol_px=1e-3)
             except (np.linalg.LinAlgError, ValueError):  # singular, or a parameter left its range
                 lam *= 10.0
                 continue
-            cost_new, w_new = _huber(e_new, prob.huber_px)
+            cost_new, w_new = huber(trial.residuals, prob.huber_px)
             if cost_new < cost:
                 improved = True
                 rel = 0.0 if _moved_px(cam, cam_new, probe) < xtol_px else (cost - cost_new) / max(cost, 1e-300)
-                x, frames, cam, e, n, cost, w = x_new, f_new, cam_new, e_new, n_new, cost_new, w_new
-                near = Linearisation.at(cam, rays, ok)
+                x, frames, cam, now, cost, w = x_new, f_new, cam_new, trial, cost_new, w_new
+                near = Linearisation.at(cam, trial.rays, trial.ok, uv=trial.uv)
                 lam = max(lam / 10.0, 1e-15)
                 break
             lam *= 10.0
@@ -294,4 +319,4 @@ def solve(par: Parametrisation, start: CameraModel, prob: Problem, max_iteration
         if not improved or rel < ftol:
             converged = True
             break
-    return SolveResult(cam, frames, e, n, converged, it)
+    return SolveResult(cam, frames, now.residuals, now.normals, converged, it)

@@ -194,7 +194,7 @@ def _pieces(chains: Sequence[np.ndarray], cam: CameraModel, tol_px: float) -> Li
 def _problem(per_image: Sequence[Sequence[Any]], cam: CameraModel, frames: List[Optional[np.ndarray]],
              axis_tol: float, huber_px: float, rng: np.random.Generator, find_frames: bool) -> solver.Problem:
     """The solve's data from the pieces of every image; frames found (``find_frames``) or reassigned."""
-    pix, img, axes, starts = [], [], [], []
+    pix, rays, img, axes, starts = [], [], [], [], []
     n = 0
     for i, pieces in enumerate(per_image):
         if not pieces:
@@ -213,11 +213,13 @@ def _problem(per_image: Sequence[Sequence[Any]], cam: CameraModel, frames: List[
             sub = g.pixels[::_SUBSAMPLE]
             n += len(sub)
             pix.append(sub)
+            rays.append(g.rays[::_SUBSAMPLE])
             img.append(i)
             axes.append(int(a))
     allp = np.concatenate(pix)
-    return solver.Problem(allp, np.asarray(starts), solver.Linearisation.of(cam, allp).pixel_scale(), np.asarray(img),
-                          np.asarray(axes), list(frames), huber_px)
+    near = solver.Linearisation.at(cam, np.concatenate(rays), np.ones(len(allp), bool))  # the pieces' own rays
+    return solver.Problem(allp, np.asarray(starts), near.pixel_scale(), np.asarray(img), np.asarray(axes),
+                          list(frames), huber_px, start=near)
 
 
 def _check_data(per_image: Sequence[Sequence[Any]], n_free: int) -> None:
