@@ -55,6 +55,7 @@ from ..backend import (
 from ..backend import zero_grad_where as _zero_grad_where_invalid
 from . import _batched
 from ._fov import FovExtent, compute_fov
+from ._precision import narrow_half, resolved_far, widen_half
 from ._registry import camera_from_dict, list_camera_models, model_class, register_model
 
 __all__ = [
@@ -402,11 +403,13 @@ class CameraModel:
 
         Returns ``(uv, valid)`` with ``uv`` of shape ``(..., 2)`` in the input's
         framework, dtype and device, and a boolean ``valid`` of shape ``(...)``.
-        The scale of the points does not matter (central camera).
+        The scale of the points does not matter (central camera).  Half precision (float16,
+        bfloat16) is computed in float32; pixels beyond its range are invalid.
         """
+        points, half = widen_half(points)
         if self._batch is not None:
-            return _batched.project(self, points, _CHUNK)
-        return _pointwise(self._project_flat, points, "points", 3, 2)
+            return narrow_half(*_batched.project(self, points, _CHUNK), half, INVALID_PIXEL)
+        return narrow_half(*_pointwise(self._project_flat, points, "points", 3, 2), half, INVALID_PIXEL)
 
     def _project_flat(self, xp: Any, points: Any) -> Tuple[Any, Any]:
         finite = _finite_rows(xp, points)
@@ -432,11 +435,14 @@ class CameraModel:
         A batched camera of batch shape ``S`` takes ``points`` / ``uv`` of shape
         ``(*S, ..., k)`` (one set per camera; leading dimensions of size 1 broadcast) or
         with at most ``len(S)`` dimensions before ``k`` (shared by every camera, e.g.
-        ``(N, k)`` -> results ``(*S, N, .)``); see ``docs/geometry/batched.md``.
+        ``(N, k)`` -> results ``(*S, N, .)``); see ``docs/geometry/batched.md``.  Half precision is
+        computed in float32; rays of pixels far outside any image that do not project back onto
+        them are invalid (``camgeo/cameras/_precision.py``).
         """
+        uv, half = widen_half(uv)
         if self._batch is not None:
-            return _batched.unproject(self, uv)
-        return _pointwise(self._unproject_flat, uv, "uv", 2, 3)
+            return narrow_half(*_batched.unproject(self, uv), half, None)
+        return narrow_half(*_pointwise(self._unproject_flat, uv, "uv", 2, 3), half, None)
 
     def _unproject_flat(self, xp: Any, uv: Any) -> Tuple[Any, Any]:
         finite = _finite_rows(xp, uv)
@@ -446,9 +452,9 @@ class CameraModel:
             u, v = xp.where(finite, u, xp.zeros_like(u)), xp.where(finite, v, xp.zeros_like(v))
         mx = (u - p["cx"]) / p["fx"]
         my = (v - p["cy"]) / p["fy"]
-        far = None
+        m, far = xp.maximum(xp.abs(detach(mx)), xp.abs(detach(my))), None
         if self._image_reach < math.inf:  # (a float on a scalar camera, which batched ones unproject with)
-            far = xp.maximum(xp.abs(mx), xp.abs(my)) > 2.0 * self._image_reach
+            far = m > 2.0 * self._image_reach
             if bool(xp.any(far)):
                 mx, my = xp.where(far, xp.zeros_like(mx), mx), xp.where(far, xp.zeros_like(my), my)
             else:
@@ -461,7 +467,7 @@ class CameraModel:
         # invalid ray overflows n2 to inf, which fails it too)
         with np.errstate(over="ignore"):
             n2 = rays[..., 0] * rays[..., 0] + rays[..., 1] * rays[..., 1] + rays[..., 2] * rays[..., 2]
-        valid = valid & finite & (n2 > 0.25) & (n2 < 4.0)
+        valid = resolved_far(self, xp, u, v, m, rays, valid & finite & (n2 > 0.25) & (n2 < 4.0))
         _zero_grad_where_invalid(mx, valid)
         _zero_grad_where_invalid(my, valid)
         if not all_true(xp, valid):  # (the where over (..., 3) costs more than the test)

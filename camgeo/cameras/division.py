@@ -80,7 +80,7 @@ class Division(CameraModel):
         one = xp.ones_like(r2)
         rd = xp.hypot(xp.where(big, mx, one), xp.where(big, my, one))
         sc = xp.where(big, 1.0 / rd, one)
-        w = xp.where(big, sc + k * rd, 1.0 + k * r2)
+        w = xp.where(big, sc + k * rd, 1.0 + k * xp.where(big, one, r2))  # (0 * inf r^2 would be NaN for k = 0)
         x, y = mx * sc, my * sc
         # |(x, y, w)| without overflow (|w| may be huge) and with finite gradients
         large = xp.abs(w) > 1.0

@@ -62,15 +62,28 @@ def tilt_entries(tau_x: Any, tau_y: Any) -> list:
     return [[sum(proj[i][k] * r[k][j] for k in range(3)) for j in range(3)] for i in range(3)]
 
 
+#: the largest ``s = r^2`` the model evaluates (projection and inverse stop at ``r = _R_CAP``):
+#: roots of its polynomials beyond it do not change any result
+_S_CAP = _R_CAP * _R_CAP
+
+
 def _first_positive_root(poly: np.polynomial.Polynomial) -> float:
-    """Smallest real root > 0 of ``poly`` (``inf`` when there is none)."""
+    """Smallest real root in ``(0, _S_CAP]`` of ``poly`` (``inf`` when there is none).
+
+    Leading terms that stay below 1e-30 of the largest other term everywhere on ``[0, _S_CAP]``
+    are dropped first: they move no root there by a representable amount, and a subnormal
+    leading coefficient (``k6 = 5e-324``) would make the companion matrix overflow.
+    """
     coef = np.trim_zeros(poly.coef, "b")
+    size = np.abs(coef) * _S_CAP ** np.arange(coef.size, dtype=np.float64)  # (<= 1e36 * 1e180: finite)
+    while coef.size > 1 and size[-1] < 1e-30 * size[:-1].max():
+        coef, size = coef[:-1], size[:-1]
     if coef.size <= 1:
         return math.inf
     best = math.inf
     for root in np.polynomial.Polynomial(coef).roots():
         re, im = float(root.real), float(root.imag)
-        if abs(im) <= 1e-9 * max(1.0, abs(re)) and re > 0:
+        if abs(im) <= 1e-9 * max(1.0, abs(re)) and 0 < re <= _S_CAP:
             best = min(best, re)
     return best
 
@@ -230,7 +243,9 @@ class OpenCV(CameraModel):
             r = xp.exp(v + _U_LO)
             g, dg, _ = self._radial(r * r)
             g = xp.where(g > 0, g, xp.full_like(g, 1e-300))
-            return v + _U_LO + xp.log(g), 1.0 + 2.0 * r * r * dg / g
+            with np.errstate(over="ignore"):  # at a pole of g (k4..k6 < 0) the slope is inf: a zero Newton step
+                slope = 1.0 + 2.0 * r * r * dg / g
+            return v + _U_LO + xp.log(g), slope
 
         with float32_overflow(rho):  # radii up to R_CAP = 1e15: finite in float64, not in float32
             v, ok = solve_monotonic(xp, radial, xp.log(rho), self._v_upper, x0=xp.log(rho) - _U_LO)

@@ -30,7 +30,7 @@ import numpy as np
 
 from ..backend import detach
 from ._common import far_pixels_overflow, odd_poly, odd_poly_inverse, odd_poly_value
-from ._solvers import safe_div, safe_sqrt, solve_2d, solve_monotonic
+from ._solvers import safe_div, safe_div_inf, safe_sqrt, solve_2d, solve_monotonic
 from .base import CameraModel, register_model
 
 __all__ = ["Mei", "UnifiedCamera", "ExtendedUnified", "DoubleSphere"]
@@ -43,7 +43,8 @@ def _w(alpha: float) -> float:
 
 def _ellipsoid_reach(alpha: float, beta: float) -> float:
     """Largest ``r`` of ``Theta`` (``r^2 <= 1 / (beta (2 alpha - 1))``); ``inf`` for ``alpha <= 1/2``."""
-    return math.sqrt(1.0 / (beta * (2.0 * alpha - 1.0))) if alpha > 0.5 else math.inf
+    # (as 1 / (sqrt(beta) sqrt(2 alpha - 1)): the product beta (2 alpha - 1) underflows for a subnormal beta)
+    return 1.0 / (math.sqrt(beta) * math.sqrt(2.0 * alpha - 1.0)) if alpha > 0.5 else math.inf
 
 
 def _check_unit_interval(name: str, value: float) -> None:
@@ -192,11 +193,17 @@ class Mei(CameraModel):
         dist = safe_sqrt(xp, x * x + y * y + z * z)
         den = z + xi * dist
         valid = z > -self._w_sphere * dist
-        xu, yu = safe_div(xp, x, den), safe_div(xp, y, den)
-        valid = valid & (xu * xu + yu * yu < self._r2_max)
+        # a tiny xi (1e-300) puts points at 90 degrees at |xu| ~ 1 / xi: an overflow there gives
+        # inf pixels, invalid (the base class's finiteness test)
+        xu, yu = safe_div_inf(xp, x, den), safe_div_inf(xp, y, den)
+        with np.errstate(over="ignore"):
+            valid = valid & (xu * xu + yu * yu < self._r2_max)
         if not self._distorted:
             return xu, yu, valid
-        xd, yd, a, b, c, d = self._distort(xu, yu)
+        # the distortion only where the point can be valid (no overflow, finite gradients)
+        xu, yu = xp.where(valid, xu, xp.zeros_like(xu)), xp.where(valid, yu, xp.zeros_like(yu))
+        with np.errstate(over="ignore", invalid="ignore"):  # r^4 k2 beyond 1e308: inf / NaN pixels, invalid
+            xd, yd, a, b, c, d = self._distort(xu, yu)
         return xd, yd, valid & (a * d - b * c > 0)
 
     def _undistort(self, xp: Any, mx: Any, my: Any) -> Tuple[Any, Any, Any]:
@@ -302,7 +309,8 @@ class UnifiedCamera(CameraModel):
         dist = safe_sqrt(xp, x * x + y * y + z * z)
         den = a * dist + (1.0 - a) * z
         valid = z > -self._w * dist
-        return safe_div(xp, x, den), safe_div(xp, y, den), valid
+        # (a subnormal alpha leaves den subnormal at 90 degrees: inf pixels, invalid)
+        return safe_div_inf(xp, x, den), safe_div_inf(xp, y, den), valid
 
     def _unproject_normalized(self, xp: Any, mx: Any, my: Any) -> Tuple[Any, Any]:
         return _ellipsoid_unproject(xp, mx, my, self._params["alpha"], 1.0)
@@ -348,7 +356,7 @@ class ExtendedUnified(CameraModel):
         rho = safe_sqrt(xp, b * (x * x + y * y) + z * z)
         den = a * rho + (1.0 - a) * z
         valid = z > -self._w * rho
-        return safe_div(xp, x, den), safe_div(xp, y, den), valid
+        return safe_div_inf(xp, x, den), safe_div_inf(xp, y, den), valid
 
     def _unproject_normalized(self, xp: Any, mx: Any, my: Any) -> Tuple[Any, Any]:
         return _ellipsoid_unproject(xp, mx, my, self._params["alpha"], self._params["beta"])
