@@ -1,10 +1,12 @@
 """Fuzzing: mutated camera files of every format load as cameras or fail with a
-CameraFileError (never another exception).  Derandomized under CI=true (conftest's
-``ci`` profile) and bounded to a few seconds per format."""
+CameraFileError (never another exception), and no NumPy ``RuntimeWarning`` leaks from
+loading or validating them (subnormal numbers such as ``5e-324`` are among the mutations).
+Derandomized under CI=true (conftest's ``ci`` profile) and bounded to a few seconds per format."""
 
 from __future__ import annotations
 
 import re
+import warnings
 
 import numpy as np
 import pytest
@@ -115,7 +117,9 @@ def test_mutated_files_give_cameras_or_camera_file_errors(tmp_path_factory, name
         for call in ([lambda: load_cameras(path, format=fmt), lambda: detect_format(path)]
                      + ([lambda: camgeo.load_rig(path, format=fmt)] if rig_format else [])):
             try:
-                out = call()
+                with warnings.catch_warnings():
+                    warnings.simplefilter("error", RuntimeWarning)
+                    out = call()
             except CameraFileError as exc:
                 assert str(path) in str(exc) and "\n" not in str(exc).strip(), str(exc)
                 continue
@@ -129,3 +133,20 @@ def test_mutated_files_give_cameras_or_camera_file_errors(tmp_path_factory, name
                 assert isinstance(out, str)
 
     run()
+
+
+@pytest.mark.parametrize("name", SEEDS)
+def test_every_number_subnormal_or_extreme(tmp_path_factory, name):
+    """Each number of the file in turn set to a subnormal, tiny or huge value: a camera or a CameraFileError
+    naming the file, and never a NumPy RuntimeWarning (a subnormal OpenCV k3 / k6 used to overflow the
+    companion matrix of its polynomials: "Array must not contain infs or NaNs", or a warning)."""
+    fmt, path, data = _seed(tmp_path_factory, name)
+    for a, b in [m.span() for m in NUMBER.finditer(data)]:
+        for token in (b"5e-324", b"1e-310", b"-1e-310", b"1e12"):
+            path.write_bytes(data[:a] + token + data[b:])
+            try:
+                with warnings.catch_warnings():
+                    warnings.simplefilter("error", RuntimeWarning)
+                    load_cameras(path, format=fmt)
+            except CameraFileError as exc:
+                assert str(path) in str(exc) and "must not contain infs" not in str(exc), str(exc)
