@@ -85,3 +85,96 @@ def test_predict_refuses_a_string_pitch() -> None:
         (name,) = kw
         with pytest.raises((TypeError, ValueError), match=name):
             dac.predict(img, CAM, **kw)
+
+
+# ------------------------------------------------- non-finite images (issue 28, item 4)
+FISH = camgeo.KannalaBrandt(width=96, height=72, fx=40.0, fy=40.0, cx=47.5, cy=35.5, k1=0.02, k2=-0.003)
+FISH_PATCH = patch_for_camera(FISH, erp_height=96, pitch=0.1)
+
+
+def _holes(channels: int, dtype: type = np.float32) -> tuple[np.ndarray, np.ndarray]:
+    """A smooth image and a copy with NaN / inf pixels (a block in one channel, single pixels in others)."""
+    yy, xx = np.mgrid[0:72, 0:96]
+    clean = np.stack([np.sin(xx / 9.0 + c) + yy / 72.0 for c in range(channels)], axis=-1).astype(dtype)
+    holed = clean.copy()
+    holed[30:36, 40:47, 0] = np.nan
+    holed[10, 12, channels - 1] = np.inf
+    holed[60, 80, channels // 2] = -np.inf
+    return clean, holed
+
+
+def _check_holes(out: np.ndarray, ok: np.ndarray, out_c: np.ndarray, ok_c: np.ndarray, src_uv: np.ndarray,
+                 holes: np.ndarray, border: float) -> None:
+    """NaN only removes the output pixels it reaches: valid ones are finite and equal the clean image's,
+    invalid ones hold ``border``, and every removed pixel samples within 1.5 px of a hole."""
+    assert not (ok & ~ok_c).any()
+    assert np.isfinite(out[ok]).all()
+    np.testing.assert_array_equal(out[ok], out_c[ok])
+    np.testing.assert_array_equal(out[~ok], border)
+    removed = ok_c & ~ok
+    assert removed.sum() > 0
+    hy, hx = np.nonzero(holes)
+    d = np.hypot(src_uv[removed][:, None, 0] - hx[None], src_uv[removed][:, None, 1] - hy[None]).min(axis=1)
+    assert d.max() <= 1.5, d.max()
+
+
+@pytest.mark.parametrize("interpolation", ["bilinear", "nearest"])
+@pytest.mark.parametrize("channels", [1, 3, 5])
+@pytest.mark.parametrize("path", ["cv2", "numpy", "float64", "warper"])
+def test_nan_pixels_are_holes_in_image_to_erp(path: str, channels: int, interpolation: str) -> None:
+    """``image_to_erp`` / ``warp`` of an image with NaN / inf pixels: the patch pixels they reach are invalid
+    (``border``), the others are exactly the clean image's -- on every NumPy sampler."""
+    clean, holed = _holes(channels, np.float64 if path == "float64" else np.float32)
+    if channels == 1:
+        clean, holed = clean[..., 0], holed[..., 0]
+    R = camgeo.rotation_from_pitch_roll(0.1, 0.0)
+    src_uv, _ = camgeo.sampling_map(FISH, FISH_PATCH, R=R)
+    holes = ~np.isfinite(holed if holed.ndim == 2 else holed).reshape(72, 96, -1).all(axis=-1)
+    if path == "warper":
+        w = camgeo.Warper(FISH, FISH_PATCH, R=R, interpolation=interpolation, border=-7.0)
+        (out, ok), (out_c, ok_c) = w(holed), w(clean)
+        assert ok is not w.valid and w.valid.sum() == ok_c.sum()  # the Warper's own mask is not touched
+    else:
+        kw = dict(interpolation=interpolation, border=-7.0)
+        if path == "numpy":
+            out, ok = camgeo.warp(holed, FISH, FISH_PATCH, R=R, use_cv2=False, **kw)
+            out_c, ok_c = camgeo.warp(clean, FISH, FISH_PATCH, R=R, use_cv2=False, **kw)
+        else:
+            out, ok = image_to_erp(holed, FISH, FISH_PATCH, 0.1, **kw)
+            out_c, ok_c = image_to_erp(clean, FISH, FISH_PATCH, 0.1, **kw)
+    _check_holes(out, ok, out_c, ok_c, src_uv, holes, -7.0)
+
+
+@pytest.mark.parametrize("interpolation", ["bilinear", "nearest"])
+def test_nan_pixels_are_holes_for_tensors_and_batches(interpolation: str) -> None:
+    torch = pytest.importorskip("torch")
+    clean, holed = _holes(3)
+    R = camgeo.rotation_from_pitch_roll(0.1, 0.0)
+    src_uv, _ = camgeo.sampling_map(FISH, FISH_PATCH, R=R)
+    holes = ~np.isfinite(holed).all(axis=-1)
+    t, tc = (torch.from_numpy(a).permute(2, 0, 1) for a in (holed, clean))
+    for x, xc in ((t, tc), (torch.stack([tc, t]), torch.stack([tc, tc]))):  # CHW; NCHW with one shared valid
+        out, ok = image_to_erp(x, FISH, FISH_PATCH, 0.1, interpolation=interpolation, border=2.5)
+        out_c, ok_c = image_to_erp(xc, FISH, FISH_PATCH, 0.1, interpolation=interpolation, border=2.5)
+        for o, oc in zip(out.reshape(-1, *out.shape[-3:]), out_c.reshape(-1, *out.shape[-3:])):
+            _check_holes(o.permute(1, 2, 0).numpy(), ok.numpy(), oc.permute(1, 2, 0).numpy(), ok_c.numpy(), src_uv,
+                         holes, 2.5)
+    # a batch of cameras: each element loses only its own holes
+    out, ok = image_to_erp(torch.stack([t, tc]), [FISH, FISH], [FISH_PATCH, FISH_PATCH], np.array([0.1, 0.1]),
+                           interpolation=interpolation)
+    ref, ok_ref = image_to_erp(tc, FISH, FISH_PATCH, 0.1, interpolation=interpolation)
+    assert torch.equal(ok[1], ok_ref) and (ok[0] & ~ok_ref).sum() == 0 and ok[0].sum() < ok_ref.sum()
+    assert torch.isfinite(out.permute(0, 2, 3, 1)[ok]).all()
+    # numpy batch
+    out, ok = camgeo.warp(np.stack([holed, clean]), [FISH, FISH], [FISH_PATCH, FISH_PATCH], R=np.stack([R, R]),
+                          interpolation=interpolation)
+    assert np.isfinite(out[ok]).all() and ok[0].sum() < ok[1].sum()
+
+
+def test_nan_pixels_back_from_the_patch() -> None:
+    """``erp_to_image`` (the way back) treats NaN patch pixels -- a network's holes -- the same way."""
+    erp, ok = image_to_erp(_holes(3)[0], FISH, FISH_PATCH, 0.1)
+    erp[ok.nonzero()[0][::7], ok.nonzero()[1][::7]] = np.nan
+    back, ok_back = erp_to_image(erp, FISH_PATCH, FISH, 0.1)
+    _, ok_clean = erp_to_image(np.nan_to_num(erp), FISH_PATCH, FISH, 0.1)
+    assert np.isfinite(back[ok_back]).all() and 0 < ok_back.sum() < ok_clean.sum()

@@ -31,7 +31,7 @@ from ._batchmap import (
     is_batched,
     rotation_batch_size,
 )
-from ._remap import _NP_DTYPES, _border_array, _cv2, _grid_sample, _remap_numpy, _remap_pure
+from ._remap import _NP_DTYPES, _border_array, _cv2, _grid_sample, _remap_numpy, _remap_pure, finite_samples
 from ._warpmap import _check_interp, _invalid_marked, check_mask, fold_mask
 
 __all__ = ["is_batched", "warp_batch", "warp_depth_batch", "batch_sampling_map", "BatchWarper"]
@@ -247,10 +247,10 @@ def warp_batch(image: Any, src: Cameras, dst: Cameras, R: Any, interpolation: st
             valid = _apply_mask(valid, us, vs, src_mask, cam, interpolation)
             u, v = _sampling_uv_b(us, vs, valid, sb)
             grid = torch.stack([(2.0 * u + 1.0) / cam.width - 1.0, (2.0 * v + 1.0) / cam.height - 1.0], dim=-1)
-            return _grid_sample(image, grid, valid, interpolation, border), valid
+            return finite_samples(_grid_sample(image, grid, valid, interpolation, border), valid, border)
         valid = apply_mask_b(valid, us, vs, masks_batch(src_mask, sb, n, like, "src_mask"), sb, interpolation)
         u, v = _sampling_uv_b(us, vs, valid, sb)
-        return sample_images(x, u, v, valid, sb, n, interpolation, border), valid
+        return finite_samples(sample_images(x, u, v, valid, sb, n, interpolation, border), valid, border)
     if n is None:  # one image of tensor-parameter cameras: a batch of one
         if not isinstance(image, np.ndarray):
             raise TypeError(f"image must be a NumPy array or a Torch tensor, got {type(image).__name__}")
@@ -263,7 +263,7 @@ def warp_batch(image: Any, src: Cameras, dst: Cameras, R: Any, interpolation: st
     us, vs, valid = batch_map(sb, db, R, like, n)
     valid = apply_mask_b(valid, us, vs, masks_batch(src_mask, sb, n, like, "src_mask"), sb, interpolation)
     u, v = _sampling_uv_b(us, vs, valid, sb, dtype=dt)
-    return _remap_items(items, u, v, interpolation, border, use_cv2), valid
+    return finite_samples(_remap_items(items, u, v, interpolation, border, use_cv2), valid, border)
 
 
 def _remap_items(items: List[np.ndarray], u: np.ndarray, v: np.ndarray, interpolation: str, border: Any,
@@ -312,10 +312,11 @@ class BatchWarper:
                 self._grids[key] = tuple(torch.as_tensor(a, device=first.device) for a in (self._u, self._v,
                                                                                             self.valid))
             u, v, valid = self._grids[key]
-            return sample_images(x, u.to(dtype), v.to(dtype), valid, self.src, self.n, self.interpolation,
-                                 self.border), valid
+            out = sample_images(x, u.to(dtype), v.to(dtype), valid, self.src, self.n, self.interpolation, self.border)
+            return finite_samples(out, valid, self.border)
         items = numpy_elements(image, self.src, self.n, "image")
-        return _remap_items(items, self._u, self._v, self.interpolation, self.border, True), self.valid
+        return finite_samples(_remap_items(items, self._u, self._v, self.interpolation, self.border, True), self.valid,
+                              self.border)
 
 
 def batch_sampling_map(src: Cameras, dst: Cameras, R: Any, like: Any) -> Tuple[Any, Any, Any]:

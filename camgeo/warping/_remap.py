@@ -12,6 +12,7 @@ from typing import Any, Optional, Tuple
 
 import numpy as np
 
+from ..backend import is_torch
 from ..cameras.base import CameraModel
 from ._warpmap import _FAR
 
@@ -115,13 +116,47 @@ def _remap_pure(image: np.ndarray, u: np.ndarray, v: np.ndarray, interpolation: 
         ax = (u - x0)[..., None]
         ay = (v - y0)[..., None]
         f = img.astype(np.float64, copy=False)
-        top = f[y0, x0] * (1 - ax) + f[y0, x1] * ax
-        bot = f[y1, x0] * (1 - ax) + f[y1, x1] * ax
-        out = top * (1 - ay) + bot * ay
+        with np.errstate(invalid="ignore"):  # (an inf pixel at weight 0: NaN, invalid -- finite_samples)
+            top = f[y0, x0] * (1 - ax) + f[y0, x1] * ax
+            bot = f[y1, x0] * (1 - ax) + f[y1, x1] * ax
+            out = top * (1 - ay) + bot * ay
     b = np.broadcast_to(np.asarray(border, dtype=np.float64).ravel(), (img.shape[2],))
     out = np.where(inside[..., None], out, b)
     out = _round_cast(out, image.dtype)
     return out if image.ndim == 3 else out[..., 0]
+
+
+def finite_samples(out: Any, valid: Any, border: Any) -> Tuple[Any, Any]:
+    """``(out, valid)`` with the valid output pixels whose value is not finite made invalid and set to
+    ``border``: a NaN or inf source pixel that contributed to them (for bilinear sampling, a
+    neighbour of weight 0 may count, as the sampler reads it), in any channel.
+
+    ``out``: a sampler's result (NumPy ``(..., h, w[, C])``, Torch ``(..., C, h, w)``), ``valid`` its
+    ``(..., h, w)`` mask; a mask shared by the ``N`` images of an ``(N, C, h, w)`` tensor loses a
+    pixel that is not finite in any of them.  Integer images pass through untouched.
+    """
+    if is_torch(out):
+        if not out.is_floating_point():
+            return out, valid
+        import torch
+
+        finite = torch.isfinite(out).all(dim=-3)
+        while finite.ndim > valid.ndim:  # (one map for every image of a batch)
+            finite = finite.all(dim=0)
+        new = valid & finite
+        bt = torch.as_tensor(np.asarray(border, dtype=np.float64), dtype=out.dtype, device=out.device)
+        bt = bt.reshape(-1, 1, 1) if bt.ndim == 1 else bt
+        return torch.where(new.unsqueeze(-3), out, bt), new
+    if not np.issubdtype(out.dtype, np.floating):
+        return out, valid
+    ok = np.isfinite(out)
+    if ok.all():
+        return out, valid
+    if out.ndim > valid.ndim:  # HWC: every channel
+        ok = ok.all(axis=-1)
+    b = np.asarray(border, dtype=np.float64).ravel()
+    out[valid & ~ok] = b if (out.ndim > valid.ndim and b.size > 1) else b[0]  # (out: the sampler's own array)
+    return out, valid & ok
 
 
 def _grid_from_uv(u: Any, v: Any, src: CameraModel) -> Any:

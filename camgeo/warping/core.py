@@ -13,7 +13,8 @@ pixel is **valid** when its ray is valid for ``dst``, the ray projects validly
 into ``src``, ``uv_src`` lies inside the source image rectangle
 ``[-0.5, W-0.5] x [-0.5, H-0.5]`` and (when given) the source pixels it samples
 are inside ``src_mask`` (the nearest one for nearest sampling, all four
-contributing neighbours for bilinear sampling).  Invalid pixels are set to ``border``.
+contributing neighbours for bilinear sampling) and the sampled value is finite (a NaN or inf
+pixel of a float image is a hole, as in :func:`warp_depth`).  Invalid pixels are set to ``border``.
 
 Sampling keeps the project-wide pixel convention (the centre of the top-left
 pixel is ``(0, 0)``).  Between the outermost pixel centres and the image edge
@@ -50,6 +51,7 @@ from ._remap import (
     _grid_sample,
     _remap_numpy,
     _remap_pure,
+    finite_samples,
 )
 from ._warpmap import (
     _FAR,
@@ -96,7 +98,10 @@ def warp(
     Returns:
         ``(out, valid)``: the warped image (``dst`` size, same framework, layout
         and dtype as ``image``) and the boolean ``valid`` ``(H_dst, W_dst)``.
-        Inputs are never modified.
+        Inputs are never modified.  Output pixels whose sampled value is not finite
+        (a NaN / inf source pixel contributed, in any channel; for an ``(N, C, H, W)``
+        tensor, in any of its images) are invalid and hold ``border``: ``out[valid]``
+        is finite.  Non-finite images are not refused (``docs/geometry/warp.md``).
 
     Batches: ``src`` / ``dst`` may be cameras of batch shape ``(B,)`` or lists of ``B`` cameras
     of any models and sizes, ``R`` ``(B, 3, 3)``; ``image`` is then a Torch ``(B, C, H, W)``
@@ -127,7 +132,7 @@ def warp(
         valid = _apply_mask(valid, us, vs, src_mask, src, interpolation)
         u, v = _sampling_uv(us, vs, valid, src.width - 1, src.height - 1)
         grid = _grid_from_uv(u, v, src)
-        return _grid_sample(image, grid, valid, interpolation, border), valid
+        return finite_samples(_grid_sample(image, grid, valid, interpolation, border), valid, border)
     if not isinstance(image, np.ndarray):
         raise TypeError(f"image must be a NumPy array or a Torch tensor, got {type(image).__name__}")
     _check_numpy_image(image, src)
@@ -137,11 +142,12 @@ def warp(
         # camera image -> ERP patch: the fused kernels emit remap-ready maps directly
         fast = erp_source_map(src, dst, _check_rotation(R, np.zeros((), np.float64)), sampling=True, far=_FAR)
         if fast is not None:
-            return _remap_numpy(image, fast[0], fast[1], interpolation, border, use_cv2), fast[2]
+            return finite_samples(_remap_numpy(image, fast[0], fast[1], interpolation, border, use_cv2), fast[2],
+                                  border)
     us, vs, valid = _compute_map(src, dst, R, np.zeros((), dtype=dt))
     valid = _apply_mask(valid, us, vs, src_mask, src, interpolation)
     u, v = _sampling_uv(us, vs, valid, src.width - 1, src.height - 1, dtype=dt)
-    return _remap_numpy(image, u, v, interpolation, border, use_cv2), valid
+    return finite_samples(_remap_numpy(image, u, v, interpolation, border, use_cv2), valid, border)
 
 
 def sampling_map(
@@ -275,7 +281,7 @@ class Warper:
         if is_torch(image):
             _check_torch_image(image, self._src)
             grid, valid = self._grid(image)
-            return _grid_sample(image, grid, valid, self.interpolation, self.border), valid
+            return finite_samples(_grid_sample(image, grid, valid, self.interpolation, self.border), valid, self.border)
         if not isinstance(image, np.ndarray):
             raise TypeError(f"image must be a NumPy array or a Torch tensor, got {type(image).__name__}")
         _check_numpy_image(image, self._src)
@@ -285,9 +291,10 @@ class Warper:
                 m1, m2 = self._fixed
                 if flag == _cv2.INTER_NEAREST:
                     m2 = None
-                return _cv2_remap(image, m1, m2, flag, self.border), self.valid
-            return _cv2_remap(image, self._u, self._v, flag, self.border), self.valid
-        return _remap_pure(image, self._u, self._v, self.interpolation, self.border), self.valid
+                return finite_samples(_cv2_remap(image, m1, m2, flag, self.border), self.valid, self.border)
+            return finite_samples(_cv2_remap(image, self._u, self._v, flag, self.border), self.valid, self.border)
+        return finite_samples(_remap_pure(image, self._u, self._v, self.interpolation, self.border), self.valid,
+                              self.border)
 
 
 # -------------------------------------------------------------------- depth

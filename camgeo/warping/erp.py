@@ -371,7 +371,9 @@ def image_to_erp(
             is an error.  The keywords build the same view: results are bit-identical.
 
     Returns:
-        ``(erp, valid)``: the patch image and its boolean validity mask.
+        ``(erp, valid)``: the patch image and its boolean validity mask.  NaN / inf pixels of a
+        float image are holes: patch pixels they reach are invalid and hold ``border`` (as
+        :func:`camgeo.warp`), so ``erp[valid]`` is finite.
 
     Batches: ``camera`` and ``patch`` may be camera batches or lists (any models and sizes),
     ``pitch``, ``roll``, ``yaw``, ``scale``, ``rotation_2d`` ``(B,)`` arrays, ``translation``
@@ -481,7 +483,7 @@ def erp_to_image(
         view: the value used for :func:`image_to_erp` (one :class:`~camgeo.ErpView` for the round trip).
 
     Returns:
-        ``(image, valid)``.
+        ``(image, valid)``; NaN / inf patch pixels are holes, as in :func:`image_to_erp`.
     """
     _check_patch(patch)
     g = _geometry(camera, as_view(view, pitch=pitch, roll=roll, yaw=yaw, scale=scale, rotation_2d=rotation_2d,
