@@ -34,6 +34,8 @@ _LAZY = {
     "build_loss": "losses",
     "DepthAnyCamera": "infer",
     "DepthPrediction": "infer",
+    "export_onnx": "export.onnx_export",
+    "OnnxPredictor": "export.runtime",
     "DACTransform": "data.transforms",
     "PerspectiveTransform": "data.transforms",
     "Trainer": "train",

@@ -1,0 +1,21 @@
+"""Deployment: ONNX graphs of the fixed-camera predictor and of the bare network, and their runtime.
+
+``import dac_models.export`` is cheap: torch and onnx are imported by :func:`export_onnx`, and
+:class:`OnnxPredictor` needs only onnxruntime and NumPy.
+"""
+
+from __future__ import annotations
+
+from camgeo._lookup import lazy_exports
+
+_LAZY = {
+    "export_onnx": "onnx_export",
+    "estimate_constant_bytes": "onnx_export",
+    "OnnxPredictor": "runtime",
+    "OnnxPrediction": "runtime",
+    "read_metadata": "runtime",
+}
+
+__all__ = sorted(_LAZY)
+
+__getattr__, __dir__ = lazy_exports(__name__, _LAZY)

@@ -1,0 +1,151 @@
+"""The exported computations as ``nn.Module`` objects: the whole fixed-camera predictor and the bare network.
+
+:class:`FixedCameraGraph` is :meth:`DepthAnyCamera.predict <dac_models.infer.DepthAnyCamera.predict>`
+with ``sampler="torch"`` and ``precision="fp32"`` for one :class:`~dac_models.infer.InferencePlan`,
+written as one traceable function: every array of the plan is a buffer (an ONNX constant), every step
+is the predictor's own (the grids are the plan's warpers' grids, the validity rule is the plan's).
+Nothing here derives geometry.
+
+Steps, for a uint8 ``(H, W, 3)`` RGB image:
+
+1. ``x = image / 255`` as float32, CHW; ``grid_sample`` through the forward grid (bilinear, zeros
+   outside, ``align_corners=False``; invalid entries of the plan's grids lie far outside the image).
+2. ``(x - mean) / std`` times ``erp_valid``; the network on it with the patch's longitude / latitude
+   and ``mask=erp_valid``.
+3. ``support = erp_support & isfinite(d) & (d > 0)``; ``erp = d * scale`` on ``support``, else 0.
+4. One ``grid_sample`` of ``[erp, support]`` through the back grid gives numerator and weight;
+   ``valid = base_valid & support[nearest] & (weight > 0)`` (bilinear; ``nearest``: without the weight
+   and ``range = erp[nearest]``); ``range = num / weight`` on ``valid``, else 0; ``z = range * z_factor``.
+"""
+
+from __future__ import annotations
+
+from typing import Any, Dict, Mapping, Tuple
+
+import numpy as np
+import torch
+import torch.nn.functional as F
+from torch import nn
+
+__all__ = ["FixedCameraGraph", "NetworkGraph", "plan_constants"]
+
+
+def _depth_of(out: Any) -> torch.Tensor:
+    """The ``(B, 1, h, w)`` depth of a model output (a tensor or a dict with ``"depth"``)."""
+    depth = out["depth"] if isinstance(out, Mapping) else out
+    if not isinstance(depth, torch.Tensor):
+        raise TypeError(f"the model returned {type(depth).__name__}; expected a tensor or a dict with 'depth'")
+    return depth.float()
+
+
+def plan_constants(plan: Any) -> Dict[str, torch.Tensor]:
+    """The plan's arrays that the graph holds, as CPU tensors (what :func:`constant_bytes` counts).
+
+    Args:
+        plan: a ``sampler="torch"`` :class:`~dac_models.infer.InferencePlan` on the CPU.
+
+    Returns:
+        ``{name: tensor}``: ``fwd_grid`` ``(1, h, w, 2)``, ``erp_valid`` / ``erp_support`` ``(h, w)``
+        bool, ``lonlat`` ``(1, 2, h, w)``, ``back_grid`` ``(1, H, W, 2)``, ``base_valid``
+        ``(H, W)`` bool, ``nearest`` ``(H, W)`` int32 flat patch index, ``z_factor``
+        ``(H, W)`` float32.
+    """
+    like = torch.zeros((), dtype=torch.float32)
+    fwd_grid, _ = plan.forward._grid(like)  # invalid entries lie far outside: zeros, masked below
+    back_grid, _ = plan.back._grid(like)
+    h, w = plan.patch.height, plan.patch.width
+    H, W = plan.camera.height, plan.camera.width
+    if int(np.max(plan._nearest)) >= 2**31:  # pragma: no cover - refused earlier by the size check
+        raise ValueError("the patch is too large for int32 indices")
+    return {
+        "fwd_grid": fwd_grid.reshape(1, h, w, 2).contiguous(),
+        "erp_valid": torch.from_numpy(plan.erp_valid.copy()),
+        "erp_support": torch.from_numpy(plan.erp_support.copy()),
+        "lonlat": plan.lonlat.detach().cpu().float()[None].contiguous(),
+        "back_grid": back_grid.reshape(1, H, W, 2).contiguous(),
+        "base_valid": torch.from_numpy(np.ascontiguousarray(plan._base_valid, dtype=bool).reshape(H, W)),
+        "nearest": torch.from_numpy(plan._nearest.astype(np.int32).reshape(H, W)),
+        "z_factor": torch.from_numpy(np.array(plan.z_factor, dtype=np.float32)),
+    }
+
+
+class FixedCameraGraph(nn.Module):
+    """The whole predictor for one camera: uint8 image in, metric range / z / validity out.
+
+    Args:
+        model: the DAC network (``model(image, lonlat, mask=mask)``, see
+            :class:`~dac_models.infer.DepthAnyCamera`).
+        plan: the camera's ``sampler="torch"`` CPU :class:`~dac_models.infer.InferencePlan`.
+        mean: the three normalisation means (RGB in ``[0, 1]``).
+        std: the three normalisation standard deviations.
+
+    ``forward(image)``: ``image`` uint8 ``(H, W, 3)`` RGB; returns ``(range, z, valid, z_valid)``:
+    ``(H, W)`` float32 metres (0 where invalid), float32 z-depth, bool, bool (``valid`` and the ray
+    in front of the camera).
+    """
+
+    fwd_grid: torch.Tensor
+    erp_valid: torch.Tensor
+    erp_support: torch.Tensor
+    lonlat: torch.Tensor
+    back_grid: torch.Tensor
+    base_valid: torch.Tensor
+    nearest: torch.Tensor
+    z_factor: torch.Tensor
+    mean: torch.Tensor
+    std: torch.Tensor
+
+    def __init__(self, model: nn.Module, plan: Any, mean: Any, std: Any) -> None:
+        super().__init__()
+        self.model = model
+        self.nearest_mode = plan.resample == "nearest"
+        self.scale = float(plan.scale)
+        for name, t in plan_constants(plan).items():
+            self.register_buffer(name, t, persistent=False)
+        self.register_buffer("mean", torch.tensor(np.asarray(mean, np.float32).reshape(1, 3, 1, 1)), persistent=False)
+        self.register_buffer("std", torch.tensor(np.asarray(std, np.float32).reshape(1, 3, 1, 1)), persistent=False)
+
+    def network_input(self, image: torch.Tensor) -> torch.Tensor:
+        """``(1, 3, h, w)`` normalised, masked patch of a uint8 ``(H, W, 3)`` image (the predictor's
+        ``image_array`` -> ``warp_image`` -> normalisation)."""
+        x = (image.to(torch.float32) / 255.0).permute(2, 0, 1)[None]
+        erp = F.grid_sample(x, self.fwd_grid, mode="bilinear", padding_mode="zeros", align_corners=False)
+        return ((erp - self.mean) / self.std) * self.erp_valid.to(torch.float32)
+
+    def forward(self, image: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+        x = self.network_input(image)
+        out = self.model(x, self.lonlat, mask=self.erp_valid[None, None])
+        d = _depth_of(out)[0, 0]
+        support = self.erp_support & torch.isfinite(d) & (d > 0)
+        erp = torch.where(support, d * self.scale, torch.zeros_like(d))
+        flat_support = support.reshape(-1)[self.nearest.reshape(-1).to(torch.int64)].reshape(self.nearest.shape)
+        valid = self.base_valid & flat_support
+        if self.nearest_mode:
+            rng = erp.reshape(-1)[self.nearest.reshape(-1).to(torch.int64)].reshape(self.nearest.shape)
+        else:
+            both = torch.stack([erp, support.to(torch.float32)])[None]
+            sampled = F.grid_sample(both, self.back_grid, mode="bilinear", padding_mode="zeros", align_corners=False)
+            num, den = sampled[0, 0], sampled[0, 1]
+            valid = valid & (den > 0)
+            rng = num / torch.where(valid, den, torch.ones_like(den))
+        rng = torch.where(valid, rng, torch.zeros_like(rng))
+        z = rng * self.z_factor
+        return rng, z, valid, valid & (self.z_factor > 0)
+
+
+class NetworkGraph(nn.Module):
+    """The bare network on its ERP input (``--network-only``).
+
+    ``forward(image, lonlat, mask)``: ``image`` ``(1, 3, h, w)`` float32 normalised RGB
+    (``(rgb / 255 - mean) / std``, 0 outside the mask), ``lonlat`` ``(1, 2, h, w)`` float32 longitude
+    and latitude (radians) of every patch pixel, ``mask`` ``(1, 1, h, w)`` bool; returns ``depth``
+    ``(1, 1, h, w)`` float32 range at the canonical scale (multiply by the metadata's ``scale`` for
+    metres at this resolution).
+    """
+
+    def __init__(self, model: nn.Module) -> None:
+        super().__init__()
+        self.model = model
+
+    def forward(self, image: torch.Tensor, lonlat: torch.Tensor, mask: torch.Tensor) -> torch.Tensor:
+        return _depth_of(self.model(image, lonlat, mask=mask))
