@@ -29,18 +29,22 @@ OPTIONAL_MODULES: Dict[str, Tuple[str, str]] = {
     "safetensors": ("safetensors", "models"),
     "matplotlib": ("matplotlib", "models"),
     "tensorboard": ("tensorboard", "models"),
+    "onnx": ("onnx", "deploy"),
+    "onnxruntime": ("onnxruntime", "deploy"),
+    "onnxscript": ("onnxscript", "deploy"),
 }
 
 
 def extra_for(module: str, prog: str = "") -> Optional[str]:
     """The extra that installs ``module`` (a dotted name counts by its top level), or ``None``.
 
-    For the ``dac`` command it is ``models`` (which includes ``cv`` and ``torch``): ``dac`` needs it all.
+    For the ``dac`` command it is ``models`` (which includes ``cv`` and ``torch``): ``dac`` needs it all
+    (but ``deploy``, ONNX export and its runtime, stays its own extra).
     """
     entry = OPTIONAL_MODULES.get(module.split(".", 1)[0])
     if entry is None:
         return None
-    return "models" if prog.split(" ", 1)[0] == "dac" else entry[1]
+    return "models" if prog.split(" ", 1)[0] == "dac" and entry[1] != "deploy" else entry[1]
 
 
 def install_hint(module: str, prog: str = "") -> Optional[str]:

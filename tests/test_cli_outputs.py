@@ -52,7 +52,7 @@ def test_the_extras_table_matches_pyproject():
         smaller = [e for e in ("cv", "torch") if e != extra and dist.lower() in names(e)]
         assert not smaller, (module, smaller)
     listed = {d.lower() for d, _ in _extras.OPTIONAL_MODULES.values()}
-    assert names("models") == listed  # every runtime dependency of the extras has an entry
+    assert names("models") | names("deploy") == listed  # every runtime dependency of the extras has an entry
 
 
 def test_missing_module_names_the_extra(capsys):
