@@ -238,3 +238,24 @@ def test_every_registered_network_exports(backbone, head, extra, tmp_path):
     _assert_parity(OnnxPredictor(path).predict(img), dac.predict(img, PINHOLE))
     used = read_metadata(path)["exporter"]
     assert used == ("dynamo" if "dinov2" in backbone else "torchscript")
+
+
+def test_cli_export_onnx(tmp_path, capsys):
+    from dac_models import cli
+
+    cam = tmp_path / "cam.json"
+    camgeo.save_camera(PINHOLE, cam)
+    out = tmp_path / "g" / "cam.onnx"
+    assert cli.main(["export", "--format", "onnx", "--weights", "default", "--camera", str(cam), "-o", str(out),
+                     "--opset", "17", "--pitch-deg", "10"]) == 0
+    assert "wrote" in capsys.readouterr().out
+    meta = read_metadata(out)
+    assert meta["opset"] == 17 and meta["view"]["pitch"] == pytest.approx(np.radians(10))
+    assert camgeo.camera_from_dict(meta["camera"]) == PINHOLE
+    assert OnnxPredictor(out).predict(_image()).range.shape == (48, 64)
+    assert cli.main(["export", "--format", "onnx", "-o", str(out)]) == 2  # no --camera
+    assert "--camera" in capsys.readouterr().err
+    assert cli.main(["export", "--format", "onnx", "--camera", str(cam), "-o", str(tmp_path / "x.pt")]) == 2
+    assert "OUT.onnx" in capsys.readouterr().err
+    assert cli.main(["export", "--camera", str(cam), "-o", str(tmp_path / "w.safetensors")]) == 2  # no CHECKPOINT
+    assert "CHECKPOINT" in capsys.readouterr().err

@@ -158,6 +158,15 @@ def _cmd_download(args: argparse.Namespace) -> int:
 def _cmd_export(args: argparse.Namespace) -> int:
     from ..infer import default_weights_path, export_checkpoint
 
+    if args.format == "onnx":
+        from .deploy import export_onnx_command
+
+        return export_onnx_command(args)
+    if args.checkpoint is None:
+        raise UsageError("dac export needs CHECKPOINT (or --format onnx with --camera)")
+    if args.weights is not None or args.camera is not None or args.network_only:
+        raise UsageError("--weights, --camera and --network-only apply to --format onnx")
+
     dst = Path(args.output) if args.output is not None else default_weights_path()
     if dst.suffix != ".safetensors":
         raise UsageError(f"-o {dst}: the weights file must end in .safetensors (its .json is written beside it)")
@@ -190,14 +199,20 @@ def add_parsers(sub: Any) -> None:
     p.add_argument("--force", action="store_true", help="download again even when cached")
     p.set_defaults(func=_cmd_download)
 
-    p = sub.add_parser("export", help="write a training checkpoint as shipped weights (.safetensors + .json)",
+    p = sub.add_parser("export", help="write a training checkpoint as shipped weights (.safetensors + .json), or "
+                                      "an ONNX graph for one camera (--format onnx)",
                        description="Write the weights of a training checkpoint as a .safetensors file with its "
-                                   ".json config beside it, the format --weights and dac_models.load read.")
-    p.add_argument("checkpoint", metavar="CHECKPOINT",
+                                   ".json config beside it, the format --weights and dac_models.load read; or, with "
+                                   "--format onnx, one ONNX graph of the whole predictor for one camera "
+                                   "(docs/dac/deploy.md).")
+    p.add_argument("checkpoint", metavar="CHECKPOINT", nargs="?", default=None,
                    help="a run directory (its latest checkpoint), a checkpoint directory, or a .safetensors file")
     p.add_argument("-o", "--output", default=None, metavar="OUT.safetensors",
                    help="the weights file to write; OUT.json is written beside it (default: the shipped default "
                         "model inside the installed package, replacing it)")
     p.add_argument("--ema", action="store_true",
                    help="export the exponential-moving-average weights (ema.safetensors) instead of the model's")
+    from .deploy import add_onnx_arguments
+
+    add_onnx_arguments(p)
     p.set_defaults(func=_cmd_export)
