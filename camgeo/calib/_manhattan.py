@@ -118,14 +118,23 @@ def rotation_exp(w: np.ndarray) -> np.ndarray:
 
 
 def _scores(lines: LineSet, dirs: np.ndarray, chunk: int = 200) -> np.ndarray:
-    """MSAC score of direction sets ``dirs`` (H, K, 3): ``sum_i votes_i max_k (1 - (d_ik / t_i)^2)_+``."""
+    """MSAC score of direction sets ``dirs`` (H, K, 3): ``sum_i votes_i max_k (1 - (d_ik / t_i)^2)_+``.
+
+    Element-wise products, no matrix product: a threaded BLAS spends far more time than it saves on these
+    skinny products on a loaded machine (measured 30 ms against 6 ms for 800 frames and 300 lines)."""
     H, K, _ = dirs.shape
     q = lines.normals / lines.threshold[:, None]  # (n . v) / t_i by one product
     out = np.empty(H)
     for a in range(0, H, chunk):
-        d = dirs[a:a + chunk].reshape(-1, 3) @ q.T
-        gain = np.clip(1.0 - d * d, 0.0, None).reshape(-1, K, len(q)).max(axis=1)
-        out[a:a + chunk] = gain @ lines.votes
+        v = dirs[a:a + chunk].reshape(-1, 3)
+        d = v[:, 0:1] * q[:, 0]
+        d += v[:, 1:2] * q[:, 1]
+        d += v[:, 2:3] * q[:, 2]
+        d *= d
+        m = d.reshape(-1, K, len(q)).min(axis=1)  # max_k (1 - d^2)_+ = (1 - min_k d^2)_+
+        np.subtract(1.0, m, out=m)
+        np.maximum(m, 0.0, out=m)
+        out[a:a + chunk] = np.einsum("hl,l->h", m, lines.votes)
     return out
 
 

@@ -31,7 +31,7 @@ import numpy as np
 from ..rotation import rotation_from_pitch_roll
 from ._manhattan import LineSet, best_direction, line_set, manhattan_frame, refine_direction, rival_ratio
 from .errors import EstimationError
-from .lines import GreatCircle, chains_of_grey, fit_lines, grey_image, lift_chains
+from .lines import GreatCircle, _chains_flat, _fit_flat, _lift_flat, grey_image
 
 __all__ = ["GravityEstimate", "estimate_gravity", "pitch_roll_from_up", "up_from_pitch_roll"]
 
@@ -245,7 +245,9 @@ def _lines_of(grey: np.ndarray, valid: np.ndarray, camera: Any, max_side: int, l
     """The great circles of the image, found on the working (downscaled) image; their ``pixels`` are
     those of the input image, their ``pixel_angle`` that of a working pixel (the noise scale)."""
     g, v, cam = _working_image(grey, valid, camera, max_side)
-    lines = fit_lines(lift_chains(chains_of_grey(g, v, low=low, high=high), cam))
+    points, starts = _chains_flat(g, v, low=low, high=high)
+    lines = _fit_flat(*_lift_flat(points, starts, cam, 8), tol_px=1.0, min_points=12, min_span=math.radians(2.0),
+                      max_res=0.5)  # fit_lines(lift_chains(chains_of_grey(...))) without per-chain arrays
     if cam is camera:
         return tuple(lines)
     s = np.array([camera.width / cam.width, camera.height / cam.height])

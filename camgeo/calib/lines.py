@@ -243,6 +243,23 @@ def chains_of_grey(grey: np.ndarray, valid: np.ndarray, *, low: float = 20.0, hi
                    border: int = 3) -> List[np.ndarray]:
     """:func:`edge_chains` of a float grey image on a 0..255 scale (``grey_image``'s output) and its
     bool ``valid`` mask, both ``(H, W)``; the arguments are those of :func:`edge_chains`."""
+    points, starts = _chains_flat(grey, valid, low=low, high=high, sigma=sigma, min_length=min_length,
+                                  max_turn=max_turn, border=border)
+    return np.split(points, starts[1:]) if len(starts) else []
+
+
+def _gather(starts: np.ndarray, lengths: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """``(indices, new starts)``: the rows of the segments ``[starts, starts + lengths)``, one after another."""
+    lengths = np.asarray(lengths, dtype=np.int64)
+    new = np.cumsum(lengths) - lengths
+    idx = np.arange(int(lengths.sum()), dtype=np.int64) + np.repeat(starts - new, lengths)
+    return idx, new
+
+
+def _chains_flat(grey: np.ndarray, valid: np.ndarray, *, low: float = 20.0, high: float = 45.0,
+                 sigma: float = 1.0, min_length: int = 12, max_turn: float = math.radians(40.0),
+                 border: int = 3) -> Tuple[np.ndarray, np.ndarray]:
+    """:func:`chains_of_grey` as one array: ``(points (N, 2), start of each chain (C,))``, longest first."""
     cv2 = _cv2()
     if not (0 <= low <= high) or not math.isfinite(high):
         raise ValueError(f"low and high must satisfy 0 <= low <= high, got low={low!r}, high={high!r}")
@@ -250,9 +267,10 @@ def chains_of_grey(grey: np.ndarray, valid: np.ndarray, *, low: float = 20.0, hi
         raise ValueError(f"sigma must be a finite number >= 0, got {sigma!r}")
     if min_length < 2:
         raise ValueError(f"min_length must be >= 2, got {min_length!r}")
+    none = (np.zeros((0, 2)), np.zeros(0, np.int64))
     if grey.shape[0] < 8 or grey.shape[1] < 8 or not valid.any():
-        return []
-    fill = float(np.median(grey[valid]))
+        return none
+    fill = float(np.median(grey[valid][:: max(1, int(valid.sum()) // 65536)]))  # (of at most ~2^17 pixels)
     g = np.where(valid, grey, fill).astype(np.float32)
     if sigma > 0:
         g = cv2.GaussianBlur(g, (0, 0), sigma)
@@ -263,16 +281,18 @@ def chains_of_grey(grey: np.ndarray, valid: np.ndarray, *, low: float = 20.0, hi
     edges[inner == 0] = 0
     pts, run = _contour_runs(edges)
     if len(pts) == 0:
-        return []
+        return none
     mag = np.hypot(gx, gy).astype(np.float64)
     p = _subpixel(pts, gx, gy, mag)
     cuts, keep = _turn_cuts(p, run, 4, max_turn)
     piece = np.cumsum(cuts | ~keep) - 1  # a dropped point also starts a new piece after it
     p, piece = p[keep], piece[keep]
-    bounds = np.flatnonzero(np.diff(piece)) + 1
-    chains = [c for c in np.split(p, bounds) if len(c) >= min_length]
-    chains.sort(key=len, reverse=True)
-    return chains
+    starts = np.flatnonzero(np.r_[True, np.diff(piece) != 0])
+    lengths = np.diff(np.r_[starts, len(p)])
+    long = np.flatnonzero(lengths >= min_length)
+    order = long[np.argsort(-lengths[long], kind="stable")]  # longest first, ties in chain order
+    idx, new = _gather(starts[order], lengths[order])
+    return p[idx], new
 
 
 def _check_mask(mask: Any, shape: Tuple[int, ...]) -> np.ndarray:
@@ -309,21 +329,27 @@ def lift_chains(chains: Sequence[Any], camera: Any, *, min_points: int = 8) -> L
             raise ValueError(f"chains[{i}] must have shape (N, 2), got {c.shape}")
     if not arrays:
         return []
-    allp = np.concatenate(arrays)
-    rays, valid = camera.unproject(allp)
+    starts = np.cumsum([0] + [len(c) for c in arrays[:-1]]).astype(np.int64)
+    pix, rays, new, chain = _lift_flat(np.concatenate(arrays), starts, camera, min_points)
+    bounds = np.r_[new, len(pix)]
+    return [LiftedChain(pix[a:b], rays[a:b], int(i)) for a, b, i in zip(bounds[:-1], bounds[1:], chain)]
+
+
+def _lift_flat(points: np.ndarray, starts: np.ndarray, camera: Any,
+               min_points: int) -> Tuple[np.ndarray, np.ndarray, np.ndarray, np.ndarray]:
+    """:func:`lift_chains` of chains as one array (``points (N, 2)``, ``starts (C,)``): ``(pixels (M, 2),
+    rays (M, 3), start of each piece (P,), its chain (P,))``."""
+    if len(points) == 0:
+        return np.zeros((0, 2)), np.zeros((0, 3)), np.zeros(0, np.int64), np.zeros(0, np.int64)
+    rays, valid = camera.unproject(points)
     rays, valid = np.asarray(rays, dtype=np.float64), np.asarray(valid, dtype=bool)
-    valid &= np.asarray(camera.contains(allp), dtype=bool)
-    out: List[LiftedChain] = []
-    start = 0
-    for i, c in enumerate(arrays):
-        sl = slice(start, start + len(c))
-        start += len(c)
-        ok = valid[sl]
-        cuts = np.flatnonzero(np.diff(np.concatenate([[0], ok.astype(np.int8), [0]])))
-        for a, b in zip(cuts[::2], cuts[1::2]):
-            if b - a >= min_points:
-                out.append(LiftedChain(c[a:b], rays[sl][a:b], i))
-    return out
+    valid &= np.asarray(camera.contains(points), dtype=bool)
+    chain = _segments(starts, len(points))
+    runs = np.flatnonzero(np.r_[True, (chain[1:] != chain[:-1]) | (valid[1:] != valid[:-1])])
+    lengths = np.diff(np.r_[runs, len(points)])
+    good = valid[runs] & (lengths >= min_points)
+    idx, new = _gather(runs[good], lengths[good])
+    return points[idx], rays[idx], new, chain[runs[good]]
 
 
 def _cross(a: np.ndarray, b: np.ndarray) -> np.ndarray:
@@ -446,28 +472,22 @@ def _pixel_angles(r: np.ndarray, p: np.ndarray, starts: np.ndarray) -> np.ndarra
     return np.asarray(arc / np.maximum(pix, 1e-12))
 
 
-def _pieces(rays: List[np.ndarray], pixels: List[np.ndarray], chain: List[int], tol_px: float, min_span: float,
-            max_res: float) -> Tuple[List[GreatCircle], List[int]]:
-    """Batched fit of whole pieces: the circles that pass, and the indices of the pieces that need a split."""
-    if not rays:
-        return [], []
-    r, p = np.concatenate(rays), np.concatenate(pixels)
-    starts = np.cumsum([0] + [len(x) for x in rays[:-1]])
+def _pieces(r: np.ndarray, p: np.ndarray, starts: np.ndarray, chain: np.ndarray, tol_px: float, min_span: float,
+            max_res: float) -> Tuple[List[GreatCircle], np.ndarray]:
+    """Batched fit of whole pieces (rays ``r``, pixels ``p``, piece ``starts``): the circles that pass, and
+    the pieces that need a split."""
+    if len(starts) == 0:
+        return [], np.zeros(0, np.int64)
     n, rms, worst = _batched_fit(r, starts)
     scale = _pixel_angles(r, p, starts)
     stops = np.append(starts[1:], len(r))
     span = np.arccos(np.clip(np.einsum("sc,sc->s", r[starts], r[stops - 1]), -1.0, 1.0))
-    good: List[GreatCircle] = []
-    split: List[int] = []
-    for i in range(len(rays)):
-        if not scale[i] > 0:
-            continue
-        if worst[i] > tol_px * scale[i]:
-            split.append(i)
-        elif span[i] >= min_span and rms[i] <= max_res * scale[i]:
-            good.append(GreatCircle(n[i], float(rms[i]), float(span[i]), pixels[i], rays[i], chain[i],
-                                    float(scale[i])))
-    return good, split
+    usable = scale > 0
+    split = usable & (worst > tol_px * scale)
+    keep = np.flatnonzero(usable & ~split & (span >= min_span) & (rms <= max_res * scale))
+    good = [GreatCircle(n[i], float(rms[i]), float(span[i]), p[starts[i]:stops[i]], r[starts[i]:stops[i]],
+                        int(chain[i]), float(scale[i])) for i in keep]
+    return good, np.flatnonzero(split)
 
 
 def fit_lines(lifted: Sequence[LiftedChain], *, tol_px: float = 1.0, min_points: int = 12,
@@ -493,20 +513,35 @@ def fit_lines(lifted: Sequence[LiftedChain], *, tol_px: float = 1.0, min_points:
     if not (math.isfinite(tol_px) and tol_px > 0):
         raise ValueError(f"tol_px must be a finite number > 0, got {tol_px!r}")
     max_res = tol_px / 2 if max_residual_px is None else max_residual_px
-    chains = [ch for ch in lifted if len(ch.rays) >= min_points]
-    out, split = _pieces([c.rays for c in chains], [c.pixels for c in chains], [c.chain for c in chains],
-                         tol_px, min_span, max_res)
-    rays: List[np.ndarray] = []
-    pixels: List[np.ndarray] = []
-    index: List[int] = []
+    if not lifted:
+        return []
+    starts = np.cumsum([0] + [len(c.rays) for c in lifted[:-1]]).astype(np.int64)
+    return _fit_flat(np.concatenate([c.pixels for c in lifted]), np.concatenate([c.rays for c in lifted]), starts,
+                     np.array([c.chain for c in lifted]), tol_px, min_points, min_span, max_res)
+
+
+def _fit_flat(pix: np.ndarray, rays: np.ndarray, starts: np.ndarray, chain: np.ndarray, tol_px: float,
+              min_points: int, min_span: float, max_res: float) -> List[GreatCircle]:
+    """:func:`fit_lines` of lifted pieces as one array (:func:`_lift_flat`'s output)."""
+    lengths = np.diff(np.r_[starts, len(pix)])
+    long = np.flatnonzero(lengths >= min_points)
+    idx, starts = _gather(starts[long], lengths[long])
+    pix, rays, chain = pix[idx], rays[idx], chain[long]
+    out, split = _pieces(rays, pix, starts, chain, tol_px, min_span, max_res)
+    stops = np.r_[starts[1:], len(pix)]
+    sub_starts: List[int] = []
+    sub_lengths: List[int] = []
+    sub_chain: List[int] = []
     for i in split:
-        ch = chains[i]
-        scale = float(_pixel_angles(ch.rays, ch.pixels, np.zeros(1, np.int64))[0])
-        for a, b in split_great_circles(ch.rays, tol_px * scale, min_points=min_points):
-            rays.append(ch.rays[a:b])
-            pixels.append(ch.pixels[a:b])
-            index.append(ch.chain)
-    more, _ = _pieces(rays, pixels, index, math.inf, min_span, max_res)
-    out += more
+        a0, b0 = int(starts[i]), int(stops[i])
+        scale = float(_pixel_angles(rays[a0:b0], pix[a0:b0], np.zeros(1, np.int64))[0])
+        for a, b in split_great_circles(rays[a0:b0], tol_px * scale, min_points=min_points):
+            sub_starts.append(a0 + a)
+            sub_lengths.append(b - a)
+            sub_chain.append(int(chain[i]))
+    if sub_starts:
+        idx, new = _gather(np.array(sub_starts, np.int64), np.array(sub_lengths, np.int64))
+        more, _ = _pieces(rays[idx], pix[idx], new, np.array(sub_chain), math.inf, min_span, max_res)
+        out += more
     out.sort(key=lambda c: c.span, reverse=True)
     return out
