@@ -8,6 +8,8 @@ from __future__ import annotations
 import warnings
 
 import pytest
+from hypothesis import HealthCheck, given, settings
+from hypothesis import strategies as st
 
 torch = pytest.importorskip("torch")
 pytest.importorskip("safetensors")
@@ -73,6 +75,93 @@ def test_official_config_unknown_keys_are_named():
     with pytest.warns(OfficialConfigWarning, match=r"model\.pixel_decoder\.hiden_dim") as rec:
         config_from_official(cfg)
     assert "trainig" in str(rec[0].message)
+
+
+# ------------------------------------------------- checkpoint JSON keys (issue 28, items 5 and 8)
+def _copy_with_json(src_weights, dst_dir, edit):
+    import json
+    import shutil
+
+    dst = dst_dir / "m.safetensors"
+    shutil.copy(src_weights, dst)
+    doc = json.loads(src_weights.with_suffix(".json").read_text())
+    edit(doc)
+    dst.with_suffix(".json").write_text(json.dumps(doc))
+    return dst
+
+
+def test_unknown_checkpoint_json_keys_warn_naming_them(tmp_path):
+    """The issue's reproducer: the shipped model's JSON with two stray keys loads with one warning naming both."""
+    from dac_models.infer import DepthAnyCamera
+
+    src = checkpoint.default_weights_path()
+    if not src.is_file():
+        pytest.skip("the shipped default weights are not built")
+    path = _copy_with_json(src, tmp_path, lambda d: d.update({"unknown_top": {"x": 1}, "wieghts_scale": 3.0}))
+    with warnings.catch_warnings(record=True) as rec:
+        warnings.simplefilter("always")
+        DepthAnyCamera(str(path), device="cpu")
+    named = [w for w in rec if issubclass(w.category, checkpoint.CheckpointWarning)]
+    assert len(named) == 1, [str(w.message) for w in rec]
+    assert "'unknown_top'" in str(named[0].message) and "'wieghts_scale'" in str(named[0].message)
+    assert str(path.with_suffix(".json")) in str(named[0].message)
+    with warnings.catch_warnings():  # the shipped JSON itself: not a word
+        warnings.simplefilter("error")
+        checkpoint.read_checkpoint_config(src)
+
+
+def test_checkpoints_dac_models_writes_load_silently(tiny, tmp_path):
+    """save_model's extra meta (listed under extra_keys), export and training checkpoints: no warning."""
+    import json
+
+    path = checkpoint.save_model(tiny, tmp_path / "t.safetensors", meta={"step": 3, "note": "mine", "run": {"a": 1}})
+    assert json.loads(path.with_suffix(".json").read_text())["extra_keys"] == ["note", "run"]
+    ck = checkpoint.write_training_checkpoint(tmp_path / "run", 5, tiny, {"step": 5, "model_config": tiny.config.to_dict(),
+                                                                           "train_config": {}, "world_size": 1}, {})
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        _, _, meta = checkpoint.read_checkpoint_config(path)
+        assert meta["note"] == "mine" and meta["step"] == 3
+        checkpoint.load_model(path)
+        checkpoint.load_model(ck)
+        checkpoint.export_checkpoint(tmp_path / "run", tmp_path / "exported.safetensors")
+        checkpoint.load_model(tmp_path / "exported.safetensors")
+
+
+_KEY = st.text(st.characters(codec="utf-8", exclude_categories=("Cs",)), min_size=1, max_size=12)
+
+
+def test_fuzzed_checkpoint_json_keys(tiny, tmp_path):
+    """Top-level keys added to a checkpoint JSON: each unknown one is named by the one warning, known ones
+    (and those listed in extra_keys) are not; a key added inside model_config is a CheckpointError naming it."""
+    import json
+
+    path = checkpoint.save_model(tiny, tmp_path / "t.safetensors")
+    base = json.loads(path.with_suffix(".json").read_text())
+
+    @given(st.dictionaries(_KEY, st.one_of(st.none(), st.floats(allow_nan=False), st.text(max_size=3)), max_size=4),
+           st.booleans())
+    @settings(max_examples=25, deadline=None, suppress_health_check=[HealthCheck.function_scoped_fixture])
+    def run(added, listed):
+        doc = {**base, **{k: v for k, v in added.items() if k not in base}}
+        if listed:
+            doc["extra_keys"] = sorted(added)
+        path.with_suffix(".json").write_text(json.dumps(doc))
+        unknown = sorted(k for k in added if k not in checkpoint.KNOWN_JSON_KEYS and k not in base and not listed)
+        with warnings.catch_warnings(record=True) as rec:
+            warnings.simplefilter("always")
+            checkpoint.read_checkpoint_config(path)
+        named = [str(w.message) for w in rec if issubclass(w.category, checkpoint.CheckpointWarning)]
+        assert len(named) == (1 if unknown else 0), (added, named)
+        for k in unknown:
+            assert repr(k) in named[0]
+
+    run()
+    doc = json.loads(json.dumps(base))
+    doc["model_config"]["erp_heigth"] = 448
+    path.with_suffix(".json").write_text(json.dumps(doc))
+    with pytest.raises(checkpoint.CheckpointError, match="erp_heigth"):
+        checkpoint.read_checkpoint_config(path)
 
 
 def test_dotted_override_keeps_sibling_keys():

@@ -14,7 +14,10 @@ Two layouts, both safetensors + JSON (never a pickle):
   killed run never leaves a half-written checkpoint behind ``latest``
   (:func:`write_training_checkpoint`, :func:`latest_checkpoint`).
 
-The JSON is a :class:`~dac_models.DACConfig` dict or a mapping with a ``"model_config"`` entry.
+The JSON is a :class:`~dac_models.DACConfig` dict (an unknown key is an error) or a mapping with a
+``"model_config"`` entry; there, a top-level key that dac_models does not write (:data:`KNOWN_JSON_KEYS`,
+plus the extra ``meta`` entries :func:`save_model` lists under ``"extra_keys"``) is ignored with a
+:class:`CheckpointWarning` naming it -- a misspelt entry, as the official-config loader warns.
 Weights are validated against the model the config builds (names, shapes, optional SHA-256)
 before anything is loaded; :func:`state_dict_diff` is the one name/shape comparison (the
 official-checkpoint reader :mod:`dac_models.weights.official` uses it too).
@@ -31,6 +34,8 @@ from typing import Any, Callable, Dict, List, Mapping, NamedTuple, Optional, Tup
 
 __all__ = [
     "CheckpointError",
+    "CheckpointWarning",
+    "KNOWN_JSON_KEYS",
     "DefaultWeightsMissingError",
     "DEFAULT_MODEL_NAME",
     "CHECKPOINT_FORMAT",
@@ -67,6 +72,17 @@ class CheckpointError(ValueError):
 
 class DefaultWeightsMissingError(CheckpointError, FileNotFoundError):
     """The shipped default weights have not been produced yet."""
+
+
+class CheckpointWarning(UserWarning):
+    """A checkpoint JSON holds keys dac_models does not know (ignored; named in the message)."""
+
+
+#: The top-level keys dac_models writes into a checkpoint JSON (:func:`save_model`, :func:`export_checkpoint`
+#: and the trainer's ``config.json``); a wrapped JSON's other keys are warned about unless it lists them
+#: under ``"extra_keys"`` (what :func:`save_model` does for its extra ``meta`` entries).
+KNOWN_JSON_KEYS = frozenset({"format", "model_config", "weights", "sha256", "num_tensors", "num_parameters", "step",
+                             "source", "world_size", "train_config", "extra_keys"})
 
 
 class StateDictDiff(NamedTuple):
@@ -137,6 +153,7 @@ def _config_from_json(path: Path) -> Any:
         raise CheckpointError(f"checkpoint config {str(path)!r} must hold a JSON object, got {type(data).__name__}")
     meta: Dict[str, Any] = {}
     if "model_config" in data:
+        _warn_unknown_keys(data, path)
         meta = {k: v for k, v in data.items() if k != "model_config"}
         data = data["model_config"]
         if not isinstance(data, dict):
@@ -151,6 +168,17 @@ def _config_from_json(path: Path) -> Any:
     except (TypeError, ValueError) as exc:
         raise CheckpointError(f"invalid model config in {str(path)!r}: {exc}") from exc
     return cfg, meta
+
+
+def _warn_unknown_keys(data: Mapping[str, Any], path: Path) -> None:
+    import warnings
+
+    extra = data.get("extra_keys", [])
+    listed = {k for k in extra if isinstance(k, str)} if isinstance(extra, list) else set()
+    unknown = sorted(k for k in data if k not in KNOWN_JSON_KEYS and k not in listed)
+    if unknown:
+        warnings.warn(f"{str(path)!r}: ignoring unknown key(s) {unknown} of the checkpoint JSON (dac_models writes "
+                      f"{sorted(KNOWN_JSON_KEYS - {'extra_keys'})}; a misspelt entry?)", CheckpointWarning, stacklevel=4)
 
 
 def read_checkpoint_config(path: PathLike, ema: bool = False) -> Tuple[Any, Path, Dict[str, Any]]:
@@ -209,6 +237,15 @@ def read_checkpoint_config(path: PathLike, ema: bool = False) -> Tuple[Any, Path
     meta = dict(meta)
     meta["config_path"] = str(cfg_path)
     return cfg, weights, meta
+
+
+def reread_checkpoint_config(path: PathLike, ema: bool = False) -> Tuple[Any, Path, Dict[str, Any]]:
+    """:func:`read_checkpoint_config` of a checkpoint read before (its :class:`CheckpointWarning` is not repeated)."""
+    import warnings
+
+    with warnings.catch_warnings():
+        warnings.simplefilter("ignore", CheckpointWarning)
+        return read_checkpoint_config(path, ema=ema)
 
 
 def sha256_file(path: Path) -> str:
@@ -340,7 +377,8 @@ def save_model(model: Any, path: PathLike, meta: Optional[Mapping[str, Any]] = N
     Args:
         model: a :class:`~dac_models.DACModel` (anything with ``config`` and ``state_dict``).
         path: the ``.safetensors`` file to write (the suffix is added when missing).
-        meta: extra JSON entries (e.g. the training step, the source checkpoint).
+        meta: extra JSON entries (e.g. the training step, the source checkpoint); those outside
+            :data:`KNOWN_JSON_KEYS` are listed under ``"extra_keys"``, so reading them back does not warn.
 
     Returns:
         The weights path.
@@ -361,6 +399,9 @@ def save_model(model: Any, path: PathLike, meta: Optional[Mapping[str, Any]] = N
     doc = {"format": CHECKPOINT_FORMAT, "model_config": cfg.to_dict(), "weights": p.name, "sha256": sha256_file(p),
            "num_tensors": len(tensors), "num_parameters": int(sum(v.numel() for v in tensors.values()))}
     doc.update(dict(meta or {}))
+    extra = sorted(str(k) for k in (meta or {}) if k not in KNOWN_JSON_KEYS)
+    if extra:
+        doc["extra_keys"] = extra
     p.with_suffix(".json").write_text(json.dumps(doc, indent=2, sort_keys=True, default=str) + "\n", encoding="utf-8")
     return p
 
@@ -376,8 +417,8 @@ def export_checkpoint(src: PathLike, dst: Optional[PathLike] = None, ema: bool =
     Returns:
         The written weights path.
     """
-    _, weights, meta = read_checkpoint_config(src, ema=ema)
-    model = load_model(src, ema=ema)
+    model = load_model(src, ema=ema)  # (warns about unknown JSON keys; the second read below does not)
+    _, weights, meta = reread_checkpoint_config(src, ema=ema)
     keep: Dict[str, Any] = {k: meta[k] for k in ("step", "world_size") if k in meta}
     keep["source"] = str(weights)
     return save_model(model, default_weights_path() if dst is None else dst, meta=keep)

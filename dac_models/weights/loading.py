@@ -93,7 +93,7 @@ def _load_official(spec: str, pt: str, config: Any, device: Any, model_name: Opt
 
 
 def _load_checkpoint(spec: str, path: Any, ema: bool, device: Any, kind: str = "checkpoint", **extra: Any) -> Any:
-    from .checkpoint import load_model, read_checkpoint_config
+    from .checkpoint import load_model, reread_checkpoint_config
 
     model = load_model(path, ema=ema, device=device)
     if kind == "default":
@@ -101,7 +101,7 @@ def _load_checkpoint(spec: str, path: Any, ema: bool, device: Any, kind: str = "
 
         weights, cfg_path = str(default_weights_path()), str(default_config_path())
     else:
-        _, w, meta = read_checkpoint_config(path, ema=ema)
+        _, w, meta = reread_checkpoint_config(path, ema=ema)
         weights, cfg_path = str(w), str(meta.get("config_path"))
     return _attach(model, LoadInfo(spec=spec, kind=kind, name=model.config.name, weights=weights,
                                    config=cfg_path, **extra))
