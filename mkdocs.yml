@@ -81,6 +81,7 @@ nav:
       - Training: dac/training.md
       - Inference: dac/inference.md
       - Video and streams: dac/video.md
+      - "Deploy anywhere: ONNX": dac/deploy.md
       - Evaluation: dac/evaluation.md
       - "Weights: names, download": dac/weights.md
       - Official weights: dac/official_weights.md
