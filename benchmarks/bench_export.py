@@ -62,6 +62,9 @@ def bench_model(name: str, camera: Any, images: List[np.ndarray], repeats: int, 
     src = _source(name)
     ref = DepthAnyCamera(src, device="cpu", precision="fp32", sampler="torch")
     cv2_pred = DepthAnyCamera(ref.model, config=ref.config, device="cpu", precision="fp32", sampler="cv2")
+    # PyTorch first: a live onnxruntime session's idle threads spin and would steal the 2 cores from torch
+    t_torch = _timed(lambda: ref.predict(images[0], camera), repeats)
+    t_cv2 = _timed(lambda: cv2_pred.predict(images[0], camera), repeats)
     with tempfile.TemporaryDirectory() as tmp:
         t = time.perf_counter()
         path = dac_models.export_onnx(ref, camera, Path(tmp) / "m.onnx")
@@ -74,8 +77,6 @@ def bench_model(name: str, camera: Any, images: List[np.ndarray], repeats: int, 
             rows.append({"torch_sampler": _parity(out.range, out.valid, ref.predict(img, camera)),
                          "cv2_sampler": _parity(out.range, out.valid, cv2_pred.predict(img, camera))})
         t_ort = _timed(lambda: ort.predict(images[0]), repeats)
-    t_torch = _timed(lambda: ref.predict(images[0], camera), repeats)
-    t_cv2 = _timed(lambda: cv2_pred.predict(images[0], camera), repeats)
     worst = {k: {m: (max if m != "valid_equal" else min)(r[k][m] for r in rows) for m in rows[0][k]}
              for k in rows[0]}
     plan = ref.plan(camera)
