@@ -43,6 +43,15 @@ def make_cameras() -> Dict[str, Tuple[Any, Any]]:
     }
 
 
+def load_average() -> str:
+    """The 1-, 5- and 15-minute load averages (``/proc/loadavg``), or ``"n/a"``."""
+    try:
+        with open("/proc/loadavg") as f:
+            return " ".join(f.read().split()[:3])
+    except OSError:
+        return "n/a"
+
+
 def _angle(a: np.ndarray, b: np.ndarray) -> float:
     return math.degrees(math.acos(min(1.0, float(a @ b))))
 
@@ -122,8 +131,9 @@ def main() -> None:
     args = ap.parse_args()
     import cv2
 
+    load0 = load_average()
     results = {name: run_views(cam, ma, args.n, args.seed) for name, (cam, ma) in make_cameras().items()}
-    print(f"cv2 threads: {cv2.getNumThreads()}")
+    print(f"cv2 threads: {cv2.getNumThreads()}; load average {load0} before, {load_average()} after")
     print(table(results))
     if args.degraded:
         rows = degraded_views(args.n, args.seed)

@@ -16,7 +16,8 @@ the image circle's equidistant lens with the default 180-degree field of view). 
 runs of a model, the largest error of the focal length at the principal point (``result.focal``, pixels per
 radian: ``fx`` of Kannala-Brandt, ``fx / (1 + xi)`` of Mei and double sphere), of the model's own ``fx``,
 and of the field of view (twice the incidence at the true image circle's radius), the median RMS of the
-lines (pixels) and the median time per calibration (CPU time of the process; rendering not counted).
+lines (pixels) and the median time per calibration (CPU time of the process and wall time; rendering not
+counted).  The load average of the machine is printed before and after.
 
 Run:  python benchmarks/bench_selfcal.py            (2 views per camera, ~1 min on 2 cores)
       python benchmarks/bench_selfcal.py --n 5
@@ -57,6 +58,15 @@ def make_cameras() -> Dict[str, Any]:
     return cams
 
 
+def load_average() -> str:
+    """The 1-, 5- and 15-minute load averages (``/proc/loadavg``), or ``"n/a"``."""
+    try:
+        with open("/proc/loadavg") as f:
+            return " ".join(f.read().split()[:3])
+    except OSError:
+        return "n/a"
+
+
 def fov_error_deg(true: Any, cam: Any) -> float:
     uv, _ = true.project(np.array([math.sin(HALF), 0.0, math.cos(HALF)]))
     ray, ok = cam.unproject(np.array([cam.cx + (uv[0] - true.cx), cam.cy]))
@@ -75,13 +85,14 @@ def run(name: str, true: Any, n: int, seed: int) -> Dict[str, float]:
                           roll=rng.uniform(-0.1, 0.1), max_angle=HALF)
         starts = [true.replace(fx=true.fx * s, fy=true.fy * s) for s in (1.1, 0.9)] + [None]
         for init in starts:
-            t0 = time.process_time()
+            t0, w0 = time.process_time(), time.perf_counter()
             with warnings.catch_warnings():
                 warnings.simplefilter("ignore")
                 res = self_calibrate(img, model=true.model, init=init)
-            dt = time.process_time() - t0
+            dt, dw = time.process_time() - t0, time.perf_counter() - w0
             rows.append({"focal": 100 * (res.focal / f_true - 1), "fx": 100 * (res.camera.fx / true.fx - 1),
-                         "fov": fov_error_deg(true, res.camera), "rms": res.rms, "lines": res.n_lines, "t": dt})
+                         "fov": fov_error_deg(true, res.camera), "rms": res.rms, "lines": res.n_lines, "t": dt,
+                         "wall": dw})
     return {
         "focal": max(abs(r["focal"]) for r in rows),
         "fx": max(abs(r["fx"]) for r in rows),
@@ -89,6 +100,7 @@ def run(name: str, true: Any, n: int, seed: int) -> Dict[str, float]:
         "rms": float(np.median([r["rms"] for r in rows])),
         "lines": float(np.median([r["lines"] for r in rows])),
         "t": float(np.median([r["t"] for r in rows])),
+        "wall": float(np.median([r["wall"] for r in rows])),
         "runs": len(rows),
     }
 
@@ -98,13 +110,16 @@ def main() -> None:
     ap.add_argument("--n", type=int, default=2, help="views (rooms) per camera")
     ap.add_argument("--seed", type=int, default=100)
     args = ap.parse_args()
-    print(f"{args.n} views per camera; starts: focal x1.1, x0.9 (true distortion, all free) and init=None\n")
-    print("| camera | runs | focal err (max) | fx err (max) | FoV err (max) | rms px (median) | lines | time s |")
-    print("|---|---:|---:|---:|---:|---:|---:|---:|")
+    print(f"{args.n} views per camera; starts: focal x1.1, x0.9 (true distortion, all free) and init=None")
+    print(f"load average: {load_average()}\n")
+    print("| camera | runs | focal err (max) | fx err (max) | FoV err (max) | rms px (median) | lines | CPU s "
+          "| wall s |")
+    print("|---|---:|---:|---:|---:|---:|---:|---:|---:|")
     for k, (name, cam) in enumerate(make_cameras().items()):
         r = run(name, cam, args.n, args.seed + 10 * k)
         print(f"| {name} | {r['runs']} | {r['focal']:.2f} % | {r['fx']:.2f} % | {r['fov']:.2f} deg | "
-              f"{r['rms']:.3f} | {r['lines']:.0f} | {r['t']:.2f} |", flush=True)
+              f"{r['rms']:.3f} | {r['lines']:.0f} | {r['t']:.2f} | {r['wall']:.2f} |", flush=True)
+    print(f"\nload average: {load_average()}")
 
 
 if __name__ == "__main__":

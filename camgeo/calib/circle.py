@@ -10,7 +10,8 @@ A circular (or cropped-circle) fisheye records its scene inside a disc; outside 
    ``max(6 sigma, 10 % of the range up to the image's 99.5th percentile)`` -- relative to the image's
    own statistics, so exposure, bit depth and sensor noise do not matter.
 2. **Boundary points along rays.**  Rays are cast from a point inside the disc (first the centroid
-   of the scene pixels, then the fitted centre) and sampled every half pixel (bilinear).  Walking in
+   of the scene pixels, then -- unless it lies within a pixel of it -- the fitted centre) and
+   sampled every half pixel (bilinear).  Walking in
    from the frame, each dark-to-scene transition backed by a solid run of scene samples is a
    candidate (the three outermost per ray); its sub-pixel position is where the profile crosses
    halfway between the dark level and the local scene level just inside.  A ray whose end at the
@@ -167,6 +168,8 @@ def detect_image_circle(
     circle: Optional[np.ndarray] = None
     for _ in range(2):
         if circle is not None:
+            if math.hypot(circle[0] - origin[0], circle[1] - origin[1]) < 1.0:
+                break  # the rays came from the centre already (a second pass moved it by ~0.02 px)
             origin = _inner_origin(circle, gray.shape, origin)
         pts, ray_ids = _border_points(gray, origin, int(n_rays), dark, thr)
         circle = _robust_circle(pts, ray_ids, rng, origin, gray.shape, int(n_rays))

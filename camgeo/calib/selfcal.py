@@ -12,8 +12,9 @@ camera that makes them straight again:
 3. **Rounds** (three, from loose to tight): the chains are lifted through the current camera, cut into
    pieces that each lie on one great circle (a spherical Douglas-Peucker split, 3, 1.5 then 1 px);
    pieces too short, or curved beyond the round's tolerance (curved objects, not straight in 3-D), are
-   left out.  In every image a **Manhattan frame** is looked for (three orthogonal line directions, by
-   RANSAC on the circles' normals) and each piece given its direction.  Then Levenberg-Marquardt with
+   left out.  In every image a **Manhattan frame** is looked for (three orthogonal line directions: the
+   search of :func:`camgeo.estimate_gravity`, ``camgeo/calib/_manhattan.py``, with the first round's
+   3-degree tolerance for every piece) and each piece given its direction.  Then Levenberg-Marquardt with
    Huber weights minimises the distances (pixels, approximately) of the lifted points to their piece's
    best great circle, plus the distances by which the pieces' circles miss their direction, over the
    camera's free parameters and the frames' rotations (``camgeo/calib/_selfcal_solve.py``).
@@ -183,12 +184,12 @@ def _free_names(cam: CameraModel, fix: Optional[Sequence[str]], square_pixels: b
     return free
 
 
-def _pieces(chains: Sequence[np.ndarray], cam: CameraModel, tol_px: float) -> List[Any]:
-    """Straight-line pieces (``lines.GreatCircle``) of an image's chains through ``cam``."""
-    from .lines import fit_lines, lift_chains
+def _pieces(chains: Tuple[np.ndarray, np.ndarray], cam: CameraModel, tol_px: float) -> List[Any]:
+    """Straight-line pieces (``lines.GreatCircle``) of an image's chains (points, starts) through ``cam``:
+    ``fit_lines(lift_chains(...))`` on the chains as one array."""
+    from .lines import _fit_flat, _lift_flat
 
-    lifted = lift_chains(chains, cam, min_points=_MIN_POINTS)
-    return fit_lines(lifted, tol_px=tol_px, min_points=_MIN_POINTS, min_span=_MIN_SPAN)
+    return _fit_flat(*_lift_flat(*chains, cam, _MIN_POINTS), tol_px, _MIN_POINTS, _MIN_SPAN, tol_px / 2)
 
 
 def _problem(per_image: Sequence[Sequence[Any]], cam: CameraModel, frames: List[Optional[np.ndarray]],
@@ -297,14 +298,17 @@ def self_calibrate(
     return _rounds(par, start, chains, manhattan, max_iterations, seed, circles[0])
 
 
-def _chains(image: np.ndarray, circle: Optional[ImageCircle]) -> List[np.ndarray]:
-    from .lines import edge_chains
+def _chains(image: np.ndarray, circle: Optional[ImageCircle]) -> Tuple[np.ndarray, np.ndarray]:
+    """The image's :func:`~camgeo.calib.lines.edge_chains` (inside the image circle) as ``(points, starts)``."""
+    from .lines import _chains_flat, grey_image
 
-    mask = None if circle is None else circle.mask(image.shape, margin=3.0)
-    return edge_chains(image, mask=mask)
+    grey, valid = grey_image(image)
+    if circle is not None:
+        valid &= circle.mask(image.shape, margin=3.0)
+    return _chains_flat(grey, valid)
 
 
-def _rounds(par: solver.Parametrisation, start: CameraModel, chains: Sequence[Sequence[np.ndarray]],
+def _rounds(par: solver.Parametrisation, start: CameraModel, chains: Sequence[Tuple[np.ndarray, np.ndarray]],
             manhattan: bool, max_iterations: int, seed: int,
             circle: Optional[ImageCircle]) -> SelfCalibrationResult:
     """The loose-to-tight rounds of line selection and solving (module docstring, step 3)."""
