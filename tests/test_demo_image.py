@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import json
-import math
 
 import numpy as np
 import pytest
@@ -90,5 +89,6 @@ def test_own_image_errors_are_one_line(scene, tmp_path, capsys):
     assert _demo(root, weights, tmp_path / "f", "--depth", root / "range_mm.png", "--depth-scale", 1e7,
                  "--depth-kind", "range") == 1  # all below 1 cm
     assert "wrong --depth-scale" in capsys.readouterr().err
-    assert _demo(root, weights, tmp_path / "g", "--pitch-deg", 95) == 1
-    assert "pitch" in capsys.readouterr().err and math.isfinite(1.0)
+    with pytest.raises(SystemExit) as info:  # a usage error, its limit said in degrees (issue 28)
+        _demo(root, weights, tmp_path / "g", "--pitch-deg", 95)
+    assert info.value.code == 2 and "--pitch-deg must lie in [-90, 90] degrees, got 95" in capsys.readouterr().err

@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import math
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Callable, Dict, Optional, Tuple
 
@@ -122,6 +123,31 @@ def size_arg(text: str) -> Size:
         return int_pair(text, "--image-size", example="1752x1168")
     except UsageError as exc:
         raise argparse.ArgumentTypeError(str(exc)) from None
+
+
+def angle_deg(flag: str, limit: float = 90.0) -> Callable[[str], float]:
+    """An ``argparse`` ``type=`` for an angle in degrees within ``[-limit, limit]`` (the predictor's
+    pitch and roll range, pi/2, said in the flag's unit)."""
+
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{flag} must be a number of degrees, got {text!r}") from None
+        if not (math.isfinite(v) and -limit <= v <= limit):
+            raise argparse.ArgumentTypeError(f"{flag} must lie in [-{limit:g}, {limit:g}] degrees, got {text}")
+        return v
+
+    return parse
+
+
+def existing_file(path: str, flag: str, what: str) -> None:
+    """``CLIError`` naming ``flag`` unless ``path`` is a file (a folder is said to be one)."""
+    p = Path(path)
+    if p.is_dir():
+        raise CLIError(f"{flag} {path!r} is a folder, not {what}")
+    if not p.is_file():
+        raise CLIError(f"{flag} {path!r} does not exist")
 
 
 def add_image_size_arg(p: Any) -> None:

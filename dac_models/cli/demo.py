@@ -8,9 +8,18 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from camgeo.cli._util import check_writable, finite_float, positive_finite
+from camgeo.cli._util import check_writable, int_in_range, positive_finite
 
-from ._common import CLIError, add_image_size_arg, add_model_args, camera_of_image, check_device, predictor
+from ._common import (
+    CLIError,
+    add_image_size_arg,
+    add_model_args,
+    angle_deg,
+    camera_of_image,
+    check_device,
+    existing_file,
+    predictor,
+)
 
 
 def _cmd_demo(args: argparse.Namespace) -> int:
@@ -23,10 +32,9 @@ def _cmd_demo(args: argparse.Namespace) -> int:
     if args.depth is not None and args.image is None:
         raise CLIError("--depth needs --image and --camera")
     if args.image is not None:  # the image and its camera checked before the model loads
-        if not Path(args.image).is_file():
-            raise CLIError(f"image {args.image!r} does not exist")
-        if args.depth is not None and not Path(args.depth).is_file():
-            raise CLIError(f"ground-truth depth {args.depth!r} does not exist")
+        existing_file(args.image, "--image", "an image file")
+        if args.depth is not None:
+            existing_file(args.depth, "--depth", "a ground-truth depth file")
         notes: list = []
         camera = camera_of_image(args.camera, args.image_size, args.image, notes)
         for line in notes:
@@ -55,14 +63,15 @@ def add_parser(sub: Any) -> None:
     add_model_args(p, "use an untrained randomly initialised model (default dac_tiny); labelled UNTRAINED")
     p.add_argument("--size", choices=("small", "medium", "large"), default="medium", help="image sizes")
     p.add_argument("--kind", choices=("indoor", "outdoor"), default="indoor", help="scene type")
-    p.add_argument("--seed", type=int, default=0, help="scene seed")
+    p.add_argument("--seed", type=int_in_range("--seed", 0, 2**32 - 1), default=0, help="scene seed")
     p.add_argument("-o", "--output", default="dac_demo", metavar="OUT", help="output directory (default dac_demo)")
     g = p.add_argument_group("your own image (instead of the synthetic scenes)")
     g.add_argument("--image", default=None, help="an image file")
     g.add_argument("--camera", default=None, help="its camera file (any camgeo format) or example:NAME")
     add_image_size_arg(g)
-    g.add_argument("--pitch-deg", type=finite_float("--pitch-deg"), default=0.0, help="camera pitch up, degrees")
-    g.add_argument("--roll-deg", type=finite_float("--roll-deg"), default=0.0, help="camera roll, degrees")
+    g.add_argument("--pitch-deg", type=angle_deg("--pitch-deg"), default=0.0,
+                   help="camera pitch up, degrees in [-90, 90]")
+    g.add_argument("--roll-deg", type=angle_deg("--roll-deg"), default=0.0, help="camera roll, degrees in [-90, 90]")
     g.add_argument("--depth", default=None, help="ground-truth depth (16-bit .png, .npy or .npz; 0 = none): "
                                                  "then the metrics are reported")
     g.add_argument("--depth-scale", type=positive_finite("--depth-scale"), default=1000.0, help="PNG units per metre (1000: mm; KITTI: 256)")

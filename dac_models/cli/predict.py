@@ -17,6 +17,7 @@ from ._common import (
     CLIError,
     add_image_size_arg,
     add_model_args,
+    angle_deg,
     check_device,
     fit_camera,
     load_camera,
@@ -122,6 +123,9 @@ def _cmd_predict(args: argparse.Namespace) -> int:
     out = Path(args.output)
     check_writable(out, "-o", folder=True)
     check_device(args.device)
+    if args.preview_range is not None and not args.preview_range[1] > args.preview_range[0]:
+        raise CLIError(f"--preview-range needs NEAR < FAR (metres), got {args.preview_range[0]:g} "
+                       f"{args.preview_range[1]:g}")
     inputs = _Inputs(args)  # every input and the camera checked before torch or a model is loaded
     pitch, roll = _angles(args)
     info = init_distributed("cuda" if _wants_cuda(args.device) else "cpu")
@@ -239,9 +243,10 @@ def add_parser(sub: Any) -> None:
     p.add_argument("--camera", required=True, help="camera file (any camgeo format) or example:NAME")
     add_image_size_arg(p)
     add_model_args(p, "use an untrained randomly initialised model (default dac_tiny) -- for testing only")
-    p.add_argument("--pitch-deg", type=finite_float("--pitch-deg"), default=None,
-                   help="camera pitch up, degrees (default 0: level)")
-    p.add_argument("--roll-deg", type=finite_float("--roll-deg"), default=None, help="camera roll, degrees (default 0)")
+    p.add_argument("--pitch-deg", type=angle_deg("--pitch-deg"), default=None,
+                   help="camera pitch up, degrees in [-90, 90] (default 0: level)")
+    p.add_argument("--roll-deg", type=angle_deg("--roll-deg"), default=None,
+                   help="camera roll, degrees in [-90, 90] (default 0)")
     p.add_argument("--gravity", choices=("given", "auto"), default="given",
                    help="auto: estimate pitch and roll from each image's straight lines (camgeo.estimate_gravity; "
                         "smoothed over a video's frames; an image without usable lines is taken as level, with a "
@@ -266,8 +271,11 @@ def add_parser(sub: Any) -> None:
     g.add_argument("--no-png", action="store_true", help="no depth PNG sequence")
     g.add_argument("--ply-every", type=int_in_range("--ply-every", 0, 1 << 30), default=0, metavar="N",
                    help="a PLY every N frames (default 0: none; a sequence writes point clouds only on request)")
-    g.add_argument("--preview-range", type=float, nargs=2, default=None, metavar=("NEAR", "FAR"),
+    g.add_argument("--preview-range", type=finite_float("--preview-range"), nargs=2, default=None,
+                   metavar=("NEAR", "FAR"),
                    help="metres of the preview's colour scale (default: the first frame's 2nd-98th percentiles)")
-    g.add_argument("--fps", type=float, default=None, help="preview frame rate (default: the video's, else 10)")
-    g.add_argument("--batch-size", type=int, default=1, help="frames per network call")
+    g.add_argument("--fps", type=positive_finite("--fps"), default=None,
+                   help="preview frame rate (default: the video's, else 10)")
+    g.add_argument("--batch-size", type=int_in_range("--batch-size", 1, 1 << 16), default=1,
+                   help="frames per network call")
     p.set_defaults(func=_cmd_predict)
