@@ -88,6 +88,11 @@ def camgeo_cases(f: dict) -> List[Tuple[List[object], int, str]]:
         (["rays", cam, "-o", f["root"] / "rays.txt"], 2, ".npz"),
         (["rays", cam], 2, "-o"),
         (["examples", "extra"], 2, "unrecognized"),
+        (["calibrate", img, "-o", out / "c.yaml"], 2, "--board"),
+        (["calibrate", img, "--board", "charuco:8x6", "-o", out / "c.yaml"], 2, "--board"),
+        (["calibrate", img, "--board", "nonsense", "-o", out / "c.yaml"], 2, "--board"),
+        (["calibrate", img, "--board", "chessboard:9x6:0.025", "--holdout", "1.5", "-o", f["root"] / "c.yaml"], 2,
+         "--holdout"),
         # errors while running: exit 1
         (["info", f["root"] / "missing.json"], 1, "missing.json"),
         (["info", f["dir"]], 1, "folder"),
@@ -106,6 +111,11 @@ def camgeo_cases(f: dict) -> List[Tuple[List[object], int, str]]:
         (["warp", img, "--from", f["dir"], "--to", "erp", "-o", f["root"] / "o.png"], 1, "folder"),
         (["rays", f["big"], "-o", f["root"] / "rays.npz"], 1, "limit"),
         (["rays", cam, "-o", f["root"] / "nodir" / "rays.npz"], 1, "does not exist"),
+        (["calibrate", f["root"] / "missing.png", "--board", "chessboard:9x6:0.025", "-o", f["root"] / "c.yaml"], 1,
+         "missing.png"),
+        (["calibrate", img, "--board", "chessboard:9x6:0.025", "-o", f["root"] / "c.yaml"], 1, "no chessboard found"),
+        (["calibrate", f["file"], "--board", "chessboard:9x6:0.025", "-o", f["root"] / "c.yaml"], 1, "a_file"),
+        (["calibrate", img, "--board", "chessboard:9x6:0.025", "-o", f["file"] / "c.yaml"], 1, "not a folder"),
     ]
 
 

@@ -164,7 +164,7 @@ def test_every_module_imports(mod):
 
 #: dac_models modules that may import torch at module top level: the network itself.
 _TORCH_TOP_LEVEL = ("dac_models.backbones", "dac_models.heads", "dac_models.ops", "dac_models.model",
-                    "dac_models.losses", "dac_models.weights.official")
+                    "dac_models.losses", "dac_models.weights.official", "dac_models.export.graph")
 
 
 def _top_level_torch_imports(path: Path) -> List[int]:
