@@ -96,3 +96,19 @@ def test_a_failed_load_is_not_taken_for_a_complete_table():
         with pytest.raises(ImportError, match="broken built-in"):
             t.names()
     assert calls == [1, 1]
+
+
+def test_camera_registry_short_names_resolve_but_are_not_listed():
+    """Kalibr / Basalt / OpenCV users' short names (``kb``, ``ds``, ``eucm``, ...) resolve to the registered
+    classes everywhere a model name is taken, and every target is a registered model; listings and
+    ``to_dict`` keep the registered names only."""
+    import camgeo
+    from camgeo.cameras._registry import MODEL_ALIASES
+
+    models = camgeo.list_camera_models()
+    for alias, name in MODEL_ALIASES.items():
+        assert name in models and alias not in models
+        assert camgeo.model_class(alias) is camgeo.model_class(name)
+    ds = camgeo.camera_from_dict({"model": "ds", "width": 64, "height": 48,
+                                  "params": dict(fx=30, fy=30, cx=31.5, cy=23.5, xi=-0.1, alpha=0.6)})
+    assert ds.to_dict()["model"] == "double_sphere"

@@ -21,6 +21,7 @@ from typing import Any, Callable, Dict, List, Mapping, NamedTuple, Optional, Seq
 import numpy as np
 
 from ..cameras import CameraModel, model_class
+from ..cameras._registry import MODEL_ALIASES  # re-exported: the short names calibrate accepts
 from ._calib_jac import resolve_method
 from ._calib_mono import MIN_CORNERS, MonoFit, calibrate_views, holdout_indices, holdout_rms
 from ._calib_report import Analysis, CameraPart, analyse, format_table, number, raise_if_fatal
@@ -31,14 +32,6 @@ from .errors import CalibrationWarning
 __all__ = ["calibrate", "compare_models", "calibrate_rig", "CalibrationResult", "ModelComparison",
            "RigCalibrationResult", "MODEL_ALIASES"]
 
-#: Short model names accepted by :func:`calibrate` (those of Kalibr, Basalt and OpenCV users) -> camgeo's.
-MODEL_ALIASES: Dict[str, str] = {
-    "kb": "kannala_brandt", "kb4": "kannala_brandt", "equi": "kannala_brandt", "pinhole-equi": "kannala_brandt",
-    "fisheye": "kannala_brandt", "ds": "double_sphere", "eucm": "extended_unified", "ucm": "unified",
-    "omni": "mei", "pinhole-radtan": "opencv", "radtan": "opencv", "fov": "field_of_view",
-    "thin_prism": "thin_prism_fisheye", "f624": "fisheye624",
-}
-
 Pose = Tuple[np.ndarray, np.ndarray]
 
 
@@ -47,8 +40,7 @@ def resolve_model(model: Any) -> str:
     error (with its did-you-mean) for an unknown one; ``equirectangular`` is not a lens."""
     if not isinstance(model, str):
         raise TypeError(f"model must be a camera model name (camgeo.list_camera_models()), got {model!r}")
-    name = MODEL_ALIASES.get(model.lower(), model)
-    cls = model_class(name)
+    cls = model_class(model.lower() if model.lower() in MODEL_ALIASES else model)
     if cls.model == "equirectangular":
         raise ValueError("model 'equirectangular' is a panorama projection, not a lens a board can calibrate; "
                          "choose a lens model (kannala_brandt, double_sphere, opencv, ...)")

@@ -6,7 +6,7 @@ the built-in models (``cameras/_builtin.py``) on its first lookup.
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Mapping, Type
+from typing import TYPE_CHECKING, Any, Dict, Mapping, Type
 
 import numpy as np
 
@@ -16,8 +16,22 @@ if TYPE_CHECKING:
     from .base import CameraModel
 
 
+#: Short names of the built-in models, as Kalibr, Basalt and OpenCV users write them -> camgeo's names.
+#: The registry accepts them wherever it takes a model name (``model_class("kb")``, ``calibrate(model="ds")``);
+#: ``list_camera_models()`` and ``to_dict()`` give the registered names only.
+MODEL_ALIASES: Dict[str, str] = {
+    "kb": "kannala_brandt", "kb4": "kannala_brandt", "equi": "kannala_brandt", "pinhole-equi": "kannala_brandt",
+    "fisheye": "kannala_brandt", "ds": "double_sphere", "eucm": "extended_unified", "ucm": "unified",
+    "omni": "mei", "pinhole-radtan": "opencv", "radtan": "opencv", "fov": "field_of_view",
+    "thin_prism": "thin_prism_fisheye", "f624": "fisheye624",
+}
+
+
 def _ensure_builtin_models() -> None:
     from . import _builtin  # noqa: F401  (imports every built-in model module)
+
+    for alias, name in MODEL_ALIASES.items():
+        _MODELS.add_alias(alias, name, source="camgeo")
 
 
 _MODELS: Lookup[Type[CameraModel]] = Lookup("camera model", load=_ensure_builtin_models)
@@ -35,7 +49,8 @@ def list_camera_models() -> list[str]:
 
 
 def model_class(name: str) -> Type[CameraModel]:
-    """The camera class registered as ``name``; unknown names list what exists."""
+    """The camera class registered as ``name`` (or a short name of :data:`MODEL_ALIASES`, e.g. ``"kb"``);
+    unknown names list what exists."""
     return _MODELS.get(name)
 
 
