@@ -307,7 +307,7 @@ class BatchWarper:
             x = torch_items(image, self.src, self.n, "image", lead=1)
             first = x if is_torch(x) else x[0]
             dtype = first.dtype if first.is_floating_point() else torch.float32
-            key = (str(first.device), dtype)
+            key = str(first.device)  # (the float32 maps on the device; each call casts them to its dtype)
             if key not in self._grids:
                 self._grids[key] = tuple(torch.as_tensor(a, device=first.device) for a in (self._u, self._v,
                                                                                             self.valid))

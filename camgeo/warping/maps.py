@@ -84,10 +84,12 @@ class WarpMaps:
         self._torch: Dict[Any, Any] = {}
 
     @staticmethod
-    def key(camera: CameraModel, target: CameraModel, R: Any = None, interpolation: str = "bilinear") -> Hashable:
-        """A hashable cache key: equal keys give identical maps."""
+    def key(camera: CameraModel, target: CameraModel, R: Any = None, interpolation: str = "bilinear",
+            border: Union[float, Sequence[float]] = 0) -> Hashable:
+        """A hashable cache key of every constructor argument: equal keys give identical maps and outputs
+        (the ``border`` of invalid image pixels included)."""
         rot = None if R is None else tuple(np.asarray(R, dtype=np.float64).round(15).ravel().tolist())
-        return (camera, target, rot, interpolation)
+        return (camera, target, rot, interpolation, tuple(np.asarray(border, dtype=np.float64).ravel().tolist()))
 
     # ----------------------------------------------------------- the maps
     @property

@@ -271,7 +271,9 @@ class DepthAnyCamera:
         """The :class:`InferencePlan` of ``camera`` (patch, resolution, metric factor and every map), cached.
 
         Plans are kept in :attr:`plans` (a :class:`PlanCache` of ``plan_cache_size`` entries),
-        keyed by camera, view (pitch, roll), the mask's content, device, sampler and resampling.
+        keyed by camera, view (pitch, roll), the mask's content, device, sampler, resampling, test
+        resolution and smallest patch side: every input of a plan that a call or an attribute of the
+        predictor can change.
         ``view`` (a :class:`camgeo.ErpView` without augmentation) may replace ``pitch`` / ``roll``.
 
         Raises:
@@ -295,7 +297,8 @@ class DepthAnyCamera:
     def _plan(self, camera: CameraModel, view: Any, mask: Any) -> InferencePlan:
         """:meth:`plan` of a camera and a view already checked (the mask is checked by the plan)."""
         m = self._mask(mask)
-        key = (camera, view, mask_digest(m), str(self.device), self.sampler, self.resample)
+        key = (camera, view, mask_digest(m), str(self.device), self.sampler, self.resample, self.resolution,
+               self.min_patch)
         return self.plans.get(key, lambda: InferencePlan.create(
             camera, erp_height=int(self.config.erp_height), patch_size=self.config.patch_size,
             resolution=self.resolution, view=view, min_patch=self.min_patch, mask=m,
