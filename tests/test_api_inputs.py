@@ -178,3 +178,35 @@ def test_nan_pixels_back_from_the_patch() -> None:
     back, ok_back = erp_to_image(erp, FISH_PATCH, FISH, 0.1)
     _, ok_clean = erp_to_image(np.nan_to_num(erp), FISH_PATCH, FISH, 0.1)
     assert np.isfinite(back[ok_back]).all() and 0 < ok_back.sum() < ok_clean.sum()
+
+
+@pytest.mark.parametrize("model", camgeo.list_camera_models())
+def test_erp_conversions_of_non_finite_images_over_the_registry(model: str) -> None:
+    """Every model's camera (the battery's, at 1/8 size), NaN / inf sprinkled over a float image: image_to_erp
+    and its way back never give a non-finite value at a valid pixel, and only lose pixels the clean image has."""
+    from hypothesis import given, settings
+    from hypothesis import strategies as st
+    from test_camera_battery import CASES
+
+    cam = CASES[model].make()
+    cam = cam.scaled(96 / cam.width)
+    patch = patch_for_camera(cam, erp_height=96)
+    clean = np.random.default_rng(5).random((cam.height, cam.width, 2)).astype(np.float32)
+    ref, ok_ref = image_to_erp(clean, cam, patch)
+    back_ref, ok_back_ref = erp_to_image(ref, patch, cam)
+
+    @given(st.lists(st.tuples(st.integers(0, cam.height - 1), st.integers(0, cam.width - 1), st.integers(0, 1),
+                              st.sampled_from([np.nan, np.inf, -np.inf])), min_size=1, max_size=40),
+           st.sampled_from(["bilinear", "nearest"]))
+    @settings(max_examples=6, deadline=None)
+    def run(holes: list, interpolation: str) -> None:
+        img = clean.copy()
+        for y, x, c, bad in holes:
+            img[y, x, c] = bad
+        erp, ok = image_to_erp(img, cam, patch, interpolation=interpolation)
+        assert np.isfinite(erp[ok]).all() and not (ok & ~image_to_erp(clean, cam, patch, interpolation=interpolation)[1]).any()
+        back, ok_back = erp_to_image(np.where(ok[..., None], erp, np.nan).astype(np.float32), patch, cam)
+        assert np.isfinite(back[ok_back]).all() and not (ok_back & ~ok_back_ref).any()
+
+    run()
+    assert ok_ref.any() and ok_back_ref.any()
