@@ -63,6 +63,7 @@ _LAZY = {
     "pitch_roll_from_rotation": "rotation",
     "rotation_from_yaw_pitch_roll": "rotation",
     "yaw_pitch_roll_from_rotation": "rotation",
+    "rotation_from_rotvec": "rotation",
     # warping and ERP
     "warp": "warping.core",
     "warp_depth": "warping.core",

@@ -29,6 +29,8 @@ import numpy as np
 from .backend import is_torch, real_scalar
 
 __all__ = [
+    "rotation_from_rotvec",
+    "cross_matrix",
     "rotation_x",
     "rotation_y",
     "rotation_z",
@@ -279,3 +281,33 @@ def quaternion_from_matrix(R: Any) -> np.ndarray:
     out = np.array(q)
     out /= np.linalg.norm(out)
     return -out if out[0] < 0 else out
+
+
+def cross_matrix(v: Any) -> np.ndarray:
+    """``(..., 3) -> (..., 3, 3)``: the matrices ``[v]_x`` with ``[v]_x @ a == cross(v, a)`` (NumPy)."""
+    v = np.asarray(v, dtype=np.float64)
+    z = np.zeros(v.shape[:-1])
+    return np.stack([np.stack([z, -v[..., 2], v[..., 1]], -1),
+                     np.stack([v[..., 2], z, -v[..., 0]], -1),
+                     np.stack([-v[..., 1], v[..., 0], z], -1)], -2)
+
+
+def rotation_from_rotvec(w: Any) -> np.ndarray:
+    """Rotation matrices ``(..., 3, 3)`` of rotation vectors ``w`` ``(..., 3)`` (axis times angle, radians;
+    Rodrigues' formula, with its series below 1e-8 rad so that tiny steps stay exact) -- OpenCV's ``rvec``.
+
+    >>> import numpy as np
+    >>> R = rotation_from_rotvec([0.0, 0.0, np.pi / 2])
+    >>> np.allclose(R @ [1.0, 0.0, 0.0], [0.0, 1.0, 0.0])
+    True
+    """
+    w = np.asarray(w, dtype=np.float64)
+    if w.shape[-1:] != (3,):
+        raise ValueError(f"rotation vectors must have shape (..., 3), got {w.shape}")
+    th = np.linalg.norm(w, axis=-1)[..., None, None]
+    K = cross_matrix(w)
+    small = th < 1e-8
+    safe = np.where(small, 1.0, th)
+    a = np.where(small, 1.0 - th ** 2 / 6.0, np.sin(safe) / safe)
+    b = np.where(small, 0.5 - th ** 2 / 24.0, (1.0 - np.cos(safe)) / safe ** 2)
+    return np.asarray(np.eye(3) + a * K + b * (K @ K))

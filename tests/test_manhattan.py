@@ -14,8 +14,8 @@ import pytest
 from hypothesis import given, settings
 from hypothesis import strategies as st
 
-from camgeo.calib._manhattan import LineSet, assign, manhattan_frame, refine_direction, rotation_exp
-from camgeo.rotation import rotation_from_yaw_pitch_roll
+from camgeo.calib._manhattan import LineSet, assign, manhattan_frame, refine_direction
+from camgeo.rotation import rotation_from_rotvec, rotation_from_yaw_pitch_roll
 
 
 def _normals(R: np.ndarray, per_axis: int, noise: float, outliers: int, rng: np.random.Generator,
@@ -86,14 +86,12 @@ def test_a_single_direction_is_no_frame_but_a_direction() -> None:
     assert math.acos(min(1.0, abs(float(v @ R[:, 1])))) < math.radians(0.05) and m.all() and var < 1e-6
 
 
-def test_too_few_lines_and_rotation_exp() -> None:
+def test_too_few_lines() -> None:
     lines = LineSet(np.eye(3)[[0, 1, 2, 0, 1]], np.full(5, 1e-3), np.ones(5))
     assert manhattan_frame(lines, np.random.default_rng(0)) is None
-    w = np.array([0.3, -0.2, 0.5])
-    Rw = rotation_exp(w)
+    w = np.array([0.3, -0.2, 0.5])  # the rotation steps the refinement takes (camgeo.rotation, tested there)
+    Rw = rotation_from_rotvec(w)
     assert np.allclose(Rw @ w, w) and np.allclose(Rw.T @ Rw, np.eye(3))
-    assert math.isclose(math.acos((np.trace(Rw) - 1) / 2), float(np.linalg.norm(w)), rel_tol=1e-12)
-    assert np.allclose(rotation_exp(np.zeros(3)), np.eye(3))
 
 
 @pytest.mark.parametrize("tol_deg", [1.0, 3.0])

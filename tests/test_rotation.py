@@ -81,3 +81,26 @@ def test_torch_matches_numpy_and_is_differentiable():
     np.testing.assert_allclose(R.detach().numpy(), rotation_from_pitch_roll(0.3, 0.2), atol=1e-15)
     R[1, 2].backward()  # R[1, 2] = -sin(p)
     assert p.grad.item() == pytest.approx(-math.cos(0.3))
+
+
+def test_rotation_from_rotvec_matches_opencv_rodrigues_and_is_batched():
+    """camgeo's only rotation-vector map (used by calibration and the Manhattan-frame search) against
+    cv2.Rodrigues, including angles near 0 (the series branch) and near pi, and batched shapes."""
+    cv2 = pytest.importorskip("cv2")
+    from camgeo.rotation import cross_matrix, rotation_from_rotvec
+
+    rng = np.random.default_rng(3)
+    axes = rng.normal(size=(40, 3))
+    axes /= np.linalg.norm(axes, axis=1, keepdims=True)
+    angles = np.concatenate([[0.0, 1e-12, 5e-9, 2e-8, 1e-4], rng.uniform(0, np.pi, 33), [np.pi - 1e-9, np.pi]])
+    w = axes * angles[:, None]
+    R = rotation_from_rotvec(w)
+    assert R.shape == (40, 3, 3)
+    for wi, Ri in zip(w, R):
+        np.testing.assert_allclose(Ri, cv2.Rodrigues(wi)[0], atol=1e-12)
+        np.testing.assert_allclose(Ri @ Ri.T, np.eye(3), atol=1e-13)
+    np.testing.assert_array_equal(rotation_from_rotvec(w.reshape(4, 10, 3)), R.reshape(4, 10, 3, 3))
+    v, a = rng.normal(size=3), rng.normal(size=3)
+    np.testing.assert_allclose(cross_matrix(v) @ a, np.cross(v, a), atol=1e-14)
+    with pytest.raises(ValueError, match=r"\(\.\.\., 3\)"):
+        rotation_from_rotvec([1.0, 2.0])

@@ -22,27 +22,10 @@ from typing import List, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ..rotation import cross_matrix as skew
+from ..rotation import rotation_from_rotvec as so3_exp
+
 Pose = Tuple[np.ndarray, np.ndarray]
-
-
-def skew(v: np.ndarray) -> np.ndarray:
-    """``(..., 3) -> (..., 3, 3)``: the matrices ``[v]_x`` with ``[v]_x a = v x a``."""
-    z = np.zeros(v.shape[:-1])
-    return np.stack([np.stack([z, -v[..., 2], v[..., 1]], -1),
-                     np.stack([v[..., 2], z, -v[..., 0]], -1),
-                     np.stack([-v[..., 1], v[..., 0], z], -1)], -2)
-
-
-def so3_exp(w: np.ndarray) -> np.ndarray:
-    """Rotation matrices ``(..., 3, 3)`` of rotation vectors ``w`` ``(..., 3)`` (Rodrigues' formula)."""
-    w = np.asarray(w, dtype=np.float64)
-    th = np.linalg.norm(w, axis=-1)[..., None, None]
-    K = skew(w)
-    small = th < 1e-8
-    safe = np.where(small, 1.0, th)
-    a = np.where(small, 1.0 - th ** 2 / 6.0, np.sin(safe) / safe)
-    b = np.where(small, 0.5 - th ** 2 / 24.0, (1.0 - np.cos(safe)) / safe ** 2)
-    return np.eye(3) + a * K + b * (K @ K)
 
 
 def nearest_rotation(M: np.ndarray) -> np.ndarray:

@@ -14,7 +14,7 @@ expected for it (from its pixel noise and arc length, :func:`line_set`, or one a
 * :func:`assign` -- the axis each line runs along.
 * :func:`best_direction` / :func:`refine_direction` -- a single direction (a vertical without a frame).
 
-Rotations: :func:`rotation_exp` (Rodrigues).  NumPy only; private to ``camgeo.calib``.
+Rotations: :func:`camgeo.rotation.rotation_from_rotvec` (Rodrigues).  NumPy only; private to ``camgeo.calib``.
 """
 
 from __future__ import annotations
@@ -25,6 +25,7 @@ from typing import Any, Optional, Sequence, Tuple
 
 import numpy as np
 
+from ..rotation import cross_matrix, rotation_from_rotvec
 from ._robust import cauchy_weights
 from .lines import _cross
 
@@ -98,23 +99,6 @@ def unit(v: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
     """``(v / |v|, |v|)`` along the last axis (zero vectors stay zero)."""
     s = np.sqrt(np.einsum("...c,...c->...", v, v))
     return v / np.maximum(s, 1e-300)[..., None], s
-
-
-def skew(v: np.ndarray) -> np.ndarray:
-    """``(..., 3, 3)`` cross-product matrices ``[v]_x`` of ``(..., 3)`` vectors."""
-    z = np.zeros(v.shape[:-1])
-    return np.stack([np.stack([z, -v[..., 2], v[..., 1]], -1),
-                     np.stack([v[..., 2], z, -v[..., 0]], -1),
-                     np.stack([-v[..., 1], v[..., 0], z], -1)], -2)
-
-
-def rotation_exp(w: np.ndarray) -> np.ndarray:
-    """Rotation matrix of the rotation vector ``w`` (radians; Rodrigues)."""
-    th = float(np.linalg.norm(w))
-    K = skew(np.asarray(w, dtype=np.float64))
-    if th < 1e-12:
-        return np.asarray(np.eye(3) + K)
-    return np.asarray(np.eye(3) + math.sin(th) / th * K + (1 - math.cos(th)) / th ** 2 * K @ K)
 
 
 def _scores(lines: LineSet, dirs: np.ndarray, chunk: int = 200) -> np.ndarray:
@@ -219,12 +203,12 @@ def refine_frame(lines: LineSet, rows: np.ndarray, iterations: int = 8) -> Frame
             break
         n, k = lines.normals[m], labels[m]
         r = np.einsum("lc,cl->l", n, R[:, k])
-        J = -np.einsum("lc,cd,lde->le", n, R, skew(eye[k]))  # d r / d w for R <- R expm(w)
+        J = -np.einsum("lc,cd,lde->le", n, R, cross_matrix(eye[k]))  # d r / d w for R <- R expm(w)
         sig = lines.sigma[m]
         w = info[m] * cauchy_weights(r, 2.0 * sig)
         H = (J * w[:, None]).T @ J + np.eye(3) * 1e-9
         step = -np.linalg.solve(H, (J * w[:, None]).T @ r)
-        R = R @ rotation_exp(step)
+        R = R @ rotation_from_rotvec(step)
         if float(np.linalg.norm(step)) < 1e-10:
             break
     labels, d = assign(lines, R, 1.0)

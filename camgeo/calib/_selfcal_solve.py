@@ -28,7 +28,7 @@ from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 from ..cameras.base import CameraModel
-from ._manhattan import rotation_exp
+from ..rotation import rotation_from_rotvec
 from ._robust import huber
 from .lines import _cross
 
@@ -250,7 +250,7 @@ def _apply(par: Parametrisation, x: np.ndarray, frames: List[Optional[np.ndarray
     for q, i in enumerate(frame_ids):
         f = frames[i]
         assert f is not None
-        new_frames[i] = rotation_exp(delta[nx + 3 * q: nx + 3 * q + 3]) @ f
+        new_frames[i] = rotation_from_rotvec(delta[nx + 3 * q: nx + 3 * q + 3]) @ f
     return x + delta[:nx], new_frames
 
 
