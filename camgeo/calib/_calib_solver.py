@@ -26,6 +26,7 @@ import numpy as np
 
 from ._calib_init import Pose, skew, so3_exp
 from ._calib_jac import project, project_jacobian
+from ._robust import cauchy_cost, cauchy_weights, huber_cost, huber_weights
 
 LOSSES = ("huber", "cauchy", "none")
 
@@ -39,17 +40,16 @@ class Loss:
 
     def cost(self, e: np.ndarray) -> np.ndarray:
         if self.kind == "huber":
-            d = self.delta
-            return np.where(e <= d, 0.5 * e * e, d * e - 0.5 * d * d)
+            return huber_cost(e, self.delta)
         if self.kind == "cauchy":
-            return 0.5 * self.delta ** 2 * np.log1p((e / self.delta) ** 2)
+            return cauchy_cost(e, np.float64(self.delta))
         return 0.5 * e * e
 
     def weight(self, e: np.ndarray) -> np.ndarray:
         if self.kind == "huber":
-            return np.where(e <= self.delta, 1.0, self.delta / np.maximum(e, 1e-300))
+            return huber_weights(e, self.delta)
         if self.kind == "cauchy":
-            return 1.0 / (1.0 + (e / self.delta) ** 2)
+            return cauchy_weights(e, np.float64(self.delta))
         return np.ones_like(e)
 
 

@@ -17,12 +17,22 @@ def huber_weights(e: np.ndarray, delta: float) -> np.ndarray:
     return np.asarray(np.minimum(1.0, delta / np.maximum(np.abs(e), 1e-300)))
 
 
-def huber(e: np.ndarray, delta: float) -> Tuple[float, np.ndarray]:
-    """``(cost, weights)`` of residuals ``e`` under the Huber cost: ``e^2 / 2`` within ``delta``,
-    ``delta (|e| - delta / 2)`` beyond (the cost summed; the weights of :func:`huber_weights`)."""
+def huber_cost(e: np.ndarray, delta: float) -> np.ndarray:
+    """The Huber cost of each residual: ``e^2 / 2`` within ``delta``, ``delta (|e| - delta / 2)`` beyond."""
     a = np.abs(e)
-    cost = np.where(a <= delta, 0.5 * e * e, delta * (a - 0.5 * delta))
-    return float(cost.sum()), huber_weights(e, delta)
+    return np.asarray(np.where(a <= delta, 0.5 * e * e, delta * (a - 0.5 * delta)))
+
+
+def huber(e: np.ndarray, delta: float) -> Tuple[float, np.ndarray]:
+    """``(cost, weights)`` of residuals ``e`` under the Huber cost (:func:`huber_cost` summed, the weights
+    of :func:`huber_weights`)."""
+    return float(huber_cost(e, delta).sum()), huber_weights(e, delta)
+
+
+def cauchy_cost(e: np.ndarray, scale: np.ndarray) -> np.ndarray:
+    """The Cauchy (Lorentzian) cost of each residual, ``scale^2 / 2 * log(1 + (e / scale)^2)`` (which is
+    ``e^2 / 2`` for small ``e``, like the Huber cost)."""
+    return np.asarray(0.5 * scale ** 2 * np.log1p((e / scale) ** 2))
 
 
 def cauchy_weights(e: np.ndarray, scale: np.ndarray) -> np.ndarray:
