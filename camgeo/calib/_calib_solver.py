@@ -42,14 +42,14 @@ class Loss:
         if self.kind == "huber":
             return huber_cost(e, self.delta)
         if self.kind == "cauchy":
-            return cauchy_cost(e, np.float64(self.delta))
+            return cauchy_cost(e, self.delta)
         return 0.5 * e * e
 
     def weight(self, e: np.ndarray) -> np.ndarray:
         if self.kind == "huber":
             return huber_weights(e, self.delta)
         if self.kind == "cauchy":
-            return cauchy_weights(e, np.float64(self.delta))
+            return cauchy_weights(e, self.delta)
         return np.ones_like(e)
 
 

@@ -7,7 +7,7 @@ least-squares step an IRLS step of the robust cost.  NumPy only.
 
 from __future__ import annotations
 
-from typing import Tuple
+from typing import Tuple, Union
 
 import numpy as np
 
@@ -29,12 +29,12 @@ def huber(e: np.ndarray, delta: float) -> Tuple[float, np.ndarray]:
     return float(huber_cost(e, delta).sum()), huber_weights(e, delta)
 
 
-def cauchy_cost(e: np.ndarray, scale: np.ndarray) -> np.ndarray:
+def cauchy_cost(e: np.ndarray, scale: Union[float, np.ndarray]) -> np.ndarray:
     """The Cauchy (Lorentzian) cost of each residual, ``scale^2 / 2 * log(1 + (e / scale)^2)`` (which is
     ``e^2 / 2`` for small ``e``, like the Huber cost)."""
     return np.asarray(0.5 * scale ** 2 * np.log1p((e / scale) ** 2))
 
 
-def cauchy_weights(e: np.ndarray, scale: np.ndarray) -> np.ndarray:
+def cauchy_weights(e: np.ndarray, scale: Union[float, np.ndarray]) -> np.ndarray:
     """IRLS weights of the Cauchy (Lorentzian) cost ``log(1 + (e / scale)^2)``: ``1 / (1 + (e / scale)^2)``."""
     return np.asarray(1.0 / (1.0 + (e / scale) ** 2))
