@@ -20,6 +20,7 @@ from __future__ import annotations
 
 import argparse
 import math
+import os
 import time
 from typing import Any, Dict, List, Tuple
 
@@ -44,12 +45,8 @@ def make_cameras() -> Dict[str, Tuple[Any, Any]]:
 
 
 def load_average() -> str:
-    """The 1-, 5- and 15-minute load averages (``/proc/loadavg``), or ``"n/a"``."""
-    try:
-        with open("/proc/loadavg") as f:
-            return " ".join(f.read().split()[:3])
-    except OSError:
-        return "n/a"
+    """The 1-, 5- and 15-minute load averages (others may share the cores: timings need them beside)."""
+    return " ".join(f"{x:.2f}" for x in os.getloadavg())
 
 
 def _angle(a: np.ndarray, b: np.ndarray) -> float:
