@@ -83,7 +83,10 @@ _FOUND: Dict[str, list] = {
     "extended_unified": [[0.0526, 1.6564]],  # alpha = 0.033, beta = 1.72
     "double_sphere": [[-1.3103, 0.0627], [2.9495, 0.3604]],  # xi = 0.262, alpha = 0.038 / xi = -0.59, alpha = 0.216
     "opencv": [[-1.8647, 0.4630, -0.7935, 3.8987, -3.2556, 3.5880, 1.2192, -0.5699, -0.0187, -0.3113, -0.5262,
-                -3.3657, 3.8561, 0.3310]],
+                -3.3657, 3.8561, 0.3310],
+               # prism terms alone (an unbounded image) / with a rational pole: warnings from the 2-D solve
+               [0.0] * 11 + [1.0, 0.0, 0.0], [0.0, 0.0, 0.0, 1.0, 0.0, 0.0, 3.0, 1.0, 0.0, 0.0, 0.0, 1.0, 0.0, 0.0]],
+    "mei": [[0.0, -1.0, 0.0, -1.0, 0.0]],  # xi = 0, k1 = 0.12, p1: the distortion's Jacobian overflowed at 90 deg
 }
 
 

@@ -30,7 +30,7 @@ from typing import Any, Optional, Tuple
 import numpy as np
 
 from ..backend import all_true, namespace
-from ._common import float32_overflow, radius
+from ._common import far_pixels_overflow, float32_overflow, radius
 from ._solvers import MonotoneInverse, put_flat, safe_div, safe_div_inf, solve_2d, solve_monotonic, take_flat
 from .base import CameraModel, register_model
 
@@ -320,6 +320,14 @@ class OpenCV(CameraModel):
         return xd, yd, valid
 
     def _unproject_normalized(self, xp: Any, mx: Any, my: Any) -> Tuple[Any, Any]:
+        if isinstance(self._reach, float) and math.isfinite(self._reach):
+            return self._unproject_plane(xp, mx, my)
+        # an unbounded image (no fold, e.g. prism terms alone): pixels up to 1e308 reach the 2-D Newton
+        # solve, whose squares overflow beyond ~1e150 (invalid: not converged) -- expected, not warned about
+        with far_pixels_overflow(xp, mx, my):
+            return self._unproject_plane(xp, mx, my)
+
+    def _unproject_plane(self, xp: Any, mx: Any, my: Any) -> Tuple[Any, Any]:
         valid = xp.ones_like(mx, dtype=xp.bool)
         if self._tilt_inv is not None:
             t = self._tilt_inv
@@ -360,6 +368,8 @@ class OpenCV(CameraModel):
             x, y = put_flat(xp, x, idx, x2), put_flat(xp, y, idx, y2)
             ok = put_flat(xp, ok, idx, ok2)
         valid = valid & ok
+        # (a pixel the solve did not converge for may have left it anywhere, up to overflow: invalid)
+        x, y = xp.where(valid, x, xp.zeros_like(x)), xp.where(valid, y, xp.zeros_like(y))
         valid = valid & self._inside(x, y)
         n = xp.sqrt(x * x + y * y + 1.0)
         return xp.stack([x / n, y / n, 1.0 / n], axis=-1), valid

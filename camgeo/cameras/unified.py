@@ -204,7 +204,7 @@ class Mei(CameraModel):
         xu, yu = xp.where(valid, xu, xp.zeros_like(xu)), xp.where(valid, yu, xp.zeros_like(yu))
         with np.errstate(over="ignore", invalid="ignore"):  # r^4 k2 beyond 1e308: inf / NaN pixels, invalid
             xd, yd, a, b, c, d = self._distort(xu, yu)
-        return xd, yd, valid & (a * d - b * c > 0)
+            return xd, yd, valid & (a * d - b * c > 0)
 
     def _undistort(self, xp: Any, mx: Any, my: Any) -> Tuple[Any, Any, Any]:
         """Undistorted ``(xu, yu, converged)``: 2-D Newton on the distortion map.
