@@ -254,3 +254,21 @@ def test_the_issues_subnormal_opencv_terms() -> None:
                 cam = camgeo.OpenCV(**{**base, name: tiny})
                 assert cam.r_max == ref.r_max or math.isclose(cam.r_max, ref.r_max, rel_tol=1e-15)
                 _same_where_in_range(cam, ref)
+
+
+def test_mei_folds_beyond_1e15_are_capped() -> None:
+    """A tiny negative k2 folds Mei's radial factor at r ~ |k2|^(-1/4) (1e77 for k2 = -1e-306), where its
+    polynomial overflows: unprojection raised "MonotoneInverse needs f increasing and finite".  The fold is
+    taken at r = 1e15, and the camera equals the one with k2 = 0 on everything an image shows."""
+    base = CASES["mei"].make()
+    for kw in ({"xi": 4.3e-211, "k1": 4.08e-39, "k2": -1.6e-306, "p1": 0.0, "p2": 0.0},
+               {"xi": 1.53e-162, "k1": 7.515e8, "k2": -6.97e-249, "p1": 7.9e-179, "p2": 0.0},
+               {"k1": 0.05, "k2": -1e-250}):
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            cam = base.replace(**kw)
+            assert cam.r_max == 1e15
+            _exercise(cam)
+            cam.scaled(0.03).rays()
+            assert_far_pixels_resolved(cam, 43)
+            _same_where_in_range(cam, cam.replace(k2=0.0))

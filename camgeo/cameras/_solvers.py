@@ -118,7 +118,9 @@ class MonotoneInverse:
             self._build(n)
             q = np.arange(n - 1 if self._sqrt_map else n) + 0.5  # (the fold's own interval is linear)
             mid = self.start(np, self._value_at(q))
-            if float(np.max(np.abs(f(mid)[0] - self._value_at(q)))) <= tol:
+            with np.errstate(over="ignore", invalid="ignore"):  # (ranges up to 1e72: an overflow refines)
+                err = np.abs(f(mid)[0] - self._value_at(q))
+            if float(np.max(err)) <= tol:
                 break
 
     def _value_at(self, q: Any) -> Any:

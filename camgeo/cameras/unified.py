@@ -52,6 +52,12 @@ def _check_unit_interval(name: str, value: float) -> None:
         raise ValueError(f"parameter {name} must lie in [0, 1], got {value}")
 
 
+#: the largest ``r^2`` of Mei's undistorted plane evaluated when the radial factor folds farther out (a tiny
+#: negative ``k2`` folds at r ~ |k2|^(-1/4), up to 1e77, where its polynomial overflows): points beyond
+#: r = 1e15 -- within ~1e-15 rad of the domain's edge -- are invalid there, as in OpenCV's model
+_R2_CAP = 1e30
+
+
 def _radtan_injective_r2(k1: float, k2: float) -> float:
     """Smallest ``s = r^2 > 0`` where ``d/dr [r (1 + k1 r^2 + k2 r^4)]`` vanishes.
 
@@ -116,7 +122,8 @@ class Mei(CameraModel):
     on which projecting from ``(0, 0, -xi)`` is one-to-one (for ``xi > 1`` the
     centre lies outside the sphere and the limit is where its view rays are
     tangent) -- and ``r^2 < r_max^2``, the monotonic part of the radial factor
-    ``r (1 + k1 r^2 + k2 r^4)`` (``r_max`` is :attr:`r_max`, possibly ``inf``).
+    ``r (1 + k1 r^2 + k2 r^4)`` (``r_max`` is :attr:`r_max`, possibly ``inf``; a fold beyond
+    ``r = 1e15`` is taken at 1e15).
 
     Valid unprojection ``Theta``: the Newton solve of the distortion converged to
     an undistorted point with ``r^2 < r_max^2``, and the lift to the sphere exists:
@@ -148,6 +155,8 @@ class Mei(CameraModel):
         xi = p["xi"]
         self._set("_w_sphere", xi if xi <= 1.0 else 1.0 / xi)
         r2max = _radtan_injective_r2(p["k1"], p["k2"])
+        if math.isfinite(r2max) and r2max > _R2_CAP:  # (a fold beyond r = 1e15, e.g. a tiny k2 < 0: see _R2_CAP)
+            r2max = _R2_CAP
         self._set("_r2_max", r2max)
         distorted = any(p[k] != 0.0 for k in ("k1", "k2", "p1", "p2"))
         self._set("_distorted", distorted)
