@@ -243,6 +243,31 @@ def test_extreme_coefficients_accepted_exactly_or_refused_by_name(model: str) ->
                         _same_where_in_range(c, ref)
 
 
+@pytest.mark.parametrize("model", [m for m in MODELS if _distortion(CASES[m].make())])
+def test_random_coefficients_over_the_registry(model: str) -> None:
+    """Some distortion terms at random signed magnitudes in [1e-323, 1e12] (log-uniform): refused naming one
+    of them, or a camera that unprojects, projects and tabulates its rays without a warning (a sweep like
+    this found Mei's fold at 1e77 and OpenCV's unbounded 2-D solve)."""
+    cam = CASES[model].make()
+    names = _distortion(cam)
+
+    @given(st.dictionaries(st.sampled_from(names), st.tuples(st.booleans(), st.floats(-323.0, 12.0)), min_size=1))
+    @settings(max_examples=10, deadline=None, suppress_health_check=[HealthCheck.too_slow])
+    def run(terms: dict) -> None:
+        kw = {n: (-1.0 if neg else 1.0) * 10.0**e for n, (neg, e) in terms.items()}
+        with warnings.catch_warnings():
+            warnings.simplefilter("error")
+            try:
+                c = cam.replace(**kw)
+            except (ValueError, TypeError) as exc:
+                assert type(exc) in (ValueError, TypeError) and any(n in str(exc) for n in kw), repr(exc)
+                return
+            _exercise(c)
+            c.scaled(0.03).rays()
+
+    run()
+
+
 def test_the_issues_subnormal_opencv_terms() -> None:
     """k6 = 5e-324 (or 1e-310) used to raise LinAlgError from the companion matrix of its polynomials."""
     base = dict(width=1280, height=960, fx=702.4, fy=701.9, cx=640.3, cy=479.6, k1=-0.25, k2=0.08, k3=-0.01)
