@@ -18,8 +18,8 @@ from ._util import (
 
 
 def _cmd_convert(args: argparse.Namespace) -> int:
-    from ..cameras import list_camera_models
     from ..calib.fitting import fit
+    from ..cameras import list_camera_models
     from ..io import list_formats, save_camera
 
     label, cam = _camera_arg(args)
