@@ -22,6 +22,8 @@ import warnings
 from pathlib import Path
 from typing import Any, Dict, Optional
 
+from ..weights.checkpoint import sha256_file
+
 __all__ = ["export_onnx", "EXPORTERS", "MAX_GRAPH_BYTES", "estimate_constant_bytes", "weights_identity"]
 
 #: the exporters :func:`export_onnx` can use: ``"torchscript"`` (``torch.onnx.export(dynamo=False)``,
@@ -78,14 +80,6 @@ def _predictor(source: Any, resolution: Any, resample: Optional[str]) -> Any:
                           resample=resample or "bilinear", **kw)
 
 
-def _sha256_file(path: str) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
-    return h.hexdigest()
-
-
 def weights_identity(predictor: Any) -> Dict[str, Any]:
     """``{"name", "source", "sha256", "hashed"}`` of a predictor's weights: the weights file's
     sha256 when one was loaded (``hashed="file"``), else of the state dict's names and bytes
@@ -96,7 +90,7 @@ def weights_identity(predictor: Any) -> Dict[str, Any]:
     name = (info.pretrained or info.name) if info is not None else predictor.name
     weights = getattr(info, "weights", None)
     if weights and os.path.isfile(weights):
-        return {"name": name, "source": predictor.source, "sha256": _sha256_file(weights), "hashed": "file"}
+        return {"name": name, "source": predictor.source, "sha256": sha256_file(Path(weights)), "hashed": "file"}
     h = hashlib.sha256()
     for key, t in sorted(predictor.model.state_dict().items()):
         h.update(key.encode())
