@@ -239,7 +239,8 @@ def check_rotation(R: Any, name: str) -> np.ndarray:
         raise ValueError(f"{name} must have shape (3, 3), got {M.shape}")
     if not np.all(np.isfinite(M)):
         raise ValueError(f"{name} must be finite")
-    if np.abs(M @ M.T - np.eye(3)).max() > 1e-5 or np.linalg.det(M) < 0:
+    # a rotation's entries lie in [-1, 1]: larger ones are refused before M @ M.T could overflow
+    if np.abs(M).max() > 1 + 1e-5 or np.abs(M @ M.T - np.eye(3)).max() > 1e-5 or np.linalg.det(M) < 0:
         raise ValueError(f"{name} must be a proper rotation matrix (orthonormal, det +1)")
     return M
 
@@ -251,7 +252,11 @@ def matrix_from_quaternion(q: Any) -> np.ndarray:
     >>> matrix_from_quaternion([np.cos(0.25), 0, 0, np.sin(0.25)]).round(6).tolist() == rotation_z(0.5).round(6).tolist()
     True
     """
-    w, x, y, z = np.asarray(q, dtype=np.float64) / np.linalg.norm(q)
+    a = np.asarray(q, dtype=np.float64)
+    if a.shape != (4,) or not np.all(np.isfinite(a)) or not np.abs(a).max() > 0:
+        raise ValueError(f"a quaternion must be 4 finite numbers, not all zero; got {a.tolist()}")
+    a = a / np.abs(a).max()  # scaled first: the norm of components near 1e308 would overflow
+    w, x, y, z = a / np.linalg.norm(a)
     return np.array([
         [1 - 2 * (y * y + z * z), 2 * (x * y - w * z), 2 * (x * z + w * y)],
         [2 * (x * y + w * z), 1 - 2 * (x * x + z * z), 2 * (y * z - w * x)],

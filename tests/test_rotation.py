@@ -104,3 +104,22 @@ def test_rotation_from_rotvec_matches_opencv_rodrigues_and_is_batched():
     np.testing.assert_allclose(cross_matrix(v) @ a, np.cross(v, a), atol=1e-14)
     with pytest.raises(ValueError, match=r"\(\.\.\., 3\)"):
         rotation_from_rotvec([1.0, 2.0])
+
+
+def test_huge_entries_are_refused_without_overflow_warnings():
+    """A rotation or quaternion with an entry near 1e308 (the io fuzz found them in Kalibr/OpenVINS
+    T_imu_cam and Basalt poses) is refused or normalised without a NumPy overflow warning."""
+    import warnings
+
+    from camgeo.rotation import check_rotation, matrix_from_quaternion
+
+    R = np.eye(3)
+    R[0, 0] = -1e308
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(ValueError, match="T_imu_cam must be a proper rotation"):
+            check_rotation(R, "T_imu_cam")
+        np.testing.assert_allclose(matrix_from_quaternion([1e308, 0.0, 0.0, 1e308]),
+                                   matrix_from_quaternion([1.0, 0.0, 0.0, 1.0]), atol=1e-15)
+        with pytest.raises(ValueError, match="not all zero"):
+            matrix_from_quaternion([0.0, 0.0, 0.0, 0.0])

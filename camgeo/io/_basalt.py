@@ -79,7 +79,8 @@ def _pose(path: Path, d: Any, where: str) -> Any:
     names = ("px", "py", "pz", "qx", "qy", "qz", "qw")
     v = [base.number(path, base.get(path, d, k, where), f"{where}/{k}") for k in names]
     q = np.array(v[3:])
-    n = float(np.linalg.norm(q))
+    big = float(np.abs(q).max())
+    n = big * float(np.linalg.norm(q / big)) if 0 < big < np.inf else big  # no overflow for entries near 1e308
     if abs(n - 1.0) > 1e-5:
         raise base.CameraFileError(path, f"quaternion (qx, qy, qz, qw) has norm {n:.6g}, expected 1", where)
     T = np.eye(4)
