@@ -46,7 +46,8 @@ def _check_rigid(T: Any, name: str) -> np.ndarray:
     if not np.isfinite(M).all():
         raise ValueError(f"{name} has non-finite entries")
     R = M[:3, :3]
-    if np.abs(M[3] - [0, 0, 0, 1]).max() > 0 or np.abs(R.T @ R - np.eye(3)).max() > _TOL or np.linalg.det(R) <= 0:
+    if (np.abs(M[3] - [0, 0, 0, 1]).max() > 0 or np.abs(R).max() > 1 + _TOL  # entries of a rotation lie in [-1, 1]
+            or np.abs(R.T @ R - np.eye(3)).max() > _TOL or np.linalg.det(R) <= 0):
         raise ValueError(f"{name} is not rigid (rotation orthonormal with det +1, last row [0, 0, 0, 1])")
     M.setflags(write=False)
     return M

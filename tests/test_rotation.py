@@ -123,3 +123,22 @@ def test_huge_entries_are_refused_without_overflow_warnings():
                                    matrix_from_quaternion([1.0, 0.0, 0.0, 1.0]), atol=1e-15)
         with pytest.raises(ValueError, match="not all zero"):
             matrix_from_quaternion([0.0, 0.0, 0.0, 0.0])
+
+
+def test_rigid_transforms_with_huge_entries_are_refused_without_warnings(tmp_path):
+    """The io fuzz's OpenVINS / Kalibr ``T_imu_cam`` with a -1e308 entry: a CameraFileError (files) or a
+    ValueError (Rig), never a NumPy overflow warning from R^T R."""
+    import warnings
+
+    from camgeo.io import CameraFileError
+    from camgeo.io._base import rigid
+    from camgeo.rig import _check_rigid
+
+    T = np.eye(4)
+    T[0, 0] = -1e308
+    with warnings.catch_warnings():
+        warnings.simplefilter("error")
+        with pytest.raises(CameraFileError, match="magnitude"):
+            rigid(tmp_path / "cams.yaml", T.tolist(), "cam0/T_imu_cam")
+        with pytest.raises(ValueError, match="T_cam_imu is not rigid"):
+            _check_rigid(T, "T_cam_imu")

@@ -76,6 +76,9 @@ def rigid(path: Path, value: Any, where: str) -> Any:
         raise CameraFileError(path, f"the last row of a rigid transform must be [0, 0, 0, 1], got {T[3].tolist()}",
                               where)
     R = T[:3, :3]
+    if np.abs(R).max() > 1.0 + RIGID_TOL:  # a rotation's entries lie in [-1, 1] (and R^T R could overflow)
+        raise CameraFileError(path, f"not a rigid transform: the rotation part has an entry of magnitude "
+                                    f"{float(np.abs(R).max()):.3g} (a rotation's lie in [-1, 1])", where)
     err = float(np.abs(R.T @ R - np.eye(3)).max())
     if err > RIGID_TOL or np.linalg.det(R) <= 0:
         raise CameraFileError(path, f"not a rigid transform: the rotation part is not orthonormal with det +1 "
