@@ -17,7 +17,7 @@ from ._util import (
 if TYPE_CHECKING:
     from ..cameras.base import CameraModel
 
-_IMAGE_EXT = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".exr")
+_IMAGE_EXT = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".exr", ".pgm", ".ppm")
 
 
 class CLIError(Exception):

@@ -8,11 +8,8 @@ import math
 from pathlib import Path
 from typing import Any, List, Optional, Tuple
 
-from ._common import CLIError
+from ._common import _IMAGE_EXT, CLIError
 from ._util import UsageError, check_writable
-
-#: image files a folder or glob contributes
-_IMAGE_EXT = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp", ".pgm", ".ppm")
 
 __all__ = ["add_parser"]
 
@@ -70,13 +67,12 @@ def _detect(board: Any, photos: List[Path], camera: Any, quiet: bool) -> List[An
 
 
 def _sizes(photos: List[Path], dets: List[Any]) -> Tuple[int, int]:
-    sizes = {tuple(d.image_size) for d in dets}
-    if len(sizes) > 1:
-        first = tuple(dets[0].image_size)
-        other = next(p for p, d in zip(photos, dets) if tuple(d.image_size) != first)
-        raise CLIError(f"{other}: {tuple(next(d.image_size for p, d in zip(photos, dets) if p == other))} pixels, "
-                       f"but {photos[0]} is {first}: the photos of one camera have one size")
-    return tuple(dets[0].image_size)  # type: ignore[return-value]
+    first = tuple(dets[0].image_size)
+    for p, d in zip(photos, dets):
+        if tuple(d.image_size) != first:
+            raise CLIError(f"{p}: {tuple(d.image_size)} pixels, but {photos[0]} is {first}: the photos of one "
+                           "camera have one size")
+    return first  # type: ignore[return-value]
 
 
 def _calibrate(args: argparse.Namespace, dets: List[Any], size: Tuple[int, int], init: Any) -> Tuple[Any, Any]:
