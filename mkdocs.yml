@@ -71,6 +71,7 @@ nav:
       - Calibration from board photos: geometry/calibration.md
       - Gravity from straight lines: geometry/gravity.md
       - Self-calibration and image circles: geometry/self_calibration.md
+  - "Testing your camera model or plugin": testing.md
   - Camera files: io.md
   - Command line: cli.md
   - Depth Any Camera:
@@ -81,8 +82,11 @@ nav:
       - Training: dac/training.md
       - Inference: dac/inference.md
       - Video and streams: dac/video.md
+      - "Robot recordings: ROS bags and MCAP": dac/recordings.md
+      - "Web demo": dac/web.md
       - "Deploy anywhere: ONNX": dac/deploy.md
       - Evaluation: dac/evaluation.md
+      - "Generalisation: texture scale and unseen scenes": dac/generalisation.md
       - "Weights: names, download": dac/weights.md
       - Official weights: dac/official_weights.md
       - Demo: dac/demo.md
