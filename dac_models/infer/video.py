@@ -283,6 +283,7 @@ def predict_video(
     progress: Union[bool, str] = False,
     prefetch_frames: int = 2,
     gravity_every: int = 1,
+    temporal: bool = True,
 ) -> Iterator[Any]:
     """Predict every frame of ``source`` with one camera, reusing its plan.
 
@@ -302,6 +303,8 @@ def predict_video(
         progress: show a tqdm bar in frames/s (a string is its label).
         prefetch_frames: frames decoded ahead in a background thread (0: none).
         gravity_every: with ``"auto"``, estimate on every n-th frame (the others keep the running value).
+        temporal: keep the metric scale stable along the sequence (``False``: every frame's
+            scale on its own, as :meth:`~dac_models.infer.DepthAnyCamera.predict` gives it).
 
     Yields:
         :class:`~dac_models.infer.DepthPrediction` per frame in order, ``.frame`` set.
@@ -314,6 +317,8 @@ def predict_video(
 
     if isinstance(batch_size, bool) or not isinstance(batch_size, int) or batch_size <= 0:
         raise ValueError(f"batch_size must be a positive integer, got {batch_size!r}")
+    if not isinstance(temporal, (bool, np.bool_)):
+        raise TypeError(f"temporal must be True or False, got {temporal!r}")
     src = source if isinstance(source, FrameSource) else FrameSource(source)
     cam = as_camera(camera)
     smoother = GravitySmoother(pitch, roll, every=gravity_every)
@@ -387,7 +392,7 @@ class _Run:
 
 def write_sequence(predictor: Any, source: Any, camera: CameraLike, writer: Any, *, pitch: Any = 0.0, roll: Any = 0.0,
                    mask: Any = None, batch_size: int = 1, progress: Union[bool, str] = False,
-                   dist: Any = None, gravity_every: int = 1) -> Dict[str, Any]:
+                   dist: Any = None, gravity_every: int = 1, temporal: bool = True) -> Dict[str, Any]:
     """Predict a sequence into a :class:`~dac_models.infer.writers.SequenceWriter`, sharded when a process group runs.
 
     Every process predicts and writes the PNG / PLY files of its own frames
@@ -408,6 +413,7 @@ def write_sequence(predictor: Any, source: Any, camera: CameraLike, writer: Any,
         progress: tqdm bar on rank 0 (a string is its label).
         dist: a :class:`~dac_models.distributed.DistInfo` (default: the running process group).
         gravity_every: with ``"auto"``, estimate on every n-th frame.
+        temporal: keep the metric scale stable along the sequence (see :func:`predict_video`).
 
     Returns:
         The ``meta.json`` content on rank 0, ``{}`` on the others.
@@ -417,7 +423,7 @@ def write_sequence(predictor: Any, source: Any, camera: CameraLike, writer: Any,
     info = current() if dist is None else dist
     preds = predict_video(predictor, source, camera, pitch, roll, mask, batch_size=batch_size,
                           shard=(info.rank, info.world_size), progress=progress if info.is_main else False,
-                          gravity_every=gravity_every)
+                          gravity_every=gravity_every, temporal=temporal)
     if not info.distributed:
         for p in preds:
             writer.write(p)
