@@ -108,6 +108,13 @@ def test_convert_formats_and_models(tmp_path):
     assert rc == 0, err
     pin = camgeo.load_camera(tmp_path / "pin.json")
     assert pin.model == "pinhole" and math.degrees(pin.fov().horizontal) == pytest.approx(90, abs=0.2)
+    # a short model name (the registry's aliases) is the model it stands for; an unknown one lists them
+    rc, out, err = run("convert", "--example", "kb_fisheye_200", "--to", "ds", "--max-angle-deg", "100",
+                       "--samples", "24", "-o", tmp_path / "ds_short.json")
+    assert rc == 0, err
+    assert camgeo.load_camera(tmp_path / "ds_short.json") == ds
+    rc, _, err = run("convert", "--example", "kb_fisheye_200", "--to", "dsx", "-o", tmp_path / "x.json")
+    assert rc == 2 and "'dsx'" in err and "short names" in err and not (tmp_path / "x.json").exists()
     # a model the target format cannot hold: runtime error naming the output
     rc, _, err = run("convert", tmp_path / "ds.json", "--to", "colmap-text", "-o", tmp_path / "ds.txt")
     assert rc == 1 and "ds.txt" in err

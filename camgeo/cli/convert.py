@@ -20,6 +20,7 @@ from ._util import (
 def _cmd_convert(args: argparse.Namespace) -> int:
     from ..calib.fitting import fit
     from ..cameras import list_camera_models
+    from ..cameras._registry import MODEL_ALIASES, model_class
     from ..io import list_formats, save_camera
 
     label, cam = _camera_arg(args)
@@ -28,8 +29,12 @@ def _cmd_convert(args: argparse.Namespace) -> int:
     fmt = args.out_format
     models = list_camera_models()
     if target is not None and target not in models and target not in list_formats():
-        raise UsageError(f"--to {target!r} is neither a format ({', '.join(list_formats())}) "
-                          f"nor a camera model ({', '.join(models)})")
+        try:  # a short name ("kb", "ds", "eucm" ...) stands for its model
+            target = model_class(target).model
+        except ValueError:
+            raise UsageError(f"--to {target!r} is neither a format ({', '.join(list_formats())}) "
+                             f"nor a camera model ({', '.join(models)}; short names: "
+                             f"{', '.join(sorted(MODEL_ALIASES))})") from None
     if target in list_formats():
         if fmt is not None and fmt != target:
             raise UsageError(f"--to {target} and --format {fmt} disagree")
