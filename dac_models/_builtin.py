@@ -3,9 +3,12 @@ same ``dac_models_register`` hook that third-party plugins implement."""
 
 from __future__ import annotations
 
-from typing import Any, Callable, Dict
+from typing import TYPE_CHECKING, Any, Callable, Dict, Sequence, Tuple
 
 from .hookspecs import hookimpl
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .registry import Registry
 
 TINY_HEAD: Dict[str, Any] = dict(hidden_dim=32, latent_dim=16, num_latents=8, pe_feats=8, expansion=2)
 OFFICIAL_HEAD: Dict[str, Any] = dict(
@@ -17,7 +20,7 @@ OUTDOOR_CAMERAS = ("pinhole:ddad", "pinhole:lyft")
 
 
 def _timm(model_name: str, **defaults: Any) -> Callable[..., Any]:
-    def factory(**kw: Any):
+    def factory(**kw: Any) -> Any:
         from .backbones.timm_backbone import TimmBackbone
 
         name = kw.pop("model_name", model_name)
@@ -28,20 +31,20 @@ def _timm(model_name: str, **defaults: Any) -> Callable[..., Any]:
     return factory
 
 
-def _tiny_cnn(**kw: Any):
+def _tiny_cnn(**kw: Any) -> Any:
     from .backbones.tiny import TinyCNN
 
     return TinyCNN(**kw)
 
 
-def _official_swin(**kw: Any):
+def _official_swin(**kw: Any) -> Any:
     from .backbones.official_swin import OfficialSwin
 
     return OfficialSwin(**kw)
 
 
 def _pretrained(name: str) -> Callable[[], Any]:
-    def config():
+    def config() -> Any:
         from .weights.official_config import pretrained_config
 
         return pretrained_config(name)
@@ -53,7 +56,7 @@ def releases() -> Dict[str, Any]:
     """The four networks the DAC authors released (HF ``yuliangguo/depth-any-camera``): the one table of them."""
     from .weights.pretrained import OFFICIAL_LICENCE, PretrainedCfg
 
-    def rel(name: str, official_model: str, encoder: str, attn_dec: bool, outdoor: bool, desc: str):
+    def rel(name: str, official_model: str, encoder: str, attn_dec: bool, outdoor: bool, desc: str) -> Any:
         stem = name.replace(".", "_")
         return PretrainedCfg(name, f"{stem}.pt", f"{stem}.json", official_model, encoder, attn_dec,
                              (450, 600) if outdoor else (500, 700), (0.01, 200.0) if outdoor else (0.01, 80.0),
@@ -77,7 +80,7 @@ ALIASES = {"dac_resnet101_outdoor": "dac_resnet101.outdoor"}
 
 
 def _idisc(erp: bool) -> Callable[..., Any]:
-    def factory(in_channels, in_strides, **kw: Any):
+    def factory(in_channels: Sequence[int], in_strides: Sequence[int], **kw: Any) -> Any:
         from .heads.idisc import IDiscHead
 
         return IDiscHead(in_channels, in_strides, erp=erp, **kw)
@@ -88,7 +91,7 @@ def _idisc(erp: bool) -> Callable[..., Any]:
 
 TINY_SWIN = dict(embed_dim=16, depths=(1, 1, 1, 1), num_heads=(1, 1, 1, 1))
 TINY_VIT = dict(embed_dim=32, depth=4, num_heads=2)
-BACKBONES = {
+BACKBONES: Dict[str, Tuple[Callable[..., Any], str, Dict[str, Any]]] = {
     # name: (factory, description, tiny_kwargs)
     "tiny_cnn": (_tiny_cnn, "4-stage toy CNN (16-48 channels), CPU tests", {}),
     "resnet50": (_timm("resnet50"), "timm ResNet-50", {"model_name": "test_resnet"}),
@@ -145,7 +148,7 @@ def model_configs() -> Dict[str, Any]:
 
 
 @hookimpl
-def dac_models_register(registry) -> None:
+def dac_models_register(registry: Registry) -> None:
     """Register the built-ins."""
     for name, (factory, desc, tiny) in BACKBONES.items():
         registry.register_backbone(name, factory, description=desc, tiny_kwargs=tiny)

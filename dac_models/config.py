@@ -13,7 +13,7 @@ DEPTH_SEMANTICS = ("range", "z")
 SCHEMA_VERSION = 1
 
 
-def _pair(name: str, value: Any, cast) -> tuple:
+def _pair(name: str, value: Any, cast: Any) -> tuple:
     try:
         a, b = value
         return cast(a), cast(b)

@@ -3,13 +3,17 @@
 
 from __future__ import annotations
 
-from typing import Any, Dict, List
+from typing import TYPE_CHECKING, Any, Dict, List, Sequence
+
+if TYPE_CHECKING:  # pragma: no cover
+    from .config import DACConfig
+    from .model import DACModel
 
 __all__ = ["list_backbones", "list_heads", "list_models", "create_backbone", "create_head", "create_model",
            "get_model_config"]
 
 
-def _reg():
+def _reg() -> Any:
     from .registry import get_registry
 
     return get_registry()
@@ -30,7 +34,7 @@ def list_models() -> List[str]:
     return _reg().names("model")
 
 
-def create_backbone(name: str, **kwargs: Any):
+def create_backbone(name: str, **kwargs: Any) -> Any:
     """Build a backbone.
 
     Args:
@@ -47,12 +51,12 @@ def create_backbone(name: str, **kwargs: Any):
     return create_backbone_from(name, **kwargs)
 
 
-def create_head(name: str, in_channels, in_strides, **kwargs: Any):
+def create_head(name: str, in_channels: Sequence[int], in_strides: Sequence[int], **kwargs: Any) -> Any:
     """Build a head for backbone features with ``in_channels``/``in_strides`` (finest first)."""
     return _reg().get("head", name).obj(list(in_channels), list(in_strides), **kwargs)
 
 
-def get_model_config(name: str):
+def get_model_config(name: str) -> DACConfig:
     """The :class:`DACConfig` registered as ``name``."""
     from .config import DACConfig
 
@@ -66,7 +70,7 @@ def get_model_config(name: str):
     return obj
 
 
-def create_model(name_or_config: Any, **overrides: Any):
+def create_model(name_or_config: Any, **overrides: Any) -> DACModel:
     """Build a :class:`DACModel`.
 
     Args:

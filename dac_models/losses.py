@@ -9,14 +9,14 @@ size than ``target``; it is then resized bilinearly (``align_corners=True``, as 
 
 from __future__ import annotations
 
-from typing import Callable, Dict, Optional
+from typing import Any, Callable, Dict, Optional, Tuple
 
 import torch
 import torch.nn.functional as F
 from torch import nn
 
 
-def _prepare(pred: torch.Tensor, target: torch.Tensor, mask: Optional[torch.Tensor], log: bool):
+def _prepare(pred: torch.Tensor, target: torch.Tensor, mask: Optional[torch.Tensor], log: bool) -> Tuple[torch.Tensor, torch.Tensor, torch.Tensor]:
     if not isinstance(pred, torch.Tensor) or not isinstance(target, torch.Tensor):
         raise TypeError("pred and target must be tensors")
     if pred.ndim == 4 and target.ndim == 4 and pred.shape[-2:] != target.shape[-2:]:
@@ -108,14 +108,14 @@ class _Masked(nn.Module):
 class L1Loss(_Masked):
     """Masked mean absolute error ``mean |pred - target|``."""
 
-    def elementwise(self, diff):
+    def elementwise(self, diff: torch.Tensor) -> torch.Tensor:
         return diff.abs()
 
 
 class L2Loss(_Masked):
     """Masked mean squared error ``mean (pred - target)^2``."""
 
-    def elementwise(self, diff):
+    def elementwise(self, diff: torch.Tensor) -> torch.Tensor:
         return diff * diff
 
 
@@ -124,7 +124,7 @@ class LogL1Loss(_Masked):
 
     log = True
 
-    def elementwise(self, diff):
+    def elementwise(self, diff: torch.Tensor) -> torch.Tensor:
         return diff.abs()
 
 
@@ -141,7 +141,7 @@ class BerHuLoss(_Masked):
             raise ValueError(f"threshold must lie in (0, 1], got {threshold}")
         self.threshold = float(threshold)
 
-    def elementwise(self, diff):
+    def elementwise(self, diff: torch.Tensor) -> torch.Tensor:
         a = diff.abs()
         c = (self.threshold * a.max().detach()).clamp_min(self.eps)
         return torch.where(a <= c, a, (a * a + c * c) / (2 * c))
@@ -156,7 +156,7 @@ LOSSES: Dict[str, Callable[..., nn.Module]] = {
 }
 
 
-def build_loss(name: str, **kwargs) -> nn.Module:
+def build_loss(name: str, **kwargs: Any) -> nn.Module:
     """Loss by name (``silog``, ``l1``, ``l2``, ``log_l1``, ``berhu``; case-insensitive)."""
     key = str(name).lower()
     if key not in LOSSES:

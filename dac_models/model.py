@@ -48,7 +48,8 @@ def lonlat_from_ranges(lat_range: torch.Tensor, long_range: torch.Tensor, height
     return torch.stack([lon[:, None, :].expand(b, height, width), lat[:, :, None].expand(b, height, width)], dim=1)
 
 
-def centred_lonlat(batch: int, height: int, width: int, erp_height: int, device=None) -> torch.Tensor:
+def centred_lonlat(batch: int, height: int, width: int, erp_height: int,
+                   device: Optional[torch.device] = None) -> torch.Tensor:
     """Lon/lat grid of a ``height x width`` patch centred at (0, 0) of a full ERP of ``erp_height``."""
     f = erp_height / math.pi
     lon = (torch.arange(width, dtype=torch.float32, device=device) - (width - 1) / 2) / f
@@ -112,7 +113,7 @@ class DACModel(nn.Module):
             image = image * mask.to(image.dtype)
         return self._run(image, lonlat, mask, output_size)
 
-    def _check_inputs(self, image, lonlat, lat_range, long_range, mask):
+    def _check_inputs(self, image: Any, lonlat: Any, lat_range: Any, long_range: Any, mask: Any) -> Any:
         """Validate the forward inputs; returns ``(image, lonlat, mask)`` with defaults filled in.
 
         ``lat_range``/``long_range`` become per-pixel ``lonlat``; an ERP head without
@@ -137,7 +138,8 @@ class DACModel(nn.Module):
             mask = mask.to(device=image.device, dtype=torch.bool)
         return image, lonlat, mask
 
-    def _run(self, image, lonlat, head_mask, output_size):
+    def _run(self, image: torch.Tensor, lonlat: torch.Tensor, head_mask: Optional[torch.Tensor],
+             output_size: Optional[Tuple[int, int]]) -> Any:
         """Backbone + head; the depth is resized to ``output_size`` (default: the input's)."""
         feats = self.pixel_encoder(image)
         out = dict(self.head(feats, lonlat=lonlat, mask=head_mask))

@@ -4,6 +4,8 @@
 small CNN for tests.  timm is imported only when a timm backbone is built.
 """
 
+from typing import Any
+
 from .base import Backbone, FeatureInfo, check_backbone, feature_size
 from .tiny import TinyCNN
 
@@ -11,7 +13,7 @@ __all__ = ["Backbone", "FeatureInfo", "TinyCNN", "TimmBackbone", "check_backbone
            "WeightsNotFoundError", "resolve_pretrained_file"]
 
 
-def __getattr__(name: str):
+def __getattr__(name: str) -> Any:
     if name in ("TimmBackbone", "WeightsNotFoundError", "resolve_pretrained_file"):
         from . import timm_backbone
 

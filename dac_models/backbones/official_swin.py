@@ -43,7 +43,7 @@ def _merge(windows: torch.Tensor, ws: int, b: int, h: int, w: int) -> torch.Tens
     return x.reshape(b, h, w, c)
 
 
-def shift_mask(hp: int, wp: int, ws: int, shift: int, device=None) -> torch.Tensor:
+def shift_mask(hp: int, wp: int, ws: int, shift: int, device: Optional[torch.device] = None) -> torch.Tensor:
     """``(nW, ws*ws, ws*ws)`` additive mask (0 / -100) of the cyclically shifted windows."""
     def bands(n: int) -> torch.Tensor:
         idx = torch.arange(n, device=device)
@@ -145,7 +145,8 @@ class PatchMerging(nn.Module):
 
 
 class _Stage(nn.Module):
-    def __init__(self, dim, out_dim, depth, num_heads, window_size, mlp_ratio, eps, downsample: bool):
+    def __init__(self, dim: int, out_dim: int, depth: int, num_heads: int, window_size: int, mlp_ratio: float,
+                 eps: float, downsample: bool) -> None:
         super().__init__()
         self.window_size = window_size
         self.shift = window_size // 2

@@ -477,7 +477,7 @@ def resize_batch(batch: Mapping[str, Any], ratio: float) -> Dict[str, Any]:
     return out
 
 
-def build_transform(kind: str, config: Optional[Mapping[str, Any]] = None, augment: Optional[bool] = None):
+def build_transform(kind: str, config: Optional[Mapping[str, Any]] = None, augment: Optional[bool] = None) -> Any:
     """Build a transform by kind: ``"dac"`` or ``"perspective"``.
 
     Args:

@@ -21,7 +21,7 @@ outputs feed the AFP (IDR extraction) and the FPN outputs feed the ISD.
 
 from __future__ import annotations
 
-from typing import Callable, Dict, List, Sequence, Tuple
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple
 
 import torch
 import torch.nn.functional as F
@@ -67,7 +67,8 @@ class DeformEncoderLayer(nn.Module):
         self.norm2 = nn.LayerNorm(d_model)
         self._act = _act(activation)
 
-    def forward(self, src, pos, reference_points, spatial_shapes) -> torch.Tensor:
+    def forward(self, src: torch.Tensor, pos: torch.Tensor, reference_points: torch.Tensor,
+                spatial_shapes: torch.Tensor) -> torch.Tensor:
         """One layer over the flattened levels ``src`` (N, S, C)."""
         q = self.norm1(src) + pos
         src = src + self.self_attn(q, reference_points, src, spatial_shapes)
@@ -75,13 +76,14 @@ class DeformEncoderLayer(nn.Module):
 
 
 class _Encoder(nn.Module):
-    def __init__(self, num_layers: int, **layer_kw):
+    def __init__(self, num_layers: int, **layer_kw: Any) -> None:
         super().__init__()
         self.num_layers = num_layers
         for i in range(num_layers):
             setattr(self, f"layer_{i + 1}", DeformEncoderLayer(**layer_kw))
 
-    def forward(self, src, pos, reference_points, spatial_shapes):
+    def forward(self, src: torch.Tensor, pos: torch.Tensor, reference_points: torch.Tensor,
+                spatial_shapes: torch.Tensor) -> torch.Tensor:
         for i in range(self.num_layers):
             src = getattr(self, f"layer_{i + 1}")(src, pos, reference_points, spatial_shapes)
         return src
@@ -104,7 +106,7 @@ class _EncoderOnly(nn.Module):
             nn.init.normal_(self.level_embed)
 
 
-def reference_points(shapes: Sequence[Tuple[int, int]], batch: int, device=None,
+def reference_points(shapes: Sequence[Tuple[int, int]], batch: int, device: Optional[torch.device] = None,
                      dtype: torch.dtype = torch.float32) -> torch.Tensor:
     """``(B, S, L, 2)`` pixel-centre reference points ``(x, y)`` in ``[0, 1]`` (same for every level)."""
     refs = []

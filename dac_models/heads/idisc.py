@@ -20,7 +20,7 @@ State-dict keys follow the official code: ``pixel_decoder.layer_1.*``, ``afp.mu_
 
 from __future__ import annotations
 
-from typing import Dict, List, Optional, Sequence
+from typing import Any, Dict, List, Optional, Sequence
 
 import torch
 import torch.nn.functional as F
@@ -159,13 +159,14 @@ class ISDHead(nn.Module):
 class ISD(nn.Module):
     """One :class:`ISDHead` per resolution (``head_1`` coarsest)."""
 
-    def __init__(self, num_resolutions: int, **kw):
+    def __init__(self, num_resolutions: int, **kw: Any) -> None:
         super().__init__()
         self.num_resolutions = num_resolutions
         for i in range(num_resolutions):
             setattr(self, f"head_{i + 1}", ISDHead(**kw))
 
-    def forward(self, xs, idrs, pes) -> List[torch.Tensor]:
+    def forward(self, xs: Sequence[torch.Tensor], idrs: Sequence[torch.Tensor],
+                pes: Optional[Sequence[torch.Tensor]]) -> List[torch.Tensor]:
         """Log-depth maps per resolution, coarse -> fine."""
         return [getattr(self, f"head_{i + 1}")(xs[i], idrs[i], None if pes is None else pes[i])
                 for i in range(self.num_resolutions)]

@@ -40,7 +40,7 @@ def _sine(embed: torch.Tensor, num_feats: int, temperature: float) -> torch.Tens
 
 
 def planar_sine_pe(
-    batch: int, height: int, width: int, num_feats: int, *, device=None, temperature: float = 10000.0
+    batch: int, height: int, width: int, num_feats: int, *, device: Optional[torch.device] = None, temperature: float = 10000.0
 ) -> torch.Tensor:
     """Image-coordinate sine encoding (DETR style, normalised to ``2*pi``), ``(B, 2*num_feats, h, w)``.
 

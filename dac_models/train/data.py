@@ -7,7 +7,7 @@ Data order is a pure function of ``(seed, step)`` (see :class:`TrainStream` and
 from __future__ import annotations
 
 import math
-from typing import TYPE_CHECKING, Any, Callable, Dict, List, Mapping, Optional, Sequence, Tuple
+from typing import TYPE_CHECKING, Any, Callable, Dict, Iterator, List, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 
@@ -174,7 +174,7 @@ class StepBatchSampler:
     def __len__(self) -> int:
         return max(0, self.stop - self.start) * self.accum
 
-    def __iter__(self):
+    def __iter__(self) -> Iterator[List[int]]:
         for t in range(self.start, self.stop):
             base = t * self.B
             for a in range(self.accum):

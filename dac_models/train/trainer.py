@@ -123,7 +123,7 @@ class Trainer:
                 else:
                     warnings.warn("train.sync_bn is ignored on CPU (SyncBatchNorm needs CUDA)", stacklevel=2)
             ids = [self.device.index] if self.device_type == "cuda" else None
-            self.model = DDP(model, device_ids=ids, broadcast_buffers=True)
+            self.model: Any = DDP(model, device_ids=ids, broadcast_buffers=True)
         else:
             self.model = model
         mean = torch.tensor(self.model_config.image_mean, device=self.device).view(1, 3, 1, 1)
@@ -172,14 +172,14 @@ class Trainer:
         self.stream = TrainStream(self.train_data, None if tcfg.on_device else self.train_transform, seed)
 
     # -------------------------------------------------------------- helpers
-    def _autocast(self):
+    def _autocast(self) -> Any:
         import torch
 
         if self.amp_dtype is None:
             return contextlib.nullcontext()
         return torch.autocast(device_type=self.device_type, dtype=self.amp_dtype)
 
-    def _forward(self, model: Any, batch: Mapping[str, Any]):
+    def _forward(self, model: Any, batch: Mapping[str, Any]) -> Any:
         image = (batch["image"] - self._mean) / self._std
         lonlat = batch.get("lonlat")
         with self._autocast():
@@ -192,7 +192,7 @@ class Trainer:
         return {k: (v.to(self.device, non_blocking=True) if isinstance(v, torch.Tensor) else v)
                 for k, v in batch.items()}
 
-    def _loader(self, start: int):
+    def _loader(self, start: int) -> Any:
         import torch
         from torch.utils.data import DataLoader, default_collate
 

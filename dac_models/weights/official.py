@@ -128,8 +128,9 @@ class OfficialDACModel(DACModel):
     (the official test loaders' input, which ``dac eval --protocol dac`` rebuilds).
     """
 
-    def forward(self, image, lonlat=None, *, lat_range=None, long_range=None, mask=None, output_size=None,
-                fill_masked=True):
+    def forward(self, image: torch.Tensor, lonlat: Optional[torch.Tensor] = None, *, lat_range: Any = None,
+                long_range: Any = None, mask: Optional[torch.Tensor] = None, output_size: Any = None,
+                fill_masked: bool = True) -> Any:
         """Predict range at canonical scale (see :meth:`DACModel.forward`)."""
         if not isinstance(image, torch.Tensor) or image.ndim != 4 or image.shape[1] != 3:
             raise ValueError(f"image must be a (B, 3, H, W) tensor, got {getattr(image, 'shape', type(image))}")

@@ -13,7 +13,7 @@ from __future__ import annotations
 import json
 import os
 import warnings
-from typing import Any, Dict, List, Mapping, Optional, Tuple, Union
+from typing import Any, Dict, Iterator, List, Mapping, Optional, Tuple, Union
 
 from ..config import DACConfig
 from .pretrained import PretrainedCfg
@@ -45,7 +45,7 @@ class _ReleasedView(Mapping):
     def __getitem__(self, name: str) -> PretrainedCfg:
         return self._table()[name]
 
-    def __iter__(self):
+    def __iter__(self) -> Iterator[str]:
         return iter(self._table())
 
     def __len__(self) -> int:
