@@ -58,7 +58,8 @@ def test_texture_families_can_be_held_out_and_isolated():
         assert all(m.pattern != BRICKS for m in s.materials)
         only = sample_indoor_scene(seed, textures=["bricks"])
         assert all(m.pattern == BRICKS for m in only.materials)
-    assert set(PATTERNS) == set(TEXTURE_FAMILIES)
+    # world version 2 keeps its seven families; PATTERNS has those of version 3 as well
+    assert set(TEXTURE_FAMILIES) < set(PATTERNS) and len(TEXTURE_FAMILIES) == 7
 
 
 def test_furniture_families_change_the_scene_and_bad_names_are_refused():

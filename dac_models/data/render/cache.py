@@ -14,6 +14,8 @@ through a pinhole of its own random vertical FoV.  The folder holds memory-mappe
 ``scene_seed.npy`` ``(N,)`` and ``done.npy`` ``(N,)``; ``meta.json`` records the recipe.
 An interrupted build resumes where it stopped; a different recipe in the same folder is
 refused.  :class:`~dac_models.data.datasets.synthetic.SyntheticCacheDataset` reads it.
+``--world-version 3`` renders the generalisation world (:mod:`.world3`, :mod:`.street`); the
+default, 2, is the world of the shipped model and of every cache built before version 3.
 """
 
 from __future__ import annotations
@@ -60,14 +62,17 @@ def view_camera(seed: int, i: int, size: Sequence[int], vfov_deg: Tuple[float, f
 
 
 def _recipe(views: int, size: Sequence[int], vfov_deg: Sequence[float], seed: int, kind: str,
-            max_pitch_deg: float, max_roll_deg: float, world: Dict[str, Any]) -> Dict[str, Any]:
-    from .world import WORLD_VERSION
+            max_pitch_deg: float, max_roll_deg: float, world: Dict[str, Any], world_version: int = 2
+            ) -> Dict[str, Any]:
+    from .world import WORLD_VERSIONS
 
+    if isinstance(world_version, bool) or world_version not in WORLD_VERSIONS:
+        raise ValueError(f"world_version must be one of {list(WORLD_VERSIONS)}, got {world_version!r}")
     vfov = [float(v) for v in vfov_deg]
     if len(vfov) != 2 or not all(0.0 < v < 180.0 for v in vfov):
         raise ValueError(f"vfov_deg must be a range (min, max) of vertical FoVs in (0, 180) degrees, "
                          f"got {vfov_deg!r}")
-    return {"version": CACHE_VERSION, "world_version": WORLD_VERSION, "views": int(views), "size": [int(v) for v in size],
+    return {"version": CACHE_VERSION, "world_version": int(world_version), "views": int(views), "size": [int(v) for v in size],
             "vfov_deg": vfov, "seed": int(seed), "kind": kind,
             "max_pitch_deg": float(max_pitch_deg), "max_roll_deg": float(max_roll_deg),
             "world": {k: (list(v) if isinstance(v, (list, tuple)) else v) for k, v in sorted(world.items())}}
@@ -100,7 +105,8 @@ def _render_range(root: str, recipe: Dict[str, Any], idx: List[int]) -> int:
         cam = view_camera(recipe["seed"], i, recipe["size"], recipe["vfov_deg"])
         s = view_seed(recipe["seed"], i)
         v = render_view(cam, s, kind=recipe["kind"], max_pitch=math.radians(recipe["max_pitch_deg"]),
-                        max_roll=math.radians(recipe["max_roll_deg"]), **world)
+                        max_roll=math.radians(recipe["max_roll_deg"]), world_version=recipe["world_version"],
+                        **world)
         arrs["image"][i] = v.image
         arrs["depth"][i] = np.where(v.valid, v.depth, 0.0)
         arrs["camera"][i, :4] = (cam.fx, cam.fy, cam.cx, cam.cy)
@@ -114,7 +120,8 @@ def _render_range(root: str, recipe: Dict[str, Any], idx: List[int]) -> int:
 
 def build_cache(root: Any, views: int, size: Sequence[int] = (240, 320), vfov_deg: Sequence[float] = (45.0, 95.0),
                 seed: int = 0, kind: str = "indoor", max_pitch_deg: float = 30.0, max_roll_deg: float = 10.0,
-                workers: int = 1, chunk: int = 200, progress: bool = True, **world: Any) -> Path:
+                workers: int = 1, chunk: int = 200, progress: bool = True, world_version: int = 2,
+                **world: Any) -> Path:
     """Render (or finish rendering) the cache in ``root``; returns ``root``.
 
     Args:
@@ -128,10 +135,12 @@ def build_cache(root: Any, views: int, size: Sequence[int] = (240, 320), vfov_de
         workers: rendering processes.
         chunk: views per task.
         progress: print progress to stderr.
+        world_version: the world the views come from (2, the default, or 3; recorded in
+            ``meta.json``, so a cache is never finished with another world).
         world: indoor world options (``textures=``, ``furniture=``, ...).
     """
     root = Path(root).expanduser()
-    recipe = _recipe(views, size, vfov_deg, seed, kind, max_pitch_deg, max_roll_deg, world)
+    recipe = _recipe(views, size, vfov_deg, seed, kind, max_pitch_deg, max_roll_deg, world, world_version)
     root.mkdir(parents=True, exist_ok=True)
     meta = root / "meta.json"
     if meta.exists():
@@ -209,12 +218,22 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     ap.add_argument("--exclude-textures", nargs="*", default=())
     ap.add_argument("--exclude-furniture", nargs="*", default=())
     ap.add_argument("--workers", type=int, default=1)
+    ap.add_argument("--world-version", type=int, default=2, choices=(2, 3),
+                    help="2: the world of the shipped model and its test sets; 3: the generalisation world "
+                         "(wide texture periods, more families, randomised light, the street world outdoors)")
     args = ap.parse_args(argv)
     from .world import FURNITURE_FAMILIES, TEXTURE_FAMILIES
+    from .world3 import FURNITURE_FAMILIES_V3, TEXTURE_FAMILIES_V3
 
+    v3 = args.world_version == 3
+    if args.kind == "outdoor" and (args.exclude_furniture or (args.exclude_textures and not v3)):
+        print("error: --exclude-furniture applies to indoor views (outdoor views take --exclude-textures "
+              "with --world-version 3)", file=sys.stderr)
+        return 2
     world: Dict[str, Any] = {}
-    for key, known, ex in (("textures", TEXTURE_FAMILIES, args.exclude_textures),
-                           ("furniture", FURNITURE_FAMILIES, args.exclude_furniture)):
+    for key, known, ex in (("textures", TEXTURE_FAMILIES_V3 if v3 else TEXTURE_FAMILIES, args.exclude_textures),
+                           ("furniture", FURNITURE_FAMILIES_V3 if v3 else FURNITURE_FAMILIES,
+                            args.exclude_furniture)):
         bad = sorted(set(ex) - set(known))
         if bad:
             print(f"error: --exclude-{key}: unknown families {bad}; known: {list(known)}", file=sys.stderr)
@@ -224,7 +243,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     out = Path(args.out) if args.out else default_cache_root() / args.name
     try:
         build_cache(out, args.views, args.size, args.vfov, args.seed, args.kind, args.max_pitch, args.max_roll,
-                    workers=args.workers, **world)
+                    workers=args.workers, world_version=args.world_version, **world)
     except (ValueError, OSError) as exc:
         print(f"error: {exc}", file=sys.stderr)
         return 1

@@ -23,6 +23,11 @@ from .scene import (
     _SKY,
     BRICKS,
     CHECKER,
+    DOTS,
+    GRID,
+    MARBLE,
+    NOISE,
+    PARQUET,
     PLANKS,
     STRIPES,
     TILES,
@@ -39,16 +44,18 @@ __all__ = ["Pose", "RenderResult", "render"]
 # ------------------------------------------------------------------ shading
 def _surface_normals_and_coords(
     scene: Scene, points: np.ndarray, sid: np.ndarray, dirs: np.ndarray
-) -> Tuple[np.ndarray, np.ndarray]:
-    """Unit normals facing free space and texture coordinates of hit points."""
+) -> Tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Unit normals facing free space, texture coordinates of hit points, and the texture frame's normal axis."""
     n = np.zeros_like(points)
     q = np.zeros_like(points)
+    nax = np.ones(sid.shape, dtype=np.int8)  # ground: y
     off = scene._offsets()
     if scene.room is not None:
         sel = np.flatnonzero(sid < 6)
         if sel.size:
             face = sid[sel]
             axis = face // 2
+            nax[sel] = axis
             fwd = face % 2  # 1: exit through the +axis face
             n[sel, axis] = np.where(fwd == 1, -1.0, 1.0)
             q[sel] = points[sel]
@@ -63,6 +70,7 @@ def _surface_normals_and_coords(
         nl = np.zeros_like(local)
         rows = np.arange(sel.size)
         nl[rows, axis] = np.sign(local[rows, axis])
+        nax[sel] = axis
         n[sel] = _to_world(nl, yaw)
         local[rows, axis] = 0.0
         q[sel] = local + h  # texture anchored to the object's corner
@@ -73,6 +81,7 @@ def _surface_normals_and_coords(
         v = points[sel].astype(np.float64) - c
         n[sel] = v / np.linalg.norm(v, axis=1, keepdims=True)
         q[sel] = v
+        nax[sel] = np.argmax(np.abs(v), axis=1)
     if scene.ground_y is not None:
         sel = np.flatnonzero(sid == off["ground"])
         n[sel, 1] = -1.0
@@ -83,15 +92,19 @@ def _surface_normals_and_coords(
         v = points[sel].astype(np.float64)
         n[sel] = -v / np.linalg.norm(v, axis=1, keepdims=True)
         q[sel] = v
-    return n, q
+        nax[sel] = np.argmax(np.abs(v), axis=1)
+    return n, q, nax
 
 
-def _albedo(scene: Scene, q: np.ndarray, sid: np.ndarray) -> np.ndarray:
+def _albedo(scene: Scene, q: np.ndarray, sid: np.ndarray, nax: Optional[np.ndarray] = None,
+            texture_scale: float = 1.0) -> np.ndarray:
     mats = scene.materials
     ca = np.array([m.colour_a for m in mats], dtype=np.float32).reshape(-1, 3)
     cb = np.array([m.colour_b for m in mats], dtype=np.float32).reshape(-1, 3)
     pat = np.array([m.pattern for m in mats], dtype=np.int8)
     scale = np.array([m.scale for m in mats], dtype=np.float32)
+    if texture_scale != 1.0:  # the texture-scale diagnostic: every period times the factor
+        scale = scale * np.float32(texture_scale)
     axis = np.array([m.axis for m in mats], dtype=np.int8)
     p = pat[sid]
     s = scale[sid][:, None]
@@ -110,6 +123,8 @@ def _albedo(scene: Scene, q: np.ndarray, sid: np.ndarray) -> np.ndarray:
         ph = np.sin((q[sel] / s[sel]) @ k + scene.wave_phase.astype(np.float32))
         val[sel] = 0.5 + ph.sum(axis=1) / 6.0
     _albedo_structured(p, q, sid, s[:, 0], axis, val)
+    if nax is not None and np.any(p >= NOISE):
+        _albedo_v3(p, q, nax, s[:, 0], val)
     base = ca[sid]
     return base + (cb[sid] - base) * val[:, None]
 
@@ -156,6 +171,72 @@ def _albedo_structured(p: np.ndarray, q: np.ndarray, sid: np.ndarray, s: np.ndar
             tone = _hash01(np.stack([board, np.floor(grain / 8.0 + _hash01(board[:, None].astype(np.int64)))],
                                     axis=1).astype(np.int64))
             val[sel] = np.where(seam, 1.0, 0.5 * tone + 0.08 * np.sin(grain * 9.0 + board))
+
+
+def _uv(q: np.ndarray, nax: np.ndarray, s: np.ndarray) -> Tuple[np.ndarray, np.ndarray]:
+    """The two in-surface texture coordinates (the axes other than the normal one), in periods."""
+    first = np.where(nax == 0, 1, 0)
+    second = np.where(nax == 2, 1, 2)
+    rows = np.arange(q.shape[0])
+    return q[rows, first] / s, q[rows, second] / s
+
+
+def _value_noise(u: np.ndarray, v: np.ndarray, salt: int) -> np.ndarray:
+    """Smooth value noise in [0, 1): hashed lattice values, bilinear with a smoothstep."""
+    iu, iv = np.floor(u), np.floor(v)
+    fu, fv = u - iu, v - iv
+    fu, fv = fu * fu * (3 - 2 * fu), fv * fv * (3 - 2 * fv)
+    iu, iv = iu.astype(np.int64), iv.astype(np.int64)
+    salt_col = np.full(iu.shape, salt, dtype=np.int64)
+
+    def corner(du: int, dv: int) -> np.ndarray:
+        return _hash01(np.stack([iu + du, iv + dv, salt_col], axis=1))
+
+    top = corner(0, 0) + (corner(1, 0) - corner(0, 0)) * fu
+    bot = corner(0, 1) + (corner(1, 1) - corner(0, 1)) * fu
+    return (top + (bot - top) * fv).astype(np.float32)
+
+
+def _albedo_v3(p: np.ndarray, q: np.ndarray, nax: np.ndarray, s: np.ndarray, val: np.ndarray) -> None:
+    """The world-version-3 families (noise, dots, grid, marble, parquet), in place; 2-D in the surface."""
+    with np.errstate(over="ignore"):
+        sel = np.flatnonzero(p == NOISE)
+        if sel.size:  # two octaves of value noise, period s
+            u, v = _uv(q[sel], nax[sel], s[sel])
+            val[sel] = 0.65 * _value_noise(u, v, 1) + 0.35 * _value_noise(2.7 * u + 0.3, 2.7 * v, 2)
+        sel = np.flatnonzero(p == DOTS)
+        if sel.size:  # a dot of radius 0.2-0.35 s (per cell) in every cell of side s
+            u, v = _uv(q[sel], nax[sel], s[sel])
+            cu, cv = np.floor(u), np.floor(v)
+            r = 0.2 + 0.15 * _hash01(np.stack([cu, cv], axis=1).astype(np.int64))
+            val[sel] = (np.hypot(u - cu - 0.5, v - cv - 0.5) < r).astype(np.float32)
+        sel = np.flatnonzero(p == GRID)
+        if sel.size:  # lines every s (5 % wide) and fainter lines every s / 4
+            u, v = _uv(q[sel], nax[sel], s[sel])
+            major = np.minimum(_edge(u), _edge(v)) < 0.025
+            minor = np.minimum(_edge(4 * u), _edge(4 * v)) < 0.05
+            val[sel] = np.where(major, 1.0, np.where(minor, 0.4, 0.0)).astype(np.float32)
+        sel = np.flatnonzero(p == MARBLE)
+        if sel.size:  # veins: a sine of period s bent by noise
+            u, v = _uv(q[sel], nax[sel], s[sel])
+            turb = _value_noise(1.5 * u, 1.5 * v, 3) + 0.5 * _value_noise(3.1 * u, 3.1 * v, 4)
+            val[sel] = (np.abs(np.sin(math.pi * (u + 0.6 * v + 2.5 * turb))) ** 6).astype(np.float32)
+        sel = np.flatnonzero(p == PARQUET)
+        if sel.size:  # squares of side s, alternately three boards along u and along v
+            u, v = _uv(q[sel], nax[sel], s[sel])
+            cu, cv = np.floor(u), np.floor(v)
+            along_u = ((cu + cv).astype(np.int64) & 1) == 0
+            across = np.where(along_u, v - cv, u - cu) * 3.0
+            board = np.floor(across)
+            seam = (across - board < 0.06) | (np.minimum(_edge(u), _edge(v)) < 0.02)
+            tone = _hash01(np.stack([cu, cv, board], axis=1).astype(np.int64))
+            val[sel] = np.where(seam, 1.0, 0.45 * tone).astype(np.float32)
+
+
+def _edge(x: np.ndarray) -> np.ndarray:
+    """Distance of ``x`` to the nearest integer."""
+    f = x - np.floor(x)
+    return np.minimum(f, 1 - f)
 
 
 def _shade(scene: Scene, points: np.ndarray, normals: np.ndarray, sid: np.ndarray) -> np.ndarray:
@@ -235,6 +316,7 @@ def render(
     pose: Pose,
     sky_is_valid: bool = False,
     meta: Optional[Dict[str, Any]] = None,
+    texture_scale: float = 1.0,
 ) -> RenderResult:
     """Ray-cast ``scene`` through ``camera`` at ``pose``.
 
@@ -244,6 +326,9 @@ def render(
         pose: camera pose (``R_world_from_cam``, ``t_world_from_cam``).
         sky_is_valid: also mark sky-dome pixels valid (their depth is the dome distance).
         meta: extra entries for the sample's ``meta``.
+        texture_scale: every texture's period (cell, brick, plank, wave length) times this
+            factor; geometry, shading and depth are unchanged (the texture-scale diagnostic:
+            ``1.0`` renders exactly what it rendered before the option existed).
 
     Returns:
         :class:`RenderResult` with image, exact range depth, valid mask and the Sample.
@@ -252,6 +337,9 @@ def render(
         raise TypeError(f"camera must be a camgeo camera, got {type(camera).__name__}")
     if not isinstance(scene, Scene):
         raise TypeError(f"scene must be a Scene, got {type(scene).__name__}")
+    texture_scale = float(texture_scale)
+    if not (math.isfinite(texture_scale) and texture_scale > 0):
+        raise ValueError(f"texture_scale must be a positive finite factor, got {texture_scale}")
     R = np.asarray(pose.R_world_from_cam, dtype=np.float64)
     t = np.asarray(pose.t_world_from_cam, dtype=np.float64).reshape(3)
     idx, rays = _camera_rays(camera)
@@ -266,10 +354,10 @@ def render(
         hs = np.flatnonzero(hit)
         sid_h, dirs_h, t_h = sid[hs], dirs[hs], t_hit[hs]
     pts = t.astype(np.float32) + dirs_h * t_h[:, None]
-    normals, q = _surface_normals_and_coords(scene, pts, sid_h, dirs_h)
+    normals, q, nax = _surface_normals_and_coords(scene, pts, sid_h, dirs_h)
     normals = normals.astype(np.float32)
     q = q.astype(np.float32)
-    albedo = _albedo(scene, q, sid_h)
+    albedo = _albedo(scene, q, sid_h, nax, texture_scale)
     colour = albedo * _shade(scene, pts, normals, sid_h)[:, None]
     if scene.tint != (1.0, 1.0, 1.0):
         colour = colour * np.asarray(scene.tint, dtype=np.float32)

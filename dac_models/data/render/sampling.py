@@ -7,7 +7,7 @@ from :mod:`.world`.
 from __future__ import annotations
 
 import math
-from typing import Any, Dict, List, Optional, Sequence, Tuple
+from typing import Any, Callable, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -15,7 +15,9 @@ from camgeo.cameras.base import CameraModel
 
 from .raster import Pose, RenderResult, render
 from .scene import CHECKER, PLAIN, STRIPES, WAVES, Material, Scene
-from .world import _rng, sample_indoor_scene
+from .street import sample_street_pose, sample_street_scene
+from .world import WORLD_VERSIONS, _rng, sample_indoor_scene
+from .world3 import draw_camera_height, sample_indoor_scene_v3, sees_floor_or_ceiling
 
 __all__ = ["sample_outdoor_scene", "sample_scene", "sample_pose", "render_view"]
 
@@ -107,19 +109,34 @@ def sample_outdoor_scene(
     )
 
 
-def sample_scene(rng: Any, kind: str = "indoor", **world: Any) -> Scene:
-    """:func:`~.world.sample_indoor_scene` or :func:`sample_outdoor_scene` by ``kind``.
+def _check_version(world_version: Any) -> int:
+    if isinstance(world_version, bool) or world_version not in WORLD_VERSIONS:
+        raise ValueError(f"world_version must be one of {list(WORLD_VERSIONS)}, got {world_version!r}")
+    return int(world_version)
 
-    ``world`` (indoor only): keyword arguments of :func:`~.world.sample_indoor_scene`, such
-    as ``textures=`` and ``furniture=`` to draw from some families only.
+
+def sample_scene(rng: Any, kind: str = "indoor", world_version: int = 2, **world: Any) -> Scene:
+    """A scene of ``kind`` from world version ``world_version``.
+
+    Version 2 (the default): :func:`~.world.sample_indoor_scene` or :func:`sample_outdoor_scene`;
+    version 3: :func:`~.world3.sample_indoor_scene_v3` or :func:`~.street.sample_street_scene`.
+
+    ``world``: keyword arguments of the indoor sampler (``textures=``, ``furniture=``, ...); in
+    version 3 the street takes ``textures=`` as well.
     """
+    version = _check_version(world_version)
     if kind == "indoor":
-        return sample_indoor_scene(rng, **world)
+        return sample_indoor_scene(rng, **world) if version == 2 else sample_indoor_scene_v3(rng, **world)
+    if kind != "outdoor":
+        raise ValueError(f"kind must be 'indoor' or 'outdoor', got {kind!r}")
+    if version == 3:
+        extra = sorted(set(world) - {"textures"})
+        if extra:
+            raise ValueError(f"scene options {extra} apply to indoor scenes only")
+        return sample_street_scene(rng, **world)
     if world:
         raise ValueError(f"scene options {sorted(world)} apply to indoor scenes only")
-    if kind == "outdoor":
-        return sample_outdoor_scene(rng)
-    raise ValueError(f"kind must be 'indoor' or 'outdoor', got {kind!r}")
+    return sample_outdoor_scene(rng)
 
 
 def sample_pose(
@@ -128,10 +145,11 @@ def sample_pose(
     max_pitch: float = math.radians(30.0),
     max_roll: float = math.radians(10.0),
     yaw_range: Tuple[float, float] = (-math.pi, math.pi),
-    height: Optional[Tuple[float, float]] = None,
+    height: Union[None, Tuple[float, float], Callable[[np.random.Generator], float]] = None,
     clearance: Optional[float] = None,
     max_tries: int = 1000,
     min_view_range: Optional[float] = None,
+    accept: Optional[Callable[[Scene, Pose], bool]] = None,
 ) -> Pose:
     """A random camera pose in free space, at least ``clearance`` metres from every surface.
 
@@ -142,13 +160,16 @@ def sample_pose(
         max_pitch: pitch drawn uniformly from ``[-max_pitch, max_pitch]`` (radians).
         max_roll: roll drawn uniformly from ``[-max_roll, max_roll]`` (radians).
         yaw_range: yaw interval (radians).
-        height: camera height above the floor / ground (metres); default
-            (0.3, 1.8) indoor (robot to person height), (1.2, 2.0) outdoor.
+        height: camera height above the floor / ground (metres): a range drawn uniformly
+            (default (0.3, 1.8) indoor, robot to person height; (1.2, 2.0) outdoor) or a
+            function of the generator that draws one height.
         clearance: smallest distance to any surface (metres); default 0.25 indoor, 0.4 outdoor.
         max_tries: rejection-sampling budget before ``ValueError``.
         min_view_range: the optical axis must travel at least this far (metres) before it
             hits a surface, as a photographer frames a view instead of a wall at arm's
             length; default 1.0 indoor, none outdoor (0 turns it off).
+        accept: a further test a pose must pass (``accept(scene, pose)``), e.g.
+            :func:`~.world3.sees_floor_or_ceiling`.
 
     Returns:
         A :class:`Pose`.
@@ -171,7 +192,7 @@ def sample_pose(
         else:
             x, z = g.uniform(-4.0, 4.0, size=2)
             top = scene.ground_y if scene.ground_y is not None else 0.0
-        y = top - g.uniform(*height)
+        y = top - (height(g) if callable(height) else g.uniform(*height))
         pos = np.array([x, y, z])
         if scene.signed_distance(pos) >= clearance:
             yaw = g.uniform(*yaw_range)
@@ -182,6 +203,8 @@ def sample_pose(
                 axis = pose.R_world_from_cam[:, 2]
                 if float(scene.intersect(pos, axis[None])[0][0]) < min_view_range:
                     continue
+            if accept is not None and not accept(scene, pose):
+                continue
             return pose
     raise ValueError(f"no free camera position with clearance {clearance} m found in {max_tries} tries")
 
@@ -193,6 +216,8 @@ def render_view(
     max_pitch: float = math.radians(30.0),
     max_roll: float = math.radians(10.0),
     sky_is_valid: bool = False,
+    world_version: int = 2,
+    texture_scale: float = 1.0,
     **world: Any,
 ) -> RenderResult:
     """Scene, pose and render from one integer seed (deterministic).
@@ -204,6 +229,11 @@ def render_view(
         max_pitch: pitch range of the random pose (radians).
         max_roll: roll range of the random pose (radians).
         sky_is_valid: see :func:`render`.
+        world_version: 2 (default: what test sets, demo scenes and view caches have always
+            rendered) or 3 (the generalisation world: :mod:`.world3` indoors, :mod:`.street`
+            outdoors, camera heights of people and robots).
+        texture_scale: every texture period times this factor (:func:`render`); the scene and
+            the pose do not change with it.
         world: indoor scene options (:func:`~.world.sample_indoor_scene`: ``textures``,
             ``furniture``, ...).
 
@@ -211,7 +241,17 @@ def render_view(
         :class:`RenderResult`; ``sample.meta`` records the seed.
     """
     g = np.random.default_rng(np.random.SeedSequence([int(seed), 0xDAC]))
-    scene = sample_scene(g, kind, **world)
-    pose = sample_pose(scene, g, max_pitch=max_pitch, max_roll=max_roll)
+    scene = sample_scene(g, kind, world_version, **world)
+    if world_version == 2:
+        pose = sample_pose(scene, g, max_pitch=max_pitch, max_roll=max_roll)
+    elif kind == "indoor":
+        pose = sample_pose(scene, g, max_pitch=max_pitch, max_roll=max_roll, height=draw_camera_height,
+                           accept=lambda sc, p: sees_floor_or_ceiling(sc, p.t_world_from_cam, p.R_world_from_cam))
+    else:
+        pose = sample_street_pose(scene, g, max_pitch=max_pitch, max_roll=max_roll)
     meta: Dict[str, Any] = {"seed": int(seed), "layout": scene.layout}
-    return render(scene, camera, pose, sky_is_valid=sky_is_valid, meta=meta)
+    if world_version != 2:
+        meta["world_version"] = int(world_version)
+    if texture_scale != 1.0:
+        meta["texture_scale"] = float(texture_scale)
+    return render(scene, camera, pose, sky_is_valid=sky_is_valid, meta=meta, texture_scale=texture_scale)

@@ -16,12 +16,15 @@ from typing import Any, Dict, List, Optional, Sequence, Tuple
 import numpy as np
 
 __all__ = ["Material", "Scene", "PLAIN", "CHECKER", "STRIPES", "WAVES", "BRICKS", "TILES", "PLANKS",
-           "PATTERNS"]
+           "NOISE", "DOTS", "GRID", "MARBLE", "PARQUET", "PATTERNS"]
 
 PLAIN, CHECKER, STRIPES, WAVES, BRICKS, TILES, PLANKS = 0, 1, 2, 3, 4, 5, 6
+#: the families added with world version 3 (value noise, polka dots, line grid, veined marble, parquet)
+NOISE, DOTS, GRID, MARBLE, PARQUET = 7, 8, 9, 10, 11
 #: texture family name -> pattern code (the families a scene sampler can include or hold out)
 PATTERNS: Dict[str, int] = {"plain": PLAIN, "checker": CHECKER, "stripes": STRIPES, "waves": WAVES,
-                            "bricks": BRICKS, "tiles": TILES, "planks": PLANKS}
+                            "bricks": BRICKS, "tiles": TILES, "planks": PLANKS, "noise": NOISE, "dots": DOTS,
+                            "grid": GRID, "marble": MARBLE, "parquet": PARQUET}
 
 _EPS_T = 1e-5  # smallest accepted hit distance (metres)
 
@@ -37,7 +40,8 @@ class Material:
         colour_a: RGB in [0, 1] where the pattern is 0.
         colour_b: RGB in [0, 1] where the pattern is 1.
         pattern: one of :data:`PATTERNS` (``PLAIN``, ``CHECKER``, ``STRIPES``, ``WAVES``,
-            ``BRICKS``, ``TILES``, ``PLANKS``).
+            ``BRICKS``, ``TILES``, ``PLANKS``; world version 3 adds ``NOISE``, ``DOTS``, ``GRID``,
+            ``MARBLE``, ``PARQUET``).
         scale: pattern period / cell size in metres (brick length, tile side, plank width).
         axis: coordinate (0 x, 1 y, 2 z, object frame) that stripes, brick courses and
             planks vary along.

@@ -12,6 +12,10 @@ perspective of the floor do the rest.
 Texture and furniture families are named so that one of each can be held out of
 training: ``sample_indoor_scene(rng, textures=..., furniture=...)`` draws only from the
 given families.  Everything is deterministic from the generator.
+
+This module draws world version 2 (the default of every sampler, so that test sets, demo
+scenes and view caches keep what they rendered); :mod:`.world3` builds version 3 from the
+same parts.
 """
 
 from __future__ import annotations
@@ -23,14 +27,19 @@ import numpy as np
 
 from .scene import PATTERNS, Material, Scene
 
-__all__ = ["TEXTURE_FAMILIES", "FURNITURE_FAMILIES", "WORLD_VERSION", "sample_indoor_scene"]
+__all__ = ["TEXTURE_FAMILIES", "FURNITURE_FAMILIES", "WORLD_VERSION", "WORLD_VERSIONS", "sample_indoor_scene"]
 
 #: bumped whenever the same seed would draw another indoor scene or pose (view caches record it).
-#: 1: first version (commit 0d2819c); 2: texture scales of real materials, views frame >= 1 m.
-WORLD_VERSION = 2
+#: 1: first version (commit 0d2819c); 2: texture scales of real materials, views frame >= 1 m (this
+#: module, the default of every sampler); 3: the generalisation world (:mod:`.world3`, :mod:`.street`:
+#: texture periods 2 cm - 2 m, more texture families, randomised light, camera heights of people and
+#: robots, the street world).  Version 1 is no longer reproducible; 2 and 3 are (``world_version=``).
+WORLD_VERSION = 3
+#: world versions a sampler can draw (``render_view(..., world_version=...)``).
+WORLD_VERSIONS: Tuple[int, ...] = (2, 3)
 
-#: texture family names (:data:`~.scene.PATTERNS`).
-TEXTURE_FAMILIES: Tuple[str, ...] = tuple(PATTERNS)
+#: texture family names of world version 2 (:data:`~.scene.PATTERNS` has those of version 3 as well).
+TEXTURE_FAMILIES: Tuple[str, ...] = ("plain", "checker", "stripes", "waves", "bricks", "tiles", "planks")
 
 # metric scale range (metres) per texture family: brick length, tile side, plank width, ...
 # (the ranges of real materials, each about 3x wide: a cue, but not one that settles the distance alone)
@@ -227,8 +236,15 @@ def _layout(g: np.random.Generator, b: _Builder, hgt: float, wall_mats: Sequence
     return "box"
 
 
-def _wall_features(g: np.random.Generator, b: _Builder, hgt: float, textures: Sequence[str]) -> None:
-    """Doors (panels 0.8-0.95 x 2.0-2.1 m) and windows (sill 0.8-1.0 m) on the room's walls."""
+MaterialFn = Callable[..., Material]
+
+
+def _wall_features(g: np.random.Generator, b: _Builder, hgt: float, textures: Sequence[str],
+                   material: MaterialFn = _material) -> None:
+    """Doors (panels 0.8-0.95 x 2.0-2.1 m) and windows (sill 0.8-1.0 m) on the room's walls.
+
+    ``material(g, families, light=False)`` draws a surface's material (world versions differ there).
+    """
     lo, hi = b.lo, b.hi
     for _ in range(int(g.integers(1, 5))):
         side = int(g.integers(4))  # 0: -x, 1: +x, 2: -z, 3: +z
@@ -241,7 +257,7 @@ def _wall_features(g: np.random.Generator, b: _Builder, hgt: float, textures: Se
         m = g.uniform(span[0] + 0.3 + wdt / 2, span[1] - 0.3 - wdt / 2)
         if door:
             y0, y1 = 0.0, g.uniform(2.0, 2.1)
-            mat = _material(g, _pool(("planks", "plain", "stripes"), textures))
+            mat = material(g, _pool(("planks", "plain", "stripes"), textures))
         else:
             y0 = g.uniform(0.8, 1.0)
             y1 = min(y0 + g.uniform(1.0, 1.5), hgt - 0.2)
@@ -259,7 +275,7 @@ def _wall_features(g: np.random.Generator, b: _Builder, hgt: float, textures: Se
         if not door:  # sill
             sc = [c_n + inward * 0.05, -(y0 - 0.02), m] if along_z else [m, -(y0 - 0.02), c_n + inward * 0.05]
             sh = [0.07, 0.02, wdt / 2 + 0.05] if along_z else [wdt / 2 + 0.05, 0.02, 0.07]
-            b.add(sc, sh, 0.0, _material(g, _pool(("plain",), textures), light=True))
+            b.add(sc, sh, 0.0, material(g, _pool(("plain",), textures), light=True))
         elif door:  # keep the floor in front of doors clear
             x0, x1 = (wall, wall + inward * 0.9) if along_z else (m - wdt / 2, m + wdt / 2)
             z0, z1 = (m - wdt / 2, m + wdt / 2) if along_z else (wall, wall + inward * 0.9)
@@ -267,15 +283,19 @@ def _wall_features(g: np.random.Generator, b: _Builder, hgt: float, textures: Se
 
 
 def _furnish(g: np.random.Generator, b: _Builder, hgt: float, furniture: Sequence[str],
-             textures: Sequence[str], n_items: Tuple[int, int]) -> None:
+             textures: Sequence[str], n_items: Tuple[int, int], material: MaterialFn = _material,
+             table: Optional[Dict[str, Tuple[Callable[..., Tuple[List[Box], Tuple[float, float]]], bool]]] = None
+             ) -> None:
+    """Place ``n_items`` pieces drawn from ``furniture`` (names of ``table``, default :data:`FURNITURE`)."""
     lo, hi = b.lo, b.hi
+    table = FURNITURE if table is None else table
     for _ in range(int(g.integers(n_items[0], n_items[1] + 1))):
         name = str(g.choice(list(furniture)))
-        maker, at_wall = FURNITURE[name]
+        maker, at_wall = table[name]
         boxes, foot = maker(g, max_height=hgt - 0.4) if name == "stairs" else maker(g)
-        mats = [_material(g, textures)]
+        mats = [material(g, textures)]
         if g.uniform() < 0.5:
-            mats.append(_material(g, textures))
+            mats.append(material(g, textures))
         for _try in range(12):
             if at_wall:  # back against a random wall, facing the room
                 side = int(g.integers(4))
