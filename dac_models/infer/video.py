@@ -26,11 +26,12 @@ import numpy as np
 
 from .gravity import GravityInfo, GravitySmoother, is_auto
 from .images import CameraLike
+from .temporal import ScaleStabilizer, apply_scale
 
 if TYPE_CHECKING:
     from camgeo.cameras.base import CameraModel
 
-__all__ = ["Frame", "FrameSource", "predict_video", "write_sequence", "prefetch", "VIDEO_EXTENSIONS", "IMAGE_EXTENSIONS"]
+__all__ = ["Frame", "FrameSource", "predict_video", "write_sequence", "temporal_meta", "prefetch", "VIDEO_EXTENSIONS", "IMAGE_EXTENSIONS"]
 
 VIDEO_EXTENSIONS = (".mp4", ".avi", ".mov", ".mkv", ".webm", ".m4v", ".mpg", ".mpeg", ".wmv", ".mjpeg")
 IMAGE_EXTENSIONS = (".png", ".jpg", ".jpeg", ".bmp", ".tif", ".tiff", ".webp")
@@ -329,7 +330,8 @@ def predict_video(
     plan = predictor._plan(cam, predictor._view(0.0 if is_auto(pitch) else pitch, 0.0 if is_auto(roll) else roll,
                                                 view), mask)
     rank, world = _check_shard(shard)
-    run = _Run(predictor, cam, plan, mask, smoother if smoother.active else None)
+    run = _Run(predictor, cam, plan, mask, smoother if smoother.active else None,
+               ScaleStabilizer() if temporal else None)
     return _predict_frames(run, src, rank, world, batch_size, progress, prefetch_frames)
 
 
@@ -366,6 +368,7 @@ class _Run:
     plan: Any
     mask: Any
     smoother: Optional[GravitySmoother]
+    stabilizer: Optional[ScaleStabilizer] = None
 
     def __call__(self, frames: List[Frame], bar: Any) -> Iterator[Any]:
         n = len(frames)
@@ -373,18 +376,22 @@ class _Run:
         images: List[Any] = [f.image for f in frames]
         infos: List[Optional[GravityInfo]] = [None] * n
         plans = [self.plan] * n
-        if self.smoother is not None:
+        if self.smoother is not None or self.stabilizer is not None:
             from .images import image_array
 
             images = [image_array(im, self.camera, nm) for im, nm in zip(images, names)]
+        if self.smoother is not None:
             infos = [self.smoother.update(im, self.camera, mask=self.mask, where=f" of {nm}")
                      for im, nm in zip(images, names)]
             plans = [self.predictor._plan(self.camera, self.predictor._view(g.pitch, g.roll), self.mask)
                      for g in infos if g is not None]
         preds = self.predictor.predict_planned(images, [self.camera] * n, plans, names=names)
-        for f, p, g in zip(frames, preds, infos):
+        for f, p, g, im in zip(frames, preds, infos, images):
             p.frame = f
             p.gravity = GravityInfo(p.pitch, p.roll) if g is None else dataclasses.replace(g, pitch=p.pitch, roll=p.roll)
+            if self.stabilizer is not None:
+                p.temporal = self.stabilizer.update(p.range, p.valid, im, p.rays, self.camera)
+                apply_scale(p, p.temporal.scale)
             if bar is not None:
                 bar.update(1)
             yield p
@@ -424,9 +431,12 @@ def write_sequence(predictor: Any, source: Any, camera: CameraLike, writer: Any,
     preds = predict_video(predictor, source, camera, pitch, roll, mask, batch_size=batch_size,
                           shard=(info.rank, info.world_size), progress=progress if info.is_main else False,
                           gravity_every=gravity_every, temporal=temporal)
+    scales: List[Tuple[int, Dict[str, Any]]] = []  # (frame index, ScaleInfo.to_dict())
     if not info.distributed:
         for p in preds:
             writer.write(p)
+            _record_scale(scales, p)
+        writer.meta["temporal"] = temporal_meta(scales, temporal)
         return writer.close()
     names: List[Tuple[int, str]] = []
     while True:
@@ -434,14 +444,41 @@ def write_sequence(predictor: Any, source: Any, camera: CameraLike, writer: Any,
         if p is not None:
             writer.write_files(p)
             names.append((p.frame.index, p.frame.name))
+            _record_scale(scales, p)
         if writer.preview:
             got = gather_to_main(None if p is None else (p.frame.index, p.range, p.valid), info)
             for _, rng, ok in sorted((g for g in got or () if g is not None), key=lambda g: g[0]):
                 writer.write_preview(rng, ok)
         if all_ranks(p is None, info):
             break
-    parts = gather_to_main((names, writer.saturated, writer.gravity), info)
+    parts = gather_to_main((names, writer.saturated, writer.gravity, scales), info)
     if parts is None:
         return {}
-    return writer.close(frames=merge_shards([n for n, _, _ in parts]), saturated=sum(s for _, s, _ in parts),
-                        gravity=[g for _, _, gs in parts for g in gs])
+    writer.meta["temporal"] = temporal_meta([s for part in parts for s in part[3]], temporal)
+    return writer.close(frames=merge_shards([part[0] for part in parts]), saturated=sum(part[1] for part in parts),
+                        gravity=[g for part in parts for g in part[2]])
+
+
+def _record_scale(scales: List[Tuple[int, Dict[str, Any]]], p: Any) -> None:
+    t = getattr(p, "temporal", None)
+    if t is not None:
+        scales.append((p.frame.index, {"name": p.frame.name, **t.to_dict()}))
+
+
+def temporal_meta(scales: List[Tuple[int, Dict[str, Any]]], temporal: bool = True) -> Dict[str, Any]:
+    """The ``"temporal"`` entry of a sequence's ``meta.json``.
+
+    Args:
+        scales: ``(frame index, entry)`` per frame, an entry being ``{"name": ..., **ScaleInfo.to_dict()}``
+            (any order; sharded runs: every process's).
+        temporal: whether the scale was stabilised.
+
+    Returns:
+        ``{"mode": "per-frame"}``, or ``{"mode": "stabilized", "method": ..., "cuts": [names], "frames":
+        [entries in frame order]}`` (each entry: the factor applied to that frame's depth and how it was found).
+    """
+    if not temporal:
+        return {"mode": "per-frame"}
+    frames = [e for _, e in sorted(scales, key=lambda s: s[0])]
+    return {"mode": "stabilized", "method": "ScaleStabilizer (tracked points, dense check; see docs/dac/video.md)",
+            "cuts": [e["name"] for e in frames if e["source"] == "cut"], "frames": frames}
