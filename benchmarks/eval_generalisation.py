@@ -1,0 +1,188 @@
+"""Generalisation benchmark (issue 29): unseen scenes, unseen texture families, unseen cameras.
+
+Every view comes from world version 3 (``dac_models.data.render``: texture periods 2 cm - 2 m,
+randomised light, camera heights of people and robots) with scene seeds 2001-2008 (never
+used in training: ``--cache`` checks it) and textures drawn **only from the families held out
+of training** (:data:`HELDOUT_TEXTURES`); the furniture includes the held-out ``sofa``.
+
+Sets (``dac_models.evaluate.evaluate``: pooled over pixels, gravity given, 0.01 m < gt < cap):
+
+* ``pinhole``: in-domain pinholes 240x320, vertical FoV 50-90 deg, indoor;
+* ``kb200``: zero-shot 200 deg Kannala-Brandt 320x320 (``kb_fisheye_200`` scaled), indoor;
+* ``mei_kitti360``: zero-shot Mei with the KITTI-360 calibration, 350x350 (``kitti360_mei``
+  scaled by 1/4), indoor;
+* ``erp360``: zero-shot 360 deg panorama 512x256, indoor;
+* ``outdoor_pinhole``: street pinholes 240x320, vertical FoV 40-70 deg (the outdoor model's
+  training cameras);
+* ``outdoor_mei``: the KITTI-360 Mei fisheye in the street, zero-shot;
+* ``outdoor_erp360``: a 360 deg street panorama 512x256, zero-shot;
+* ``texture_scale``: ``bench_texture_scale`` on the ``pinhole`` views (median ratio of the
+  predicted depth with every texture period x0.5 and x2 to x1).
+
+Indoor poses: pitch +-20 deg, roll +-5 deg; street poses: pitch +-10 deg, roll +-5 deg.
+Targets (issue 29): pinhole delta1 >= 0.80 and AbsRel <= 0.15; every zero-shot camera
+delta1 >= 0.70 and AbsRel <= 0.20; texture-scale ratios in [0.9, 1.1].  The outdoor sets
+carry the same targets.
+
+Usage::
+
+    python benchmarks/eval_generalisation.py --weights default --views 8
+    python benchmarks/eval_generalisation.py --weights runs/indoor_v3_r18 --ema --cache indoor_w3 \\
+        --sets pinhole kb200 mei_kitti360 erp360 texture_scale --json eval_indoor.json
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from pathlib import Path
+from typing import Any, Dict, List, Optional, Sequence
+
+sys.path.insert(0, str(Path(__file__).resolve().parent))
+
+from bench_texture_scale import load_predictor, texture_scale_ratios  # noqa: E402
+
+#: texture families of world version 3 that no v3 training config uses (the eval draws only these)
+HELDOUT_TEXTURES = ["bricks", "marble", "dots", "parquet"]
+#: the v3 training families (configs indoor_v3_r18 and outdoor_v3_r18 exclude the held-out ones)
+TRAIN_TEXTURES_V3 = ["plain", "checker", "stripes", "waves", "tiles", "planks", "noise", "grid"]
+
+TARGETS = {"pinhole": (0.80, 0.15), "kb200": (0.70, 0.20), "mei_kitti360": (0.70, 0.20), "erp360": (0.70, 0.20),
+           "outdoor_pinhole": (0.80, 0.15), "outdoor_mei": (0.70, 0.20), "outdoor_erp360": (0.70, 0.20)}
+
+
+class RenderedSet:
+    """``n`` rendered samples of world version 3 (a sequence of ``Sample``, rendered on access)."""
+
+    def __init__(self, cameras: Sequence[Any], seed: int, n: int, kind: str, max_pitch_deg: float,
+                 max_roll_deg: float, **world: Any) -> None:
+        from dac_models.data.render.cache import view_seed
+
+        self.cameras, self.seed, self.n, self.kind, self.world = list(cameras), seed, n, kind, world
+        self.pitch, self.roll = math.radians(max_pitch_deg), math.radians(max_roll_deg)
+        self.seeds = [view_seed(seed, i) for i in range(n)]
+
+    def __len__(self) -> int:
+        return self.n
+
+    def __getitem__(self, i: int) -> Any:
+        from dac_models.data.render import render_view
+
+        if not 0 <= i < self.n:
+            raise IndexError(i)
+        cam = self.cameras[i % len(self.cameras)]
+        return render_view(cam, self.seeds[i], kind=self.kind, world_version=3, max_pitch=self.pitch,
+                           max_roll=self.roll, **self.world).sample
+
+    def specs(self) -> List[Dict[str, Any]]:
+        return [{"camera": self.cameras[i % len(self.cameras)], "seed": s} for i, s in enumerate(self.seeds)]
+
+
+def _example(name: str) -> Any:
+    import camgeo
+    from camgeo.io import load_camera
+
+    return load_camera(Path(camgeo.__file__).resolve().parent / "examples" / f"{name}.json")
+
+
+def test_sets(views: int) -> Dict[str, RenderedSet]:
+    """``name -> RenderedSet`` of the benchmark (deterministic)."""
+    import camgeo
+    from dac_models.train import random_pinholes
+
+    pins = random_pinholes(views, (240, 320), (50.0, 90.0), seed=5151)
+    street_pins = random_pinholes(views, (240, 320), (40.0, 70.0), seed=5152)
+    kb = _example("kb_fisheye_200")
+    kb = kb.scaled(320 / kb.height)
+    mei = _example("kitti360_mei")
+    mei = mei.scaled(350 / mei.height)
+    erp = camgeo.Equirectangular.full(256)
+    tex = {"textures": HELDOUT_TEXTURES}
+    indoor = dict(n=views, kind="indoor", max_pitch_deg=20.0, max_roll_deg=5.0, **tex)
+    street = dict(n=views, kind="outdoor", max_pitch_deg=10.0, max_roll_deg=5.0, **tex)
+    return {
+        "pinhole": RenderedSet(pins, 2001, **indoor),
+        "kb200": RenderedSet([kb], 2002, **indoor),
+        "mei_kitti360": RenderedSet([mei], 2003, **indoor),
+        "erp360": RenderedSet([erp], 2004, **indoor),
+        "outdoor_pinhole": RenderedSet(street_pins, 2005, **street),
+        "outdoor_mei": RenderedSet([mei], 2006, **street),
+        "outdoor_erp360": RenderedSet([erp], 2007, **street),
+    }
+
+
+def _check_unseen(sets: Dict[str, RenderedSet], cache: str) -> int:
+    import numpy as np
+
+    from dac_models.data.datasets.synthetic import SyntheticCacheDataset
+
+    name, _, views = cache.partition(":")
+    train = set(np.asarray(SyntheticCacheDataset(name, length=int(views) if views else None).scene_seeds()).tolist())
+    return sum(s in train for ds in sets.values() for s in ds.seeds)
+
+
+def _verdict(name: str, d1: float, rel: float) -> str:
+    t = TARGETS.get(name)
+    if t is None:
+        return "–"
+    ok = d1 >= t[0] and rel <= t[1]
+    return f"≥ {t[0]:.2f} / ≤ {t[1]:.2f} ({'met' if ok else 'not met'})"
+
+
+def main(argv: Optional[Sequence[str]] = None) -> int:
+    ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
+    ap.add_argument("--weights", default="default", help="'default', a .safetensors file or a training run folder")
+    ap.add_argument("--ema", action="store_true", help="with a run folder: its EMA weights")
+    ap.add_argument("--views", type=int, default=32)
+    ap.add_argument("--sets", nargs="+", default=None, choices=[*TARGETS, "texture_scale"])
+    ap.add_argument("--cache", nargs="+", default=None, metavar="NAME[:VIEWS]",
+                    help="training view caches whose scene seeds the test seeds must avoid")
+    ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--json", default=None)
+    args = ap.parse_args(argv)
+    from dac_models.evaluate import evaluate
+
+    sets = test_sets(args.views)
+    wanted = args.sets or [*TARGETS, "texture_scale"]
+    for spec in args.cache or []:
+        n = _check_unseen(sets, spec)
+        print(f"test scene seeds also in the training cache {spec}: {n}", file=sys.stderr)
+        if n:
+            return 1
+    dac = load_predictor(args.weights, args.ema, args.threads)
+    rows: List[Dict[str, Any]] = []
+    for name in (w for w in wanted if w in sets):
+        ds, t0 = sets[name], time.perf_counter()
+        m = evaluate(dac, ds, use_gravity=True, invalid_pred="clip", aggregation="pixels", method=dac.name,
+                     dataset_name=name).metrics
+        rows.append({"set": name, "camera": type(ds.cameras[0]).__name__, "views": len(ds),
+                     **{k: float(m[k]) for k in ("d1", "abs_rel", "rmse", "silog")},
+                     "seconds": time.perf_counter() - t0})
+        print(f"{name}: d1 {m['d1']:.3f} abs_rel {m['abs_rel']:.3f} ({rows[-1]['seconds']:.0f} s)", file=sys.stderr,
+              flush=True)
+    ratio = None
+    if "texture_scale" in wanted:
+        ratio = texture_scale_ratios(dac, sets["pinhole"].specs(), (0.5, 2.0), world_version=3,
+                                     max_pitch_deg=20.0, max_roll_deg=5.0, textures=HELDOUT_TEXTURES)
+        ratio.pop("kept")
+    print("| test set | camera | views | δ1 ↑ | AbsRel ↓ | RMSE [m] ↓ | SILog ↓ | target δ1 / AbsRel |")
+    print("|---|---|---:|---:|---:|---:|---:|---|")
+    for r in rows:
+        print(f"| {r['set']} | {r['camera']} | {r['views']} | {r['d1']:.3f} | {r['abs_rel']:.3f} | "
+              f"{r['rmse']:.3f} | {r['silog']:.2f} | {_verdict(r['set'], r['d1'], r['abs_rel'])} |")
+    if ratio is not None:
+        med = ratio["median"]
+        ok = all(0.9 <= v <= 1.1 for v in med.values())
+        print(f"| texture_scale (pinhole views) | Pinhole | {args.views} | x0.5: {med['0.5']:.3f} | "
+              f"x2: {med['2']:.3f} | | | [0.9, 1.1] ({'met' if ok else 'not met'}) |")
+    if args.json:
+        Path(args.json).write_text(json.dumps({"weights": args.weights, "views": args.views, "rows": rows,
+                                               "texture_scale": ratio}, indent=1) + "\n", encoding="utf-8")
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
