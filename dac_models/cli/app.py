@@ -11,6 +11,7 @@ Subcommands::
     dac eval ...        (dac_models.evaluate.main)
     dac train ...       (dac_models.train.main)
     dac export CHECKPOINT [-o WEIGHTS.safetensors]
+    dac serve [--host 127.0.0.1] [--port 7860] [--weights W]   (the local web demo; needs the web extra)
 
 ``CAMERA`` is a camera file in any format camgeo reads, or ``example:NAME`` for one of
 camgeo's embedded example cameras (``camgeo examples``).  Exit status: 0 on success, 2 on a
@@ -31,7 +32,7 @@ from typing import Any, Optional, Sequence
 from camgeo._extras import missing_module
 from camgeo.cli._util import ArgumentParser, package_version, run_command, wants_debug
 
-from . import demo, models, predict
+from . import demo, models, predict, serve
 
 __all__ = ["main", "build_parser"]
 
@@ -63,7 +64,7 @@ def _raise(exc: BaseException) -> int:
 
 
 #: The built-in subcommands; any other name is looked up among the plugins' commands.
-BUILTIN_COMMANDS = ("predict", "demo", "models", "download", "export", *_PASSTHROUGH)
+BUILTIN_COMMANDS = ("predict", "demo", "models", "download", "export", "serve", *_PASSTHROUGH)
 
 
 def _wants_plugins(rest: Sequence[str]) -> bool:
@@ -99,6 +100,7 @@ def build_parser(plugins: bool = False) -> argparse.ArgumentParser:
     predict.add_parser(sub)
     demo.add_parser(sub)
     models.add_parsers(sub)
+    serve.add_parser(sub)
     for name, mod in _PASSTHROUGH.items():
         sp = sub.add_parser(name, help=f"see 'dac {name} --help' ({mod}.main)", add_help=False)
         sp.add_argument("rest", nargs=argparse.REMAINDER)
