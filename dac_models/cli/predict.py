@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Dict, List, Optional, Sequence, Tuple
 
-from camgeo.cli._util import check_writable, finite_float, int_in_range, positive_finite
+from camgeo.cli._util import UsageError, check_writable, finite_float, int_in_range, positive_finite
 
 from ..infer.gravity import AUTO
 from ..infer.video import IMAGE_EXTENSIONS
@@ -25,6 +25,7 @@ from ._common import (
     resolution_arg,
     weights_info,
 )
+from ._predict_recording import _add_recording_args, _cmd_recording, _recording_inputs
 
 if TYPE_CHECKING:
     from camgeo.cameras.base import CameraModel
@@ -120,6 +121,11 @@ class _Inputs:
 def _cmd_predict(args: argparse.Namespace) -> int:
     from ..distributed import barrier, cleanup, init_distributed
 
+    if _recording_inputs(args):
+        return _cmd_recording(args, _angles)
+    if args.camera is None:
+        raise UsageError("the following arguments are required: --camera (images and videos; a recording's camera "
+                         "may come from --camera-info-topic)")
     out = Path(args.output)
     check_writable(out, "-o", folder=True)
     check_device(args.device)
@@ -222,7 +228,7 @@ def _predict_sequence(args: argparse.Namespace, dac: Any, camera: CameraModel, s
         pitch, roll = _angles(args)
         write_sequence(dac, src, camera, writer, pitch=pitch, roll=roll, gravity_every=args.gravity_every,
                        batch_size=args.batch_size, progress=False if args.no_progress else f"dac predict {name}",
-                       dist=info)
+                       dist=info, temporal=not args.per_frame)
     except ValueError as exc:
         raise CLIError(f"{seq}: {exc}") from None
     if writer.saturated and info.is_main:
@@ -239,8 +245,11 @@ def add_parser(sub: Any) -> None:
                                    "(torchrun --nproc_per_node N -m dac_models predict ...) the images and frames are "
                                    "split between the processes; the files are those of one process.")
     p.add_argument("images", nargs="+", metavar="INPUT",
-                   help="image files, folders, glob patterns (quoted) or video files (.mp4, .avi, ...)")
-    p.add_argument("--camera", required=True, help="camera file (any camgeo format) or example:NAME")
+                   help="image files, folders, glob patterns (quoted), video files (.mp4, .avi, ...), or one "
+                        "recording (ROS 1 .bag, ROS 2 bag folder, .mcap; see --image-topic)")
+    p.add_argument("--camera", default=None,
+                   help="camera file (any camgeo format) or example:NAME (required, except for a recording whose "
+                        "camera comes from a CameraInfo topic)")
     add_image_size_arg(p)
     add_model_args(p, "use an untrained randomly initialised model (default dac_tiny) -- for testing only")
     p.add_argument("--pitch-deg", type=angle_deg("--pitch-deg"), default=None,
@@ -278,4 +287,7 @@ def add_parser(sub: Any) -> None:
                    help="preview frame rate (default: the video's, else 10)")
     g.add_argument("--batch-size", type=int_in_range("--batch-size", 1, 1 << 16), default=1,
                    help="frames per network call")
+    g.add_argument("--per-frame", action="store_true",
+                   help="estimate every frame's metric scale on its own (default: kept stable along the sequence)")
+    _add_recording_args(p)
     p.set_defaults(func=_cmd_predict)
