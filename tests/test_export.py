@@ -30,6 +30,7 @@ from dac_models.config import DACConfig  # noqa: E402
 from dac_models.export import OnnxPredictor, read_metadata  # noqa: E402
 from dac_models.infer import DepthAnyCamera  # noqa: E402
 from dac_models.registry import get_registry  # noqa: E402
+from dac_models.weights.checkpoint import save_model  # noqa: E402
 
 ROOT = Path(__file__).resolve().parents[1]
 EXAMPLES = Path(camgeo.__file__).resolve().parent / "examples"
@@ -87,7 +88,8 @@ def test_default_model_parity_and_metadata(default_dac, default_onnx):
     assert meta["weights"]["sha256"] == hashlib.sha256(Path(weights).read_bytes()).hexdigest()
     assert meta["weights"]["hashed"] == "file"
     assert meta["normalisation"]["mean"] == pytest.approx(list(default_dac.config.image_mean))
-    assert set(meta["outputs"]) == {"range", "z", "valid", "z_valid"}
+    assert set(meta["outputs"]) == {"range", "z", "valid", "z_valid", "erp_range", "erp_support"}
+    assert meta["config"] == default_dac.config.to_dict() and meta["min_patch"] == default_dac.min_patch
 
 
 def test_runs_without_torch_in_a_fresh_process(default_dac, default_onnx, tmp_path):
@@ -216,13 +218,15 @@ def _tiny_model(backbone, head, **head_extra):
 
 
 # At their tiny test sizes resnet50 is resnet101's architecture, the timm Swins are one, and so are the two
-# DINOv2 ViTs: one of each runs here (all of them with DAC_TEST_EXPORT_ALL=1; measured: all export).
+# DINOv2 ViTs: one of each runs here (all of them with DAC_TEST_EXPORT_ALL=1; measured: all export).  The
+# MSDeformAttn pixel decoder is one module under both iDisc heads: it runs under the DAC head (idisc_erp)
+# here, the planar idisc head with its FPN decoder (11 s saved; both with DAC_TEST_EXPORT_ALL=1).
+_ALL = os.environ.get("DAC_TEST_EXPORT_ALL") == "1"
 _SAME_TINY = {"resnet50", "swin_base_patch4_window7_224", "swin_large_patch4_window7_224", "vit_base_patch14_dinov2"}
-_BACKBONES = [b for b in dac_models.list_backbones()
-              if b not in _SAME_TINY or os.environ.get("DAC_TEST_EXPORT_ALL") == "1"]
+_BACKBONES = [b for b in dac_models.list_backbones() if b not in _SAME_TINY or _ALL]
 _CASES = ([(b, "idisc_erp", {}) for b in _BACKBONES]
           + [("tiny_cnn", h, {}) for h in dac_models.list_heads() if h != "idisc_erp"]
-          + [("tiny_cnn", h, {"pixel_decoder": "defattn"}) for h in ("idisc", "idisc_erp")])
+          + [("tiny_cnn", h, {"pixel_decoder": "defattn"}) for h in (("idisc", "idisc_erp") if _ALL else ("idisc_erp",))])
 
 
 @pytest.mark.slow
@@ -246,10 +250,14 @@ def test_cli_export_onnx(tmp_path, capsys):
     cam = tmp_path / "cam.json"
     camgeo.save_camera(PINHOLE, cam)
     out = tmp_path / "g" / "cam.onnx"
-    assert cli.main(["export", "--format", "onnx", "--weights", "default", "--camera", str(cam), "-o", str(out),
+    torch.manual_seed(0)  # a tiny checkpoint: the default model's export is test_default_model_parity_and_metadata's
+    weights = save_model(dac_models.create_model("dac_tiny"), tmp_path / "tiny.safetensors")
+    assert cli.main(["export", "--format", "onnx", "--weights", str(weights), "--camera", str(cam), "-o", str(out),
                      "--opset", "17", "--pitch-deg", "10"]) == 0
     assert "wrote" in capsys.readouterr().out
     meta = read_metadata(out)
+    assert meta["weights"]["hashed"] == "file"
+    assert meta["weights"]["sha256"] == hashlib.sha256(weights.read_bytes()).hexdigest()
     assert meta["opset"] == 17 and meta["view"]["pitch"] == pytest.approx(np.radians(10))
     assert camgeo.camera_from_dict(meta["camera"]) == PINHOLE
     assert OnnxPredictor(out).predict(_image()).range.shape == (48, 64)

@@ -1,7 +1,8 @@
 """Deployment: ONNX graphs of the fixed-camera predictor and of the bare network, and their runtime.
 
 ``import dac_models.export`` is cheap: torch and onnx are imported by :func:`export_onnx`, and
-:class:`OnnxPredictor` needs only onnxruntime and NumPy.
+:class:`OnnxPredictor` needs only onnxruntime and NumPy (:class:`OpenVinoPredictor`: openvino and NumPy);
+:class:`GraphRuntime` is what ``DepthAnyCamera(runtime="onnx")`` runs its graphs with.
 """
 
 from __future__ import annotations
@@ -13,6 +14,8 @@ _LAZY = {
     "estimate_constant_bytes": "onnx_export",
     "OnnxPredictor": "runtime",
     "OnnxPrediction": "runtime",
+    "OpenVinoPredictor": "runtime",
+    "GraphRuntime": "graph_runtime",
     "read_metadata": "runtime",
 }
 

@@ -79,14 +79,18 @@ class FixedCameraGraph(nn.Module):
         mean: the three normalisation means (RGB in ``[0, 1]``).
         std: the three normalisation standard deviations.
 
+        erp_outputs: also return the patch-side ``erp_range`` ``(h, w)`` float32 (metres, 0 off the
+            support) and ``erp_support`` ``(h, w)`` bool (what
+            :class:`~dac_models.infer.DepthPrediction` holds as ``erp_range`` / ``erp_support``).
+
     ``forward(image)``: ``image`` uint8 ``(H, W, 3)`` RGB; returns ``(range, z, valid, z_valid)``:
     ``(H, W)`` float32 metres (0 where invalid), float32 z-depth, bool, bool (``valid`` and the ray
-    in front of the camera).
+    in front of the camera); then ``(erp_range, erp_support)`` with ``erp_outputs``.
     """
 
     fwd_grid: torch.Tensor
     erp_valid: torch.Tensor
-    erp_support: torch.Tensor
+    support_mask: torch.Tensor
     lonlat: torch.Tensor
     back_grid: torch.Tensor
     base_valid: torch.Tensor
@@ -95,13 +99,15 @@ class FixedCameraGraph(nn.Module):
     mean: torch.Tensor
     std: torch.Tensor
 
-    def __init__(self, model: nn.Module, plan: Any, mean: Any, std: Any) -> None:
+    def __init__(self, model: nn.Module, plan: Any, mean: Any, std: Any, erp_outputs: bool = False) -> None:
         super().__init__()
         self.model = model
+        self.erp_outputs = bool(erp_outputs)
         self.nearest_mode = plan.resample == "nearest"
         self.scale = float(plan.scale)
         for name, t in plan_constants(plan).items():
-            self.register_buffer(name, t, persistent=False)
+            # "support_mask": the name erp_support is the graph's output (dynamo refuses a duplicate name)
+            self.register_buffer("support_mask" if name == "erp_support" else name, t, persistent=False)
         self.register_buffer("mean", torch.tensor(np.asarray(mean, np.float32).reshape(1, 3, 1, 1)), persistent=False)
         self.register_buffer("std", torch.tensor(np.asarray(std, np.float32).reshape(1, 3, 1, 1)), persistent=False)
 
@@ -112,11 +118,11 @@ class FixedCameraGraph(nn.Module):
         erp = F.grid_sample(x, self.fwd_grid, mode="bilinear", padding_mode="zeros", align_corners=False)
         return ((erp - self.mean) / self.std) * self.erp_valid.to(torch.float32)
 
-    def forward(self, image: torch.Tensor) -> Tuple[torch.Tensor, torch.Tensor, torch.Tensor, torch.Tensor]:
+    def forward(self, image: torch.Tensor) -> Tuple[torch.Tensor, ...]:
         x = self.network_input(image)
         out = self.model(x, self.lonlat, mask=self.erp_valid[None, None])
         d = _depth_of(out)[0, 0]
-        support = self.erp_support & torch.isfinite(d) & (d > 0)
+        support = self.support_mask & torch.isfinite(d) & (d > 0)
         erp = torch.where(support, d * self.scale, torch.zeros_like(d))
         flat_support = support.reshape(-1)[self.nearest.reshape(-1).to(torch.int64)].reshape(self.nearest.shape)
         valid = self.base_valid & flat_support
@@ -130,6 +136,8 @@ class FixedCameraGraph(nn.Module):
             rng = num / torch.where(valid, den, torch.ones_like(den))
         rng = torch.where(valid, rng, torch.zeros_like(rng))
         z = rng * self.z_factor
+        if self.erp_outputs:
+            return rng, z, valid, valid & (self.z_factor > 0), erp, support
         return rng, z, valid, valid & (self.z_factor > 0)
 
 

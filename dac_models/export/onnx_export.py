@@ -98,7 +98,7 @@ def weights_identity(predictor: Any) -> Dict[str, Any]:
     return {"name": name, "source": predictor.source, "sha256": h.hexdigest(), "hashed": "state_dict"}
 
 
-def _io_doc(network_only: bool, image_hw: Any, patch_hw: Any) -> Dict[str, Any]:
+def _io_doc(network_only: bool, image_hw: Any, patch_hw: Any, erp_outputs: bool = False) -> Dict[str, Any]:
     H, W = image_hw
     h, w = patch_hw
     if network_only:
@@ -106,25 +106,33 @@ def _io_doc(network_only: bool, image_hw: Any, patch_hw: Any) -> Dict[str, Any]:
                            "lonlat": ["float32", [1, 2, h, w], "longitude, latitude (radians)"],
                            "mask": ["bool", [1, 1, h, w], "patch pixels that show image content"]},
                 "outputs": {"depth": ["float32", [1, 1, h, w], "range at the canonical scale; metres = depth*scale"]}}
-    return {"inputs": {"image": ["uint8", [H, W, 3], "RGB"]},
-            "outputs": {"range": ["float32", [H, W], "metres, 0 where invalid"],
-                        "z": ["float32", [H, W], "z-depth, metres, 0 where not z_valid"],
-                        "valid": ["bool", [H, W], "pixel received a depth"],
-                        "z_valid": ["bool", [H, W], "valid and the ray points forward (z > 0)"]}}
+    outputs = {"range": ["float32", [H, W], "metres, 0 where invalid"],
+               "z": ["float32", [H, W], "z-depth, metres, 0 where not z_valid"],
+               "valid": ["bool", [H, W], "pixel received a depth"],
+               "z_valid": ["bool", [H, W], "valid and the ray points forward (z > 0)"]}
+    if erp_outputs:
+        outputs["erp_range"] = ["float32", [h, w], "metric range in the ERP patch, 0 off erp_support"]
+        outputs["erp_support"] = ["bool", [h, w], "patch pixels mapped back (valid grown by one, finite, > 0)"]
+    return {"inputs": {"image": ["uint8", [H, W, 3], "RGB"]}, "outputs": outputs}
 
 
-def _metadata(pred: Any, plan: Any, network_only: bool, opset: int, exporter: str) -> Dict[str, str]:
+def _metadata(pred: Any, plan: Any, network_only: bool, opset: int, exporter: str,
+              erp_outputs: bool = False) -> Dict[str, str]:
     import torch
 
     import dac_models
 
-    io = _io_doc(network_only, (plan.camera.height, plan.camera.width), (plan.patch.height, plan.patch.width))
+    from ..infer.plan import mask_digest
+
+    io = _io_doc(network_only, (plan.camera.height, plan.camera.width), (plan.patch.height, plan.patch.width),
+                 erp_outputs)
     cfg = pred.config
     meta: Dict[str, Any] = {
         "kind": "network" if network_only else "fixed_camera",
         "camera": plan.camera.to_dict(),
         "patch": plan.patch.to_dict(),
-        "view": {"pitch": plan.pitch, "roll": plan.roll, "mask": plan.mask is not None},
+        "view": {"pitch": plan.pitch, "roll": plan.roll, "mask": plan.mask is not None,
+                 "mask_digest": mask_digest(plan.mask)},
         "resolution": {"rule": pred.resolution if isinstance(pred.resolution, str) else float(pred.resolution),
                        "forward_height": plan.forward_height, "canonical_height": plan.canonical_height,
                        "scale": plan.scale, "patch_hw": [plan.patch.height, plan.patch.width],
@@ -133,6 +141,8 @@ def _metadata(pred: Any, plan: Any, network_only: bool, opset: int, exporter: st
                           "input_range": "rgb / 255"},
         "weights": weights_identity(pred),
         "model": getattr(cfg, "name", "dac"),
+        "config": cfg.to_dict(),
+        "min_patch": pred.min_patch,
         "resample": plan.resample,
         "inputs": io["inputs"], "outputs": io["outputs"],
         "version": dac_models.__version__, "torch": torch.__version__, "opset": opset, "exporter": exporter,
@@ -197,14 +207,16 @@ def export_onnx(
     network_only: bool = False,
     exporter: str = "auto",
     max_bytes: int = MAX_GRAPH_BYTES,
+    erp_outputs: bool = True,
 ) -> Path:
     """Export the predictor for one camera as one ONNX graph (or, ``network_only``, the bare network).
 
     The graph does what :meth:`DepthAnyCamera.predict <dac_models.infer.DepthAnyCamera.predict>`
     does at the same resolution with ``sampler="torch"`` and ``precision="fp32"`` (see
     :mod:`dac_models.export.graph`): input ``image`` uint8 ``(H, W, 3)`` RGB of the camera's size;
-    outputs ``range`` float32 ``(H, W)`` metres (0 where invalid), ``z`` float32, ``valid`` bool and
-    ``z_valid`` bool.  ``network_only``: inputs ``image`` ``(1, 3, h, w)`` float32 normalised,
+    outputs ``range`` float32 ``(H, W)`` metres (0 where invalid), ``z`` float32, ``valid`` bool,
+    ``z_valid`` bool and (``erp_outputs``) the patch's ``erp_range`` float32 ``(h, w)`` and
+    ``erp_support`` bool ``(h, w)``.  ``network_only``: inputs ``image`` ``(1, 3, h, w)`` float32 normalised,
     ``lonlat`` ``(1, 2, h, w)``, ``mask`` ``(1, 1, h, w)`` bool; output ``depth`` ``(1, 1, h, w)`` at
     the canonical scale (the patch is the camera's, so the shapes are fixed).
 
@@ -224,6 +236,9 @@ def export_onnx(
         exporter: ``"auto"``, ``"torchscript"`` or ``"dynamo"`` (:data:`EXPORTERS`).
         max_bytes: the most bytes of constants (maps plus weights) allowed (default 2 GiB, one
             protobuf file).
+        erp_outputs: also output the patch-side ``erp_range`` and ``erp_support`` (default; what
+            ``DepthAnyCamera(runtime="onnx")`` needs for a full
+            :class:`~dac_models.infer.DepthPrediction`); ``False``: the four image-side outputs only.
 
     Returns:
         The path written, with the metadata described in the module notes.
@@ -255,10 +270,12 @@ def export_onnx(
         args: Any = (x, plan.lonlat.cpu()[None].contiguous(), plan.erp_valid_t.cpu()[None, None])
         names: Any = (["image", "lonlat", "mask"], ["depth"])
     else:
-        module = FixedCameraGraph(pred.model, plan, pred.config.image_mean, pred.config.image_std).eval()
+        module = FixedCameraGraph(pred.model, plan, pred.config.image_mean, pred.config.image_std,
+                                  erp_outputs=erp_outputs).eval()
         args = (torch.zeros((cam.height, cam.width, 3), dtype=torch.uint8),)
-        names = (["image"], ["range", "z", "valid", "z_valid"])
+        names = (["image"], ["range", "z", "valid", "z_valid"] + (["erp_range", "erp_support"] if erp_outputs else []))
     used = _run_exporter(module, args, out, names, opset, exporter)
-    doc = json.dumps(_io_doc(network_only, (cam.height, cam.width), patch_hw))
-    _write_metadata(out, _metadata(pred, plan, network_only, opset, used), doc)
+    erp_outputs = bool(erp_outputs) and not network_only
+    doc = json.dumps(_io_doc(network_only, (cam.height, cam.width), patch_hw, erp_outputs))
+    _write_metadata(out, _metadata(pred, plan, network_only, opset, used, erp_outputs), doc)
     return out

@@ -19,9 +19,11 @@ from .plan import InferencePlan, PlanCache, forward_ratio, mask_digest, resolve_
 if TYPE_CHECKING:
     from camgeo.cameras.base import CameraModel
 
-__all__ = ["DepthAnyCamera", "DepthPrediction"]
+__all__ = ["DepthAnyCamera", "DepthPrediction", "RUNTIMES"]
 
 _PRECISIONS = ("auto", "fp32", "bf16", "fp16")
+#: where the network runs: PyTorch, or the exported fixed-camera graph (:mod:`dac_models.export`)
+RUNTIMES = ("torch", "onnx", "openvino")
 _RESAMPLE = ("bilinear", "nearest")  # back-mapping modes (InferencePlan.to_image)
 
 
@@ -144,6 +146,13 @@ def _view_of(pitch: float, roll: float, _pitch_sign: float, _roll_sign: float) -
     return ErpView.from_angles(pitch=pitch, roll=roll)
 
 
+def _paths(graphs: Any) -> List[Any]:
+    """``graphs=``: ``None``, one path or a list of paths."""
+    if graphs is None:
+        return []
+    return [graphs] if isinstance(graphs, (str, os.PathLike)) else list(graphs)
+
+
 def _per_item(value: Any, n: int, name: str) -> List[Any]:
     if isinstance(value, (list, tuple)):
         if len(value) != n:
@@ -176,6 +185,20 @@ class DepthAnyCamera:
             plan holds about 60 bytes per image pixel (120 MB for a 2 MP camera).
         sampler: ``"auto"`` (``cv2.remap`` on the CPU, ``grid_sample`` on a GPU), ``"cv2"`` or
             ``"torch"`` (``grid_sample`` with exact bilinear weights, also on the CPU).
+        runtime: ``"torch"`` (default), ``"onnx"`` (onnxruntime) or ``"openvino"``: run the exported
+            fixed-camera graph (:func:`dac_models.export_onnx`) instead of PyTorch -- one graph per
+            camera, view (pitch, roll), mask and resolution, exported on first use (seconds) and
+            kept (:class:`~dac_models.export.graph_runtime.GraphRuntime`); same :meth:`predict`
+            and :class:`DepthPrediction`.  The graph runs on the CPU in fp32 (``"openvino"`` also
+            ``precision="bf16"``) with ``sampler="torch"``; uint16 / float images are rounded to
+            8 bits; ``pitch="auto"`` / ``roll="auto"`` are refused (a new view per image would be
+            a new export per image).  ``model_or_checkpoint`` may then be a prebuilt ``.onnx`` file
+            (no weights: only its camera and view are served).
+        graphs: prebuilt fixed-camera ``.onnx`` files (a path or a list) served for their own
+            camera, view and mask before any export (``runtime`` other than ``"torch"``).
+        graph_dir: where exported graphs are written and found again (default: a temporary
+            folder removed with the predictor; a fixed folder makes a second process skip the export).
+        threads: intra-op threads of the onnxruntime / OpenVINO sessions (default: the runtime's choice).
 
     The model's call contract: ``model(image (B,3,h,w), lonlat (B,2,h,w), mask=(B,1,h,w))``
     returning ``{"depth": (B,1,h,w)}`` or a tensor (range at canonical scale).
@@ -204,14 +227,31 @@ class DepthAnyCamera:
         ema: bool = False,
         plan_cache_size: int = 4,
         sampler: str = "auto",
+        runtime: str = "torch",
+        graphs: Any = None,
+        graph_dir: Any = None,
+        threads: Optional[int] = None,
     ) -> None:
         torch = _torch()
         from ..config import DACConfig
 
+        if runtime not in RUNTIMES:
+            raise ValueError(f"runtime must be one of {RUNTIMES}, got {runtime!r}")
+        self.runtime = runtime
+        graph_meta = None
+        if runtime != "torch" or graphs is not None or str(model_or_checkpoint).endswith(".onnx"):
+            from ..export.graph_runtime import check_runtime_args
+
+            graph_meta = check_runtime_args(runtime, model_or_checkpoint, graphs, device, sampler)
         if device is None:
-            device = "cuda" if torch.cuda.is_available() else "cpu"
+            device = "cuda" if torch.cuda.is_available() and runtime == "torch" else "cpu"
         self.device = torch.device(device)
-        if isinstance(model_or_checkpoint, torch.nn.Module):
+        if graph_meta is not None:  # a prebuilt graph and no weights
+            model, self.source = None, os.fspath(model_or_checkpoint)
+            config = DACConfig.from_dict(graph_meta["config"])
+            resolution, resample, min_patch = (graph_meta["resolution"]["rule"], graph_meta["resample"],
+                                               int(graph_meta["min_patch"]))
+        elif isinstance(model_or_checkpoint, torch.nn.Module):
             model = model_or_checkpoint
             self.source = f"<{type(model).__name__}>"
         elif isinstance(model_or_checkpoint, (str, os.PathLike)):
@@ -234,9 +274,11 @@ class DepthAnyCamera:
             raise ValueError(f"resample must be 'bilinear' or 'nearest', got {resample!r}")
         forward_ratio((1, 1), (1, 1), resolution)  # validate the rule early
         self.config = cfg
-        self.model = model.to(self.device).eval()
-        self.precision = default_precision(self.device) if precision == "auto" else precision
-        self.sampler = resolve_sampler(sampler, self.device)
+        self.model: Any = None if model is None else model.to(self.device).eval()
+        if precision == "auto":
+            precision = default_precision(self.device) if runtime == "torch" else "fp32"
+        self.precision = precision
+        self.sampler = resolve_sampler("torch" if runtime != "torch" else sampler, self.device)
         self.resolution = resolution
         self.resample = resample
         if min_patch is None:
@@ -249,6 +291,15 @@ class DepthAnyCamera:
         self._norm_np = (np.asarray(cfg.image_mean, np.float32).reshape(3, 1, 1),
                          np.asarray(cfg.image_std, np.float32).reshape(3, 1, 1))
         self._norm = tuple(torch.from_numpy(a[None]).to(self.device) for a in self._norm_np)
+        #: the exported graphs of a non-torch runtime (:class:`~dac_models.export.graph_runtime.GraphRuntime`), else None
+        self.graphs: Any = None
+        if runtime != "torch":
+            from ..export.graph_runtime import GraphRuntime
+
+            own = [] if graph_meta is None else [model_or_checkpoint]
+            self.graphs = GraphRuntime.for_predictor(self, own + _paths(graphs), graph_dir=graph_dir,
+                                                     cache_size=plan_cache_size, threads=threads,
+                                                     weights=graph_meta is None)
 
     @classmethod
     def default(cls, **kwargs: Any) -> DepthAnyCamera:
@@ -370,6 +421,7 @@ class DepthAnyCamera:
         mlist = masks if isinstance(masks, (list, tuple)) else [masks] * n
         if len(mlist) != n:
             raise ValueError(f"masks has {len(mlist)} entries but there are {n} images")
+        self._check_fixed_view(pitches, rolls)
         if any(map(is_auto, pitches)) or any(map(is_auto, rolls)):  # the images are read once, here
             images = [image_array(im, c, f"item {i}" if n > 1 else "") for i, (im, c) in enumerate(zip(images, cams))]
             infos = [resolve_gravity(im, c, p, r, mask=m, where=f" of item {i}" if n > 1 else "")
@@ -396,6 +448,8 @@ class DepthAnyCamera:
         n = len(images)
         if names is None:
             names = [f"item {i}" if n > 1 else "" for i in range(n)]
+        if self.graphs is not None:  # one fixed-camera graph per plan, batch 1
+            return [self.graphs.predict(pl, img, self, nm) for img, pl, nm in zip(images, plans, names)]
         erps = [self._network_input(pl, img, c, nm) for img, c, pl, nm in zip(images, cameras, plans, names)]
         groups: Dict[Tuple[int, int], List[int]] = {}
         for i, pl in enumerate(plans):
@@ -421,7 +475,16 @@ class DepthAnyCamera:
         """
         from .video import predict_video
 
+        self._check_fixed_view([pitch], [roll])
         return predict_video(self, source, camera, pitch=pitch, roll=roll, mask=mask, **kwargs)
+
+    def _check_fixed_view(self, pitches: Sequence[Any], rolls: Sequence[Any]) -> None:
+        """A graph runtime serves given views only: ``"auto"`` (a new view per image) is refused."""
+        if self.runtime != "torch" and (any(map(is_auto, pitches)) or any(map(is_auto, rolls))):
+            raise ValueError(f"runtime {self.runtime!r} cannot take pitch / roll 'auto': each estimated view is its "
+                             "own graph (an export of seconds per image); estimate the angles once "
+                             "(dac_models.infer.gravity.resolve_gravity or camgeo.estimate_gravity) and pass them, "
+                             "or use runtime='torch'")
 
     def _mask(self, m: Any) -> Optional[np.ndarray]:
         """A mask as a NumPy bool array (its shape is checked once, by :meth:`InferencePlan.create`)."""
@@ -495,6 +558,7 @@ class DepthAnyCamera:
         )
 
     def __repr__(self) -> str:
-        return (f"DepthAnyCamera({self.name!r}, source={self.source!r}, device={str(self.device)!r}, "
+        rt = "" if self.runtime == "torch" else f", runtime={self.runtime!r}"
+        return (f"DepthAnyCamera({self.name!r}, source={self.source!r}, device={str(self.device)!r}{rt}, "
                 f"precision={self.precision!r}, erp_height={self.config.erp_height}, "
                 f"patch_size={self.config.patch_size})")
