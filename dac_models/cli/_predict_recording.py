@@ -91,7 +91,7 @@ def _pick_topic(rec: Any, topic: Optional[str], notes: List[str]) -> str:
 
 def _checked(args: argparse.Namespace, notes: List[str]) -> Tuple[str, Any]:
     """``(image topic, camera or None)``: the recording, topic and camera file checked without a model."""
-    from ..infer.recording import Recording, read_recording
+    from ..infer.recording import Recording, depth_topic, read_recording
 
     path = args.images[0]
     if args.camera is not None and args.camera_info_topic is not None:
@@ -99,6 +99,11 @@ def _checked(args: argparse.Namespace, notes: List[str]) -> Tuple[str, Any]:
     with Recording(path) as rec:
         topic = _pick_topic(rec, args.image_topic, notes)
         if args.camera is None:
+            info = args.camera_info_topic or f"{depth_topic(topic).rsplit('/', 1)[0]}/camera_info"
+            if args.camera_info_topic is None and info not in rec.camera_info_topics():
+                raise CLIError(f"no camera for {topic}: {path} has no {info}; pass --camera-info-topic TOPIC "
+                               f"(CameraInfo topics: {', '.join(rec.camera_info_topics()) or 'none'}) or --camera FILE")
+            rec.first_camera_info(info)  # a CameraInfo topic with a message, or its one-line error
             return topic, None
 
     def first_size() -> Tuple[Tuple[int, int], str]:
