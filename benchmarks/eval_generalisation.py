@@ -29,6 +29,8 @@ Usage::
     python benchmarks/eval_generalisation.py --weights default --views 8
     python benchmarks/eval_generalisation.py --weights runs/indoor_v3_r18 --ema --cache indoor_w3 \\
         --sets pinhole kb200 mei_kitti360 erp360 texture_scale --json eval_indoor.json
+    python benchmarks/eval_generalisation.py --weights runs/exp_w3/persp_s0 --perspective \\
+        --sets pinhole kb200 erp360 texture_scale
 """
 
 from __future__ import annotations
@@ -124,6 +126,17 @@ def _check_unseen(sets: Dict[str, RenderedSet], cache: str) -> int:
     return sum(s in train for ds in sets.values() for s in ds.seeds)
 
 
+def _baseline(run_dir: str, threads: int) -> Any:
+    import torch
+    from dac_experiment import PerspectivePredictor
+
+    from dac_models.evaluate import Metric3DBaseline
+
+    torch.set_num_threads(int(threads))
+    p = PerspectivePredictor(Path(run_dir))
+    return Metric3DBaseline(p, f_cano=p.f_cano, erp_height=int(p.model.config.erp_height))
+
+
 def _verdict(name: str, d1: float, rel: float) -> str:
     t = TARGETS.get(name)
     if t is None:
@@ -141,6 +154,9 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     ap.add_argument("--cache", nargs="+", default=None, metavar="NAME[:VIEWS]",
                     help="training view caches whose scene seeds the test seeds must avoid")
     ap.add_argument("--threads", type=int, default=2)
+    ap.add_argument("--perspective", action="store_true",
+                    help="the run folder is a Metric3D-style baseline (exp_w3_persp): letterboxed input, canonical "
+                         "focal, fisheye through an ERP patch (benchmarks/dac_experiment.py's predictor)")
     ap.add_argument("--json", default=None)
     args = ap.parse_args(argv)
     from dac_models.evaluate import evaluate
@@ -152,11 +168,13 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(f"test scene seeds also in the training cache {spec}: {n}", file=sys.stderr)
         if n:
             return 1
-    dac = load_predictor(args.weights, args.ema, args.threads)
+    dac = _baseline(args.weights, args.threads) if args.perspective else load_predictor(args.weights, args.ema,
+                                                                                         args.threads)
+    label = "metric3d" if args.perspective else dac.name
     rows: List[Dict[str, Any]] = []
     for name in (w for w in wanted if w in sets):
         ds, t0 = sets[name], time.perf_counter()
-        m = evaluate(dac, ds, use_gravity=True, invalid_pred="clip", aggregation="pixels", method=dac.name,
+        m = evaluate(dac, ds, use_gravity=True, invalid_pred="clip", aggregation="pixels", method=label,
                      dataset_name=name).metrics
         rows.append({"set": name, "camera": type(ds.cameras[0]).__name__, "views": len(ds),
                      **{k: float(m[k]) for k in ("d1", "abs_rel", "rmse", "silog")},
