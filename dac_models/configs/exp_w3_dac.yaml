@@ -52,7 +52,7 @@ train:
   precision: fp32
   device: cpu
   threads: 2
-  ema: {enabled: true, decay: 0.98, every: 5, eval: true}
+  ema: {enabled: false, decay: 0.98, every: 5, eval: true}   # off: every row, the baseline included, is scored with its last weights
 log:
   out_dir: runs/{name}
   log_every: 20
