@@ -38,7 +38,7 @@ if TYPE_CHECKING:
     from camgeo.cameras.base import CameraModel
 
 __all__ = ["RECORDING_SUFFIXES", "RecordingError", "RecordingInterrupted", "RecordedFrame", "Recording",
-           "is_recording", "read_recording", "predict_recording", "depth_topic"]
+           "is_recording", "read_recording", "predict_recording", "depth_topic", "depth_from_message"]
 
 #: file suffixes read as recordings (a folder with ``metadata.yaml`` is a ROS 2 bag too)
 RECORDING_SUFFIXES = (".bag", ".mcap", ".db3")
@@ -92,6 +92,16 @@ def is_recording(path: Union[str, Path]) -> bool:
 def depth_topic(image_topic: str) -> str:
     """The depth topic of an image topic: its namespace + ``/depth`` (``/cam0/image_raw`` -> ``/cam0/depth``)."""
     return f"{namespace(image_topic)}/depth"
+
+
+def depth_from_message(msg: Any) -> np.ndarray:
+    """The ``(H, W)`` float32 range (metres, 0 = no depth) of a ``32FC1`` ``sensor_msgs/Image``, e.g. an
+    output ``<ns>/depth`` message read with :meth:`Recording.messages`.
+
+    Raises:
+        ValueError: the image is not ``32FC1``.
+    """
+    return msgs.depth_from_message(msg)
 
 
 def _unreadable(path: Path, exc: BaseException) -> RecordingError:
