@@ -203,6 +203,13 @@ def test_corrupt_and_truncated_recordings_are_clear_errors(tmp_path, dac):
         with pytest.raises(RecordingError, match="corrupt or truncated"):
             predict_recording(dac, cut, tmp_path / f"o_{kind}", image_topic=TOPIC)
         assert not (tmp_path / f"o_{kind}").exists()
+    # a ROS 2 bag folder whose sqlite3 file was cut short
+    folder = _bag(tmp_path, "ros2", n=20)
+    db = next(folder.glob("*.db3"))
+    db.write_bytes(db.read_bytes()[: db.stat().st_size // 2])
+    with pytest.raises(RecordingError, match="cannot be read .*malformed.*corrupt or truncated"):
+        predict_recording(dac, folder, tmp_path / "o_db3", image_topic=TOPIC)
+    assert not (tmp_path / "o_db3").exists()
     with pytest.raises(RecordingError, match="does not exist"):
         Recording(tmp_path / "none.bag")
 
