@@ -21,9 +21,9 @@ if TYPE_CHECKING:
 Size = Tuple[int, int]
 Named = List[Tuple[str, "torch.Tensor"]]
 
-#: input sizes ``(H, W)`` the checks use unless told otherwise: one divisible by 32, the tiny DAC
-#: patch (50x70) and one divisible by nothing (97x131), where ``ceil(H / stride)`` matters.
 DEFAULT_SIZES: Tuple[Size, ...] = ((64, 96), (50, 70), (97, 131))
+"""Input sizes ``(H, W)`` the checks use unless told otherwise: one divisible by 32, the tiny DAC
+patch (50x70) and one divisible by nothing (97x131), where ``ceil(H / stride)`` matters."""
 
 
 class PropertySkipped(Exception):

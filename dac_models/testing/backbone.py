@@ -130,9 +130,9 @@ def feature_info(s: Subject) -> None:
             s.check_values(name, f, f"for a {size_text(size)} input")
 
 
-#: the backbone properties, in the order :func:`check_backbone` runs them
 BACKBONE_PROPERTIES: Tuple[str, ...] = ("feature_info", "bf16", "state_dict", "determinism",
                                         "batch_independence", "gradients", "onnx")
+"""The backbone properties, in the order :func:`check_backbone` runs them (names for ``only=`` / ``skip=``)."""
 BackboneSubject.properties = {
     "feature_info": feature_info,
     "bf16": _generic.bf16,

@@ -213,9 +213,9 @@ def inputs(s: Subject) -> None:
                                  f"{size_text(size)} input")
 
 
-#: the head properties, in the order :func:`check_head` runs them
 HEAD_PROPERTIES: Tuple[str, ...] = ("output", "inputs", "bf16", "state_dict", "determinism", "batch_independence",
                                     "gradients", "onnx")
+"""The head properties, in the order :func:`check_head` runs them (names for ``only=`` / ``skip=``)."""
 HeadSubject.properties = {
     "output": output,
     "inputs": inputs,
