@@ -1,4 +1,4 @@
-"""``dac predict``: metric depth for images, folders, globs and videos of one camera (sharded under torchrun)."""
+"""``dac predict``: metric depth for images, folders, globs, videos (sharded under torchrun) and robot recordings."""
 
 from __future__ import annotations
 
@@ -243,7 +243,10 @@ def add_parser(sub: Any) -> None:
                                    "video (or folder / glob with --sequence): OUT/NAME/depth/*.png, OUT/NAME/preview"
                                    ".mp4, PLYs every --ply-every frames and OUT/NAME/meta.json. Under torchrun "
                                    "(torchrun --nproc_per_node N -m dac_models predict ...) the images and frames are "
-                                   "split between the processes; the files are those of one process.")
+                                   "split between the processes; the files are those of one process. A recording (ROS 1 .bag, "
+                                   "ROS 2 bag folder, .mcap) with --image-topic: a new ROS 2 bag of 32FC1 range "
+                                   "images on <ns>/depth with the input stamps, camera_info and, with --points, "
+                                   "PointCloud2 (see docs/dac/recordings.md).")
     p.add_argument("images", nargs="+", metavar="INPUT",
                    help="image files, folders, glob patterns (quoted), video files (.mp4, .avi, ...), or one "
                         "recording (ROS 1 .bag, ROS 2 bag folder, .mcap; see --image-topic)")

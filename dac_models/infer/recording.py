@@ -126,8 +126,12 @@ class Recording:
     """
 
     def __init__(self, path: Union[str, Path]) -> None:
-        from rosbags.highlevel import AnyReader
-        from rosbags.typesys import Stores, get_typestore
+        try:
+            from rosbags.highlevel import AnyReader
+            from rosbags.typesys import Stores, get_typestore
+        except ModuleNotFoundError as exc:
+            raise ModuleNotFoundError(f"recordings are read with rosbags, which is not installed ({exc}); install it "
+                                      "with: pip install 'camgeo-dac[robotics]'", name=exc.name) from None
 
         self.path = Path(path)
         if not self.path.exists():

@@ -38,7 +38,11 @@ class RerunLogger:
 
     def __init__(self, image_topic: str, *, spawn: bool = False, save: Optional[Union[str, Path]] = None,
                  points_stride: int = 1, application_id: str = "dac_predict") -> None:
-        import rerun as rr
+        try:
+            import rerun as rr
+        except ModuleNotFoundError as exc:
+            raise ModuleNotFoundError(f"the rerun view needs rerun-sdk, which is not installed ({exc}); install it "
+                                      "with: pip install 'camgeo-dac[rerun]'", name=exc.name) from None
 
         if not spawn and save is None:
             raise ValueError("RerunLogger needs spawn=True or a save path")
