@@ -159,7 +159,8 @@ class ScaleStabilizer:
         step = _pair_log_ratio(p, q)
         if step is None or self.camera is None:
             return step, n, False
-        dense = _dense_step(self.camera, prays, prng, pvalid, rng, valid, p * math.exp(-step), q)
+        dense = _dense_step(self.camera, prays, prng, pvalid, rng, valid, q,
+                            np.asarray(rays[ib[:, 1], ib[:, 0]], np.float64))
         return (step if dense is None else dense), n, False
 
     # ------------------------------------------------------------------ update
@@ -196,7 +197,8 @@ class ScaleStabilizer:
             return ScaleInfo(math.exp(self.correction), "held", None, 0)
         self.camera = camera
         info = self._decide(r, v, gray, rays)
-        self._prev = (r * np.float32(info.scale), v, None if rays is None else np.asarray(rays), gray)
+        if info.source != "outlier":  # the next frame is measured against the last accepted one
+            self._prev = (r * np.float32(info.scale), v, None if rays is None else np.asarray(rays), gray)
         return info
 
     def _decide(self, r: np.ndarray, v: np.ndarray, gray: Optional[np.ndarray], rays: Any) -> ScaleInfo:
@@ -257,33 +259,39 @@ def _track(pgray: np.ndarray, gray: np.ndarray, pok: np.ndarray, ok: np.ndarray,
     return ia[good], ib[good], len(a)
 
 
-def _rigid(p: np.ndarray, q: np.ndarray) -> Optional[Tuple[np.ndarray, np.ndarray]]:
-    """``(R, t)`` with ``p ~ R q + t`` (least squares, Kabsch), refitted once without the worst residuals."""
-    keep = np.ones(len(p), bool)
-    R, t = np.eye(3), np.zeros(3)
-    for _ in range(3):
-        if keep.sum() < 4:
-            return None
-        cp, cq = p[keep].mean(0), q[keep].mean(0)
-        u, _, vt = np.linalg.svd((q[keep] - cq).T @ (p[keep] - cp))
-        d = np.sign(np.linalg.det(vt.T @ u.T))
-        R = vt.T @ np.diag([1.0, 1.0, d]) @ u.T
-        t = cp - R @ cq
-        res = np.linalg.norm(p - (q @ R.T + t), axis=1)
-        keep = res <= 2.5 * np.median(res) + 1e-9
-    return R, t
+def _motion(q: np.ndarray, rays: np.ndarray) -> Optional[Tuple[np.ndarray, np.ndarray]]:
+    """``(R, t)`` of the camera's motion, ``x_this = R x_prev + t``, from the previous output's 3-D
+    points ``q`` and the unit rays ``rays`` they are seen along now (PnP with RANSAC on the rays in
+    front of the camera, refined on the inliers).  Only the previous frame's depth enters, so the
+    motion is in the previous output's units and the new frame's scale error cannot leak into it."""
+    import cv2
+
+    front = rays[:, 2] > 0.2
+    if front.sum() < 6:
+        return None
+    obj = np.ascontiguousarray(q[front], np.float64)
+    img = np.ascontiguousarray(rays[front, :2] / rays[front, 2:3], np.float64)
+    ok, rvec, tvec, inl = cv2.solvePnPRansac(obj, img, np.eye(3), None, reprojectionError=0.01,
+                                             iterationsCount=100, flags=cv2.SOLVEPNP_EPNP)
+    if not ok or inl is None or len(inl) < 6:
+        return None
+    idx = inl.ravel()
+    ok, rvec, tvec = cv2.solvePnP(obj[idx], img[idx], np.eye(3), None, rvec, tvec, True, cv2.SOLVEPNP_ITERATIVE)
+    if not ok:
+        return None
+    return cv2.Rodrigues(rvec)[0], np.asarray(tvec, np.float64).ravel()
 
 
 def _dense_step(camera: Any, prays: np.ndarray, prng: np.ndarray, pvalid: np.ndarray, rng: np.ndarray,
-                valid: np.ndarray, p: np.ndarray, q: np.ndarray) -> Optional[float]:
+                valid: np.ndarray, q: np.ndarray, rays: np.ndarray) -> Optional[float]:
     """The median log ratio of this frame's range to the previous output moved by the tracked motion.
 
-    ``p`` (this frame's tracked points, already at the previous output's scale) and ``q`` (the
-    previous output's) give the rigid motion; every previous pixel is moved with it, projected into
-    this camera (nearest surface kept) and compared with the range there: tens of thousands of
-    pixels instead of a few hundred points, so the step is far less noisy than the pairs' median.
+    The motion comes from the previous output's tracked 3-D points ``q`` and the rays ``rays`` they
+    are seen along now (:func:`_motion`); every previous pixel is moved with it, projected into this
+    camera (nearest surface kept) and compared with the range there: tens of thousands of pixels
+    instead of a few hundred points.
     """
-    fit = _rigid(p, q)
+    fit = _motion(q, rays)
     if fit is None:
         return None
     R, t = fit
