@@ -102,9 +102,10 @@ def test_sets(views: int) -> Dict[str, RenderedSet]:
     mei = _example("kitti360_mei")
     mei = mei.scaled(350 / mei.height)
     erp = camgeo.Equirectangular.full(256)
-    tex = {"textures": HELDOUT_TEXTURES}
-    indoor = dict(n=views, kind="indoor", max_pitch_deg=20.0, max_roll_deg=5.0, **tex)
-    street = dict(n=views, kind="outdoor", max_pitch_deg=10.0, max_roll_deg=5.0, **tex)
+    indoor: Dict[str, Any] = dict(n=views, kind="indoor", max_pitch_deg=20.0, max_roll_deg=5.0,
+                                  textures=HELDOUT_TEXTURES)
+    street: Dict[str, Any] = dict(n=views, kind="outdoor", max_pitch_deg=10.0, max_roll_deg=5.0,
+                                  textures=HELDOUT_TEXTURES)
     return {
         "pinhole": RenderedSet(pins, 2001, **indoor),
         "kb200": RenderedSet([kb], 2002, **indoor),
@@ -145,6 +146,45 @@ def _verdict(name: str, d1: float, rel: float) -> str:
     return f"≥ {t[0]:.2f} / ≤ {t[1]:.2f} ({'met' if ok else 'not met'})"
 
 
+def summarise(paths: Sequence[str], reference: str = "dac") -> str:
+    """Mean and spread over seeds of several ``--json`` results, and which differences exceed 2x the spread.
+
+    A result's method is its weights folder name without a trailing ``_s<seed>`` (``runs/exp_w3/dac_s1`` ->
+    ``dac``).  The spread is the sample standard deviation over seeds; a difference to ``reference``
+    counts when ``|mean - mean_ref| > 2 * max(std, std_ref)``.
+    """
+    import re
+
+    import numpy as np
+
+    groups: Dict[str, Dict[str, Dict[str, List[float]]]] = {}
+    for p in paths:
+        res = json.loads(Path(p).read_text(encoding="utf-8"))
+        method = re.sub(r"_s\d+$", "", Path(str(res["weights"]).rstrip("/")).name)
+        sets = groups.setdefault(method, {})
+        for r in res["rows"]:
+            for k in ("d1", "abs_rel"):
+                sets.setdefault(r["set"], {}).setdefault(k, []).append(float(r[k]))
+        if res.get("texture_scale"):
+            for k, v in res["texture_scale"]["median"].items():
+                sets.setdefault("texture_scale", {}).setdefault(f"x{k}", []).append(float(v))
+    lines = ["| method | set | metric | seeds | mean | std | vs " + reference + " | > 2x spread |",
+             "|---|---|---|---:|---:|---:|---:|---|"]
+    for method, sets in groups.items():
+        for name, metrics in sets.items():
+            for k, vals in metrics.items():
+                mean, std = float(np.mean(vals)), float(np.std(vals, ddof=1)) if len(vals) > 1 else float("nan")
+                ref = groups.get(reference, {}).get(name, {}).get(k)
+                diff, sig = "", ""
+                if ref and method != reference:
+                    rstd = float(np.std(ref, ddof=1)) if len(ref) > 1 else float("nan")
+                    d = mean - float(np.mean(ref))
+                    diff = f"{d:+.3f}"
+                    sig = "yes" if abs(d) > 2 * np.nanmax([std, rstd, 0.0]) else "no"
+                lines.append(f"| {method} | {name} | {k} | {len(vals)} | {mean:.3f} | {std:.3f} | {diff} | {sig} |")
+    return "\n".join(lines)
+
+
 def main(argv: Optional[Sequence[str]] = None) -> int:
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--weights", default="default", help="'default', a .safetensors file or a training run folder")
@@ -158,7 +198,12 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                     help="the run folder is a Metric3D-style baseline (exp_w3_persp): letterboxed input, canonical "
                          "focal, fisheye through an ERP patch (benchmarks/dac_experiment.py's predictor)")
     ap.add_argument("--json", default=None)
+    ap.add_argument("--summarise", nargs="+", default=None, metavar="JSON",
+                    help="no evaluation: mean / spread over seeds of earlier --json results (the experiment's table)")
     args = ap.parse_args(argv)
+    if args.summarise:
+        print(summarise(args.summarise))
+        return 0
     from dac_models.evaluate import evaluate
 
     sets = test_sets(args.views)
