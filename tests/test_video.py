@@ -21,7 +21,7 @@ from dac_models import cli, infer  # noqa: E402
 from dac_models.data.io import read_png16, write_rgb  # noqa: E402
 from dac_models.data.render import render_view  # noqa: E402
 from dac_models.infer import DepthAnyCamera  # noqa: E402
-from dac_models.infer.video import FrameSource, prefetch  # noqa: E402
+from dac_models.infer.video import FrameSource, prefetch, write_sequence  # noqa: E402
 from dac_models.infer.writers import SequenceWriter, quantize_depth  # noqa: E402
 
 CAM = camgeo.Pinhole(width=64, height=48, fx=45, fy=45, cx=31.5, cy=23.5)
@@ -119,7 +119,7 @@ def test_prefetch_keeps_order_and_reraises():
 def test_predict_video_equals_per_frame_predict_and_reuses_the_plan(media, dac):
     dac.plans.clear()
     builds = dac.plans.builds
-    preds = list(dac.predict_video(media["video"], CAM, pitch=0.05))
+    preds = list(dac.predict_video(media["video"], CAM, pitch=0.05, temporal=False))
     assert dac.plans.builds == builds + 1 and len(preds) == N
     decoded = [f.image for f in FrameSource(media["video"])]
     for i, p in enumerate(preds):
@@ -128,15 +128,46 @@ def test_predict_video_equals_per_frame_predict_and_reuses_the_plan(media, dac):
         np.testing.assert_array_equal(p.range, one.range)
         np.testing.assert_array_equal(p.valid, one.valid)
     # shards together are the whole run; a batch of frames gives the same depth
-    parts = [list(dac.predict_video(media["video"], CAM, pitch=0.05, shard=(r, 2))) for r in range(2)]
+    parts = [list(dac.predict_video(media["video"], CAM, pitch=0.05, shard=(r, 2), temporal=False)) for r in range(2)]
     merged = sorted(parts[0] + parts[1], key=lambda p: p.frame.index)
     for a, b in zip(merged, preds):
         np.testing.assert_array_equal(a.range, b.range)
-    batched = list(dac.predict_video(media["folder"], CAM, pitch=0.05, batch_size=2, prefetch_frames=0))
-    single = list(dac.predict_video(media["folder"], CAM, pitch=0.05))
+    batched = list(dac.predict_video(media["folder"], CAM, pitch=0.05, batch_size=2, prefetch_frames=0,
+                                     temporal=False))
+    single = list(dac.predict_video(media["folder"], CAM, pitch=0.05, temporal=False))
     for a, b in zip(batched, single):
         assert np.array_equal(a.valid, b.valid)
         np.testing.assert_allclose(a.range, b.range, rtol=1e-4, atol=1e-6)
+
+
+def test_temporal_scale_is_on_by_default_for_every_source(media, dac, tmp_path):
+    """The default path stabilises the scale: each frame is the per-frame prediction times the factor
+    it records (``p.temporal``), for videos, folders and iterables alike; ``temporal=False`` records none."""
+    from dac_models.data.render import Pose, render, sample_scene
+
+    scene = sample_scene(np.random.default_rng(1))
+    lo, hi = scene.room
+    walk = [render(scene, CAM, Pose.from_angles([(lo[0] + hi[0]) / 2 + 0.05 * i, hi[1] - 1.2, (lo[2] + hi[2]) / 2],
+                                                 0.03 * i)).image for i in range(6)]
+    for source, n in ((media["video"], N), (media["folder"], N), (iter(walk), 6)):
+        raw = list(dac.predict_video(source if n == N else iter(walk), CAM, temporal=False))
+        got = list(dac.predict_video(source, CAM))
+        assert len(got) == n and all(getattr(p, "temporal", None) is None for p in raw)
+        assert got[0].temporal.source == "first" and got[0].temporal.scale == 1.0
+        for a, b in zip(got, raw):
+            np.testing.assert_array_equal(a.range, b.range * np.float32(a.temporal.scale))
+            np.testing.assert_array_equal(a.z, b.z * np.float32(a.temporal.scale))
+            np.testing.assert_array_equal(a.valid, b.valid)
+    assert sum(p.temporal.source == "tracked" for p in got) >= 3  # the walk is tracked frame to frame
+    meta = write_sequence(dac, media["folder"], CAM, SequenceWriter(tmp_path / "on", preview=False))
+    assert meta["temporal"]["mode"] == "stabilized" and len(meta["temporal"]["frames"]) == N
+    assert [f["name"] for f in meta["temporal"]["frames"]] == meta["names"]
+    assert json.loads((tmp_path / "on" / "meta.json").read_text())["temporal"] == meta["temporal"]
+    off = write_sequence(dac, media["folder"], CAM, SequenceWriter(tmp_path / "off", preview=False),
+                               temporal=False)
+    assert off["temporal"] == {"mode": "per-frame"}
+    with pytest.raises(TypeError, match="temporal"):
+        dac.predict_video(media["folder"], CAM, temporal="yes")
 
 
 def test_predict_video_errors(media, dac):
