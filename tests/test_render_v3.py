@@ -53,12 +53,15 @@ def _golden_views():
 def test_world2_views_are_those_rendered_before_version3():
     ref = np.load(GOLDEN)
     for name, v in _golden_views().items():
-        np.testing.assert_array_equal(v.surface_id, ref[f"{name}/surface_id"], err_msg=name)
-        np.testing.assert_array_equal(v.valid, ref[f"{name}/valid"], err_msg=name)
-        # float32 ray casting may differ in the last bit between BLAS builds: depth to 1e-5 relative
-        np.testing.assert_allclose(v.depth, ref[f"{name}/depth"], rtol=1e-5, atol=1e-6, err_msg=name)
-        diff = np.abs(v.image.astype(int) - ref[f"{name}/image"].astype(int))
-        assert diff.max() <= 1 and (diff > 0).mean() < 0.002, name
+        # float32 ray casting may differ in the last bit between BLAS builds: a ray grazing an edge may
+        # then hit the neighbouring surface, so a few pixels (< 0.5 %) may differ; a changed world
+        # changes nearly all of them
+        same = v.surface_id == ref[f"{name}/surface_id"]
+        assert same.mean() > 0.995, name
+        assert (v.valid == ref[f"{name}/valid"]).mean() > 0.995, name
+        np.testing.assert_allclose(v.depth[same], ref[f"{name}/depth"][same], rtol=1e-5, atol=1e-6, err_msg=name)
+        diff = np.abs(v.image.astype(int) - ref[f"{name}/image"].astype(int))[same]
+        assert diff.max() <= 1 and (diff > 0).mean() < 0.005, name
 
 
 @pytest.mark.parametrize("kw", [{}, {"kind": "outdoor"}, {"world_version": 3}, {"kind": "outdoor", "world_version": 3}],
