@@ -12,6 +12,7 @@ torch = pytest.importorskip("torch")
 pytest.importorskip("timm")
 
 import torch.nn.functional as F  # noqa: E402
+from conftest import requires_cuda  # noqa: E402
 from torch import nn  # noqa: E402
 
 from dac_models.backbones import Backbone, FeatureInfo, TinyCNN  # noqa: E402
@@ -98,6 +99,16 @@ def test_head_instance_with_the_features_of_a_two_level_backbone():
     head = IDiscHead((8, 16), (8, 16), erp=True, **TINY_HEAD)
     report = check_head(head, (8, 16), (8, 16), only=["output", "inputs", "gradients"])
     assert report.name == "IDiscHead" and report.passed == ("output", "inputs", "gradients")
+
+
+@requires_cuda
+@pytest.mark.cuda
+def test_checks_on_a_cuda_device():
+    """On a GPU: bf16 autocast on CUDA, determinism within 1e-5, ONNX still on the CPU."""
+    report = check_backbone("tiny_cnn", device="cuda")
+    assert report.passed == BACKBONE_PROPERTIES
+    report = check_head("idisc_erp", tiny=True, device="cuda")
+    assert report.passed == HEAD_PROPERTIES
 
 
 # -- broken on purpose ------------------------------------------------------------------------

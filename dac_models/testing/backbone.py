@@ -65,11 +65,11 @@ class BackboneSubject(Subject):
             raise AssertionError(f"forward returned {type(raw).__name__} for a {size_text(inputs['size'])} input; "
                                  "the DAC model expects a list of (B, C, h, w) feature maps, finest first")
         try:
-            strides: Sequence[Any] = self.feature_info().strides
+            strides = list(self.feature_info().strides)
         except AssertionError:
-            strides = ["?"] * len(raw)
-        return [(f"stage {i + 1} (stride {s})" if i < len(strides) else f"map {i + 1}", f)
-                for i, (f, s) in enumerate(zip(raw, list(strides) + ["?"] * len(raw)))]
+            strides = []
+        return [(f"stage {i + 1} (stride {strides[i]})" if i < len(strides) else f"map {i + 1}", f)
+                for i, f in enumerate(raw)]
 
     def select(self, inputs: Dict[str, Any], i: int) -> Dict[str, Any]:
         return {**inputs, "x": inputs["x"][i: i + 1]}
