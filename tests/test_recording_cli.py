@@ -138,3 +138,20 @@ def test_per_frame_reaches_every_sequence(tmp_path, capsys, monkeypatch, flag, t
                       "--no-progress", *flag)
     assert rc == 0, err
     assert seen == [temporal]
+
+
+@pytest.mark.parametrize("flag, temporal", [([], True), (["--per-frame"], False)])
+def test_per_frame_reaches_a_recording(tmp_path, capsys, monkeypatch, flag, temporal):
+    from dac_models.infer import video
+
+    real, seen = video.predict_video, []
+
+    def spy(*a, **kw):
+        seen.append(kw["temporal"])
+        return real(*a, **kw)
+
+    monkeypatch.setattr(video, "predict_video", spy)
+    bag = write_bag(tmp_path / "in", kind="ros2", n=2)
+    rc, _, err = _run(capsys, bag, "--random-init", "-o", tmp_path / "o", "--no-progress", *flag)
+    assert rc == 0, err
+    assert seen == [temporal]
