@@ -124,11 +124,17 @@ def test_repeat_with_the_same_camera_reuses_model_and_plan(app, tmp_path):
     a = app.predict(_photo(tmp_path / "a.png", seed=1), camera=PINHOLE, fov_deg=71.0)
     b = app.predict(_photo(tmp_path / "b.png", seed=2), camera=PINHOLE, fov_deg=71.0)
     assert b.model_reused and b.plan_cached and b.timings["model"] == 0.0
-    assert "cached" in b.summary() and "already loaded" in b.summary()
+    assert "cached" in b.summary() and "reused (loaded once per server, in" in b.summary() and b.model_load_s > 0
     assert not a.plan_cached or a.timings["plan"] >= 0  # a first one may be cached by an earlier test's camera
     c = app.predict(_photo(tmp_path / "c.png", seed=3), camera=PINHOLE, fov_deg=72.0)
     assert not c.plan_cached and "built in" in c.summary()
     assert b.timings["plan"] < c.timings["plan"]
+
+
+def test_warm_up_leaves_no_plan_behind(app):
+    dac, _ = app.predictor()
+    builds = dac.plans.builds
+    assert app.warm_up() > 0 and len(dac.plans) == 0 and dac.plans.builds == builds + 1
 
 
 def test_presets_fit_the_photo_or_say_why_not():

@@ -63,6 +63,7 @@ class DemoResult:
         prediction: the :class:`~dac_models.infer.DepthPrediction`.
         weights: the weights choice used.
         untrained: the weights are a random initialisation.
+        model_load_s: how long loading the weights took (once per server; at its start for the first weights).
     """
 
     depth_rgb: np.ndarray
@@ -79,6 +80,7 @@ class DemoResult:
     prediction: Any
     weights: str
     untrained: bool = False
+    model_load_s: float = 0.0
 
     @property
     def downloads(self) -> List[str]:
@@ -88,7 +90,7 @@ class DemoResult:
     def summary(self) -> str:
         """The page's report of this prediction (Markdown): times, reuse, camera, angles, notes."""
         t = self.timings
-        model = (f"already loaded (reused, {t['model']:.2f} s)" if self.model_reused
+        model = (f"reused (loaded once per server, in {self.model_load_s:.2f} s)" if self.model_reused
                  else f"loaded in {t['model']:.2f} s (once per server)")
         plan = (f"cached: reused in {t['plan']:.3f} s" if self.plan_cached
                 else f"built in {t['plan']:.2f} s (cached for the next photo of this camera)")
@@ -178,6 +180,23 @@ class DemoApp:
             return DepthAnyCamera(create_model(name[len(RANDOM_PREFIX):]), device=self.device)
         return DepthAnyCamera(name, device=self.device)
 
+    def warm_up(self, weights: Optional[str] = None) -> float:
+        """Load a weights choice and run the network once on a small blank image (Torch's first call is slow);
+        returns the seconds taken.  The plan of that image is dropped again, so the cache holds users' cameras only.
+        """
+        import camgeo
+
+        t0 = time.perf_counter()
+        dac, _ = self.predictor(weights)
+        cam = camgeo.Pinhole(width=64, height=48, fx=32.0, fy=32.0, cx=31.5, cy=23.5)
+        with self._lock:
+            try:
+                dac.predict(np.zeros((48, 64, 3), np.uint8), cam)
+            except ValueError:
+                pass  # a model that cannot take this camera: the first photo pays the warm-up
+            dac.plans.clear()
+        return time.perf_counter() - t0
+
     def load_seconds(self, weights: Optional[str] = None) -> Optional[float]:
         """How long loading a weights choice took (``None``: not loaded yet)."""
         return self._load_s.get(self.first if weights is None else weights)
@@ -242,7 +261,7 @@ class DemoApp:
         times["total"] = time.perf_counter() - t0
         return DemoResult(result[0], result[1], result[2], times, reused, result[3], notes, cam,
                           math.degrees(result[4].pitch), math.degrees(result[4].roll), result[5], result[4], name,
-                          name.startswith(RANDOM_PREFIX))
+                          name.startswith(RANDOM_PREFIX), self._load_s[name])
 
     def _gravity(self, photo: Photo, cam: Any, notes: List[str]) -> Tuple[float, float]:
         from ..infer.gravity import GravityWarning, resolve_gravity

@@ -81,8 +81,9 @@ def serve(weights: str = "default", host: str = "127.0.0.1", port: int = 7860, *
     try:
         if preload:
             try:
-                app.predictor()
-                print(f"dac serve: weights {app.first} loaded in {app.load_seconds():.1f} s", flush=True)
+                warm = app.warm_up()
+                print(f"dac serve: weights {app.first} loaded in {app.load_seconds():.1f} s (ready in {warm:.1f} s)",
+                      flush=True)
             except WebInputError as exc:
                 print(f"dac serve: warning: {exc} (the page reports it on Predict)", file=sys.stderr, flush=True)
         from .ui import build_ui, launch_kwargs

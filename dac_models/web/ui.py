@@ -131,10 +131,10 @@ def build_ui(app: DemoApp) -> Any:
                 status = gr.Markdown("Upload a photo, choose its camera and press **Predict**.", elem_id="dac-status")
                 with gr.Row():
                     depth = gr.Image(label="range (metres)", interactive=False, format="png", elem_id="dac-depth")
-                    erp = gr.Image(label="the ERP patch the network saw (top) and its range (bottom)",
+                    erp = gr.Image(label="ERP patch the network saw / its range",
                                    interactive=False, format="png", elem_id="dac-erp")
                 cloud = gr.Model3D(label="point cloud (drag to turn, scroll to zoom)", display_mode="point_cloud",
-                                   clear_color=(0.08, 0.08, 0.1, 1.0), camera_position=(-90, 90, None),
+                                   clear_color=(0.08, 0.08, 0.1, 1.0), camera_position=(-90, 80, None),
                                    height=420, elem_id="dac-cloud", interactive=False)
                 files = gr.File(label="downloads: range .npy (float32 m, 0 = no depth), 16-bit PNG (mm), PLY, "
                                       "meta.json", file_count="multiple", interactive=False, elem_id="dac-files")
