@@ -182,6 +182,28 @@ class PlainTensorState(Backbone):
         return [self.conv(x) * self.gain]
 
 
+class CountsCalls(TinyCNN):
+    """Counts forwards in a buffer, in eval mode too."""
+
+    def __init__(self):
+        super().__init__()
+        self.register_buffer("calls", torch.zeros((), dtype=torch.int64))
+
+    def forward_features(self, x):
+        self.calls += 1
+        return super().forward_features(x)
+
+
+class PickledExtraState(TinyCNN):
+    """Extra state that is not a tensor: torch.load(weights_only=True) refuses it."""
+
+    def get_extra_state(self):
+        return {"config": FeatureInfo((1,), (1,))}
+
+    def set_extra_state(self, state):
+        pass
+
+
 def _fails(call, *patterns):
     with pytest.raises(AssertionError) as info:
         call()
@@ -232,6 +254,17 @@ def test_batch_coupling_in_eval_mode():
            r"differs from the same sample in a batch of 2")
 
 
+def test_eval_forward_that_changes_the_state_dict():
+    _fails(lambda: check_backbone(CountsCalls(), only=["determinism"]),
+           r"^backbone 'CountsCalls' \[determinism\]: an eval-mode forward changed 'calls' in the state dict")
+
+
+def test_state_dict_that_weights_only_loading_refuses():
+    _fails(lambda: check_backbone(PickledExtraState(), only=["state_dict"]),
+           r"^backbone 'PickledExtraState' \[state_dict\]: state_dict\(\) does not survive torch.save \+ "
+           r"torch.load\(weights_only=True\)")
+
+
 def test_onnx_graph_with_a_baked_in_value():
     _fails(lambda: check_backbone(ItemScale(), only=["onnx"]),
            r"^backbone 'ItemScale' \[onnx\]: onnxruntime's stage 1 \(stride 4\) differs from torch's .* second "
@@ -259,6 +292,8 @@ class ProbeHead(nn.Module):
     def forward(self, features, *, lonlat=None, mask=None):
         size = features[0].shape[-2:]
         used = features[:-1] if self.mode == "ignores_coarsest" else features
+        if self.mode == "mask_unresized" and mask is not None:
+            features = [features[0] * mask] + list(features[1:])  # the input-size mask on a stride-4 map
         x = sum(F.interpolate(p(f), size=size, mode="bilinear", align_corners=True) for p, f in zip(self.proj, used))
         if self.mode == "bf16_accumulator":
             acc = torch.zeros(x.shape, dtype=torch.float32, device=x.device)
@@ -284,6 +319,12 @@ def test_head_returning_the_wrong_size():
            r"ceil\(H/s\) x ceil\(W/s\) = 32x32")
     _fails(lambda: check_head(ProbeHead(CH, ST, "two_channels"), CH, ST, only=["output"]),
            r"\[output\]: out\['depth'\] is \(2, 2, 16, 24\) for a 64x96 input; the DAC model expects \(B, 1, h, w\)")
+
+
+def test_head_that_breaks_with_a_mask():
+    _fails(lambda: check_head(ProbeHead(CH, ST, "mask_unresized"), CH, ST, only=["output", "inputs"]),
+           r"^head 'ProbeHead' \[inputs\]: forward with a disc-shaped bool mask raised RuntimeError: .* \(for a "
+           r"64x96 input\)$")
 
 
 def test_head_with_non_positive_depth():
