@@ -108,11 +108,11 @@ class GraphRuntime:
     def key_of_metadata(meta: Dict[str, Any]) -> Tuple[Any, ...]:
         """The graph key of a file's metadata (:func:`~dac_models.export.read_metadata`)."""
         import camgeo
-
-        from ..infer.predictor import _level_view
+        from camgeo.warping.view import ErpView
 
         view = meta["view"]
-        return (camgeo.camera_from_dict(meta["camera"]), _level_view(float(view["pitch"]), float(view["roll"])),
+        angles = ErpView.from_angles(pitch=float(view["pitch"]), roll=float(view["roll"]))  # as the predictor's
+        return (camgeo.camera_from_dict(meta["camera"]), angles,
                 view.get("mask_digest"), meta["resample"], _rule(meta["resolution"]["rule"]), int(meta["min_patch"]))
 
     # --------------------------------------------------------------- graphs
@@ -198,30 +198,29 @@ class GraphRuntime:
         self.exports += 1
         return path
 
-    def predict(self, plan: Any, image: Any, predictor: Any, name: str = "") -> Any:
-        """One image through its plan's graph: a :class:`~dac_models.infer.DepthPrediction` as the torch runtime's.
+    def run(self, plan: Any, image: Any, predictor: Any, name: str = "") -> Any:
+        """One image through its plan's graph: the graph's :class:`~dac_models.export.runtime.OnnxPrediction`
+        (the predictor turns it into a :class:`~dac_models.infer.DepthPrediction`).
 
         Args:
-            plan: the image's ``sampler="torch"`` CPU plan (patch, rays, masks: what the graph was built from).
+            plan: the image's ``sampler="torch"`` CPU plan (what the graph was built from).
             image: anything :meth:`DepthAnyCamera.predict <dac_models.infer.DepthAnyCamera.predict>`
                 takes; the graph takes 8-bit RGB, so uint16 / float images are rounded to 8 bits first.
             predictor: the :class:`~dac_models.infer.DepthAnyCamera` (weights to export with).
             name: how errors name the image.
+
+        Warns:
+            RuntimeWarning: the network predicted non-finite or non-positive depths inside the image
+                (as the torch runtime warns; those pixels are invalid).
         """
         import numpy as np
-
-        from ..infer.predictor import DepthPrediction
 
         out = self.session(plan, predictor).predict(uint8_image(image, plan.camera, name))
         bad = int(np.sum(plan.erp_valid & ~out.erp_support))
         if bad:
             warnings.warn(f"the model predicted {bad} non-finite or non-positive depths inside the image; "
                           "those pixels are reported invalid", RuntimeWarning, stacklevel=4)
-        return DepthPrediction(
-            range=out.range, z=out.z, valid=out.valid, z_valid=out.z_valid, rays=plan.rays,
-            erp_range=out.erp_range, erp_valid=plan.erp_valid.copy(), erp_support=out.erp_support,
-            patch=plan.patch, camera=plan.camera, pitch=plan.pitch, roll=plan.roll, scale_factor=plan.scale,
-            canonical_hw=plan.canonical_hw, resample=plan.resample)
+        return out
 
     def _open_session(self, path: Optional[Path]) -> Any:
         """An :class:`OnnxPredictor` / :class:`OpenVinoPredictor` of ``path`` (``None``: check the import only)."""

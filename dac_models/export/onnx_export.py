@@ -71,6 +71,9 @@ def _predictor(source: Any, resolution: Any, resample: Optional[str]) -> Any:
 
     kw: Dict[str, Any] = {"device": "cpu", "precision": "fp32", "sampler": "torch"}
     if isinstance(source, DepthAnyCamera):
+        if source.model is None:
+            raise ValueError(f"the predictor runs prebuilt graphs only ({source.source}): it has no weights to "
+                             "export another graph from")
         model = source.model if source.device.type == "cpu" else copy.deepcopy(source.model).cpu()
         pred = DepthAnyCamera(model, config=source.config, resolution=source.resolution if resolution is None
                               else resolution, resample=resample or source.resample, min_patch=source.min_patch, **kw)

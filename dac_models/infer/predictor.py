@@ -251,17 +251,8 @@ class DepthAnyCamera:
             config = DACConfig.from_dict(graph_meta["config"])
             resolution, resample, min_patch = (graph_meta["resolution"]["rule"], graph_meta["resample"],
                                                int(graph_meta["min_patch"]))
-        elif isinstance(model_or_checkpoint, torch.nn.Module):
-            model = model_or_checkpoint
-            self.source = f"<{type(model).__name__}>"
-        elif isinstance(model_or_checkpoint, (str, os.PathLike)):
-            from ..weights.loading import load
-
-            self.source = os.fspath(model_or_checkpoint)
-            model = load(self.source, ema=ema, device=self.device)
         else:
-            raise TypeError("model_or_checkpoint must be an nn.Module, a checkpoint path, a released name or "
-                            f"'default', got {type(model_or_checkpoint).__name__}")
+            model, self.source = self._load(model_or_checkpoint, ema)
         #: what was loaded (files, hub revision, checksums): a :class:`dac_models.weights.loading.LoadInfo` or ``None``
         self.load_info = getattr(model, "load_info", None)
         cfg = config if config is not None else getattr(model, "config", None)
@@ -300,6 +291,18 @@ class DepthAnyCamera:
             self.graphs = GraphRuntime.for_predictor(self, own + _paths(graphs), graph_dir=graph_dir,
                                                      cache_size=plan_cache_size, threads=threads,
                                                      weights=graph_meta is None)
+
+    def _load(self, source: Any, ema: bool) -> Tuple[Any, str]:
+        """``(model, source name)`` of ``model_or_checkpoint``."""
+        torch = _torch()
+        if isinstance(source, torch.nn.Module):
+            return source, f"<{type(source).__name__}>"
+        if isinstance(source, (str, os.PathLike)):
+            from ..weights.loading import load
+
+            return load(os.fspath(source), ema=ema, device=self.device), os.fspath(source)
+        raise TypeError("model_or_checkpoint must be an nn.Module, a checkpoint path, a released name or "
+                        f"'default', got {type(source).__name__}")
 
     @classmethod
     def default(cls, **kwargs: Any) -> DepthAnyCamera:
@@ -449,7 +452,7 @@ class DepthAnyCamera:
         if names is None:
             names = [f"item {i}" if n > 1 else "" for i in range(n)]
         if self.graphs is not None:  # one fixed-camera graph per plan, batch 1
-            return [self.graphs.predict(pl, img, self, nm) for img, pl, nm in zip(images, plans, names)]
+            return [self._from_graph(self.graphs.run(pl, img, self, nm), pl) for img, pl, nm in zip(images, plans, names)]
         erps = [self._network_input(pl, img, c, nm) for img, c, pl, nm in zip(images, cameras, plans, names)]
         groups: Dict[Tuple[int, int], List[int]] = {}
         for i, pl in enumerate(plans):
@@ -531,6 +534,14 @@ class DepthAnyCamera:
             raise ValueError(f"the model returned depth of shape {tuple(depth.shape)} for input {(b, 3, h, w)}; "
                              f"expected {(b, 1, h, w)}")
         return depth
+
+    def _from_graph(self, out: Any, plan: InferencePlan) -> DepthPrediction:
+        """The :class:`DepthPrediction` of a graph's outputs (image- and patch-side) and the plan it holds."""
+        return DepthPrediction(
+            range=out.range, z=out.z, valid=out.valid, z_valid=out.z_valid, rays=plan.rays, erp_range=out.erp_range,
+            erp_valid=plan.erp_valid.copy(), erp_support=out.erp_support, patch=plan.patch, camera=plan.camera,
+            pitch=plan.pitch, roll=plan.roll, scale_factor=plan.scale, canonical_hw=plan.canonical_hw,
+            resample=plan.resample)
 
     def _finish(self, depth: Any, plan: InferencePlan) -> DepthPrediction:
         from camgeo.backend import namespace, to_numpy
