@@ -95,6 +95,13 @@ def test_every_and_time_window_pick_frames(tmp_path):
         list(read_recording(path, TOPIC, every=0))
 
 
+def test_an_empty_window_writes_nothing(tmp_path, dac):
+    path = _bag(tmp_path, "ros2", n=3)
+    with pytest.raises(RecordingError, match="no /cam0/image_raw messages between 100 s and the end"):
+        predict_recording(dac, path, tmp_path / "out", image_topic=TOPIC, start=100.0)
+    assert not (tmp_path / "out").exists()
+
+
 @pytest.mark.parametrize("kind, out_format", [("ros1", "ros2"), ("ros2", "mcap"), ("mcap", "ros2")])
 def test_predict_round_trips_stamps_frame_ids_camera_info_and_depth(tmp_path, dac, kind, out_format):
     path = _bag(tmp_path, kind, encoding="bgr8", n=3)
