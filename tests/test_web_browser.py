@@ -205,6 +205,9 @@ def test_predict_download_error_and_ctrl_c_in_a_real_browser(server, tmp_path):
             browser.close()
     assert hosts == {url.split("/")[2]}, f"the page reached beyond the demo server: {sorted(hosts)}"
     assert root.is_dir()
-    assert srv.stop() == 0, "".join(srv.log)  # Ctrl-C stops it cleanly ...
+    code = srv.stop()
+    if shot:
+        print("".join(srv.log), flush=True)
+    assert code == 0, "".join(srv.log)  # Ctrl-C stops it cleanly ...
     assert not root.exists()  # ... and removes the uploads and results
     assert "Traceback" not in "".join(srv.log)
