@@ -32,19 +32,28 @@ OPTIONAL_MODULES: Dict[str, Tuple[str, str]] = {
     "onnx": ("onnx", "deploy"),
     "onnxruntime": ("onnxruntime", "deploy"),
     "onnxscript": ("onnxscript", "deploy"),
+    "openvino": ("openvino", "openvino"),
+    "rosbags": ("rosbags", "robotics"),
+    "rerun": ("rerun-sdk", "rerun"),
+    "gradio": ("gradio", "web"),
+    "hypothesis": ("hypothesis", "testing"),
 }
+
+#: extras of their own: ``dac`` needs ``models`` for everything else, these only for one feature
+_OWN_EXTRAS = ("deploy", "openvino", "robotics", "rerun", "web", "testing")
 
 
 def extra_for(module: str, prog: str = "") -> Optional[str]:
     """The extra that installs ``module`` (a dotted name counts by its top level), or ``None``.
 
     For the ``dac`` command it is ``models`` (which includes ``cv`` and ``torch``): ``dac`` needs it all
-    (but ``deploy``, ONNX export and its runtime, stays its own extra).
+    (but the one-feature extras -- ``deploy``, ``openvino``, ``robotics``, ``rerun``, ``web``,
+    ``testing`` -- stay their own).
     """
     entry = OPTIONAL_MODULES.get(module.split(".", 1)[0])
     if entry is None:
         return None
-    return "models" if prog.split(" ", 1)[0] == "dac" and entry[1] != "deploy" else entry[1]
+    return "models" if prog.split(" ", 1)[0] == "dac" and entry[1] not in _OWN_EXTRAS else entry[1]
 
 
 def install_hint(module: str, prog: str = "") -> Optional[str]:

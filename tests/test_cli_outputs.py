@@ -52,7 +52,12 @@ def test_the_extras_table_matches_pyproject():
         smaller = [e for e in ("cv", "torch") if e != extra and dist.lower() in names(e)]
         assert not smaller, (module, smaller)
     listed = {d.lower() for d, _ in _extras.OPTIONAL_MODULES.values()}
-    assert names("models") | names("deploy") == listed  # every runtime dependency of the extras has an entry
+    own = ("deploy", "openvino", "robotics", "rerun", "web", "testing")
+    assert names("models").union(*(names(e) for e in own)) == listed  # every runtime dependency has an entry
+    for extra in own:  # a one-feature extra is named as itself even by the dac command
+        dist = next(iter(names(extra) - names("models")))
+        module = next(m for m, (d, _) in _extras.OPTIONAL_MODULES.items() if d.lower() == dist)
+        assert _extras.extra_for(module, "dac predict") == extra, (module, extra)
 
 
 def test_missing_module_names_the_extra(capsys):
