@@ -70,7 +70,7 @@ def test_full_size_resnet18_not_pretrained():
     report = check_backbone("timm:resnet18", sizes=((64, 96), (97, 131)),
                             skip={"bf16": "bf16 convolutions of 11M parameters take ~5 s on this CPU",
                                   "onnx": "tiny_cnn and resnet50 cover the convolution export"})
-    assert report.passed == ("feature_info", "state_dict", "determinism", "batch_independence", "gradients")
+    assert report.passed == ("feature_info", "determinism", "batch_independence", "state_dict", "gradients")
 
 
 #: registered built-in head -> check_head arguments (built with its tiny_kwargs for tiny_cnn's feature maps)
@@ -239,7 +239,8 @@ def test_nondeterministic_in_eval_mode():
     # the full check lists every promise the dropout breaks, determinism among them
     msg = _fails(lambda: check_backbone(DropoutInEval(), skip={"onnx": "not needed here"}),
                  r"^backbone 'DropoutInEval' breaks \d of 6 properties \(held: feature_info[,)]")
-    assert "  [determinism] two eval-mode forwards" in msg and "  [batch_independence]" in msg
+    assert "  [determinism] two eval-mode forwards" in msg
+    assert re.search(r"  \[batch_independence\] .*\(likely a consequence of \[determinism\]", msg)
 
 
 def test_parameter_without_gradient():

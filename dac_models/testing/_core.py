@@ -237,10 +237,14 @@ def select_properties(table: Mapping[str, Any], kind: str, only: Optional[Iterab
     return [p for p in chosen if p not in skipped], {p: w for p, w in skipped.items() if p in chosen}
 
 
+#: properties that compare two runs' outputs: they fail too when the outputs are random
+_COMPARES_OUTPUTS = ("batch_independence", "state_dict", "bf16", "onnx")
+
+
 def run_checks(subject: Subject, run: List[str], skipped: Dict[str, str]) -> CheckReport:
     """Run ``run`` on ``subject``; one AssertionError lists every broken property, else the report."""
     passed: List[str] = []
-    failures: List[Tuple[str, str]] = []
+    failures: List[Tuple[str, str, BaseException]] = []
     seconds: Dict[str, float] = {}
     skipped = dict(skipped)
     for prop in run:
@@ -250,19 +254,23 @@ def run_checks(subject: Subject, run: List[str], skipped: Dict[str, str]) -> Che
         except PropertySkipped as exc:
             skipped[prop] = str(exc)
         except AssertionError as exc:
-            failures.append((prop, str(exc)))
+            note = ""
+            if prop in _COMPARES_OUTPUTS and any(f[0] == "determinism" for f in failures):
+                note = " (likely a consequence of [determinism]: the outputs are random)"
+            failures.append((prop, str(exc) + note, exc))
         except Exception as exc:  # noqa: BLE001 - reported as the property's failure
-            failures.append((prop, f"the check raised {type(exc).__name__}: {exc}"))
+            failures.append((prop, f"the check raised {type(exc).__name__}: {exc}", exc))
         else:
             passed.append(prop)
         seconds[prop] = time.perf_counter() - t0
+    # the first failure's exception is chained: its traceback shows where in the module it broke
     if len(failures) == 1:
-        raise AssertionError(f"{subject.label} [{failures[0][0]}]: {failures[0][1]}")
+        raise AssertionError(f"{subject.label} [{failures[0][0]}]: {failures[0][1]}") from failures[0][2]
     if failures:
         lines = [f"{subject.label} breaks {len(failures)} of {len(run)} properties "
                  f"(held: {', '.join(passed) or 'none'}):"]
-        lines += [f"  [{p}] {msg}" for p, msg in failures]
-        raise AssertionError("\n".join(lines))
+        lines += [f"  [{p}] {msg}" for p, msg, _ in failures]
+        raise AssertionError("\n".join(lines)) from failures[0][2]
     return CheckReport(subject.kind, subject.name, tuple(passed), skipped, seconds)
 
 

@@ -130,15 +130,15 @@ def feature_info(s: Subject) -> None:
             s.check_values(name, f, f"for a {size_text(size)} input")
 
 
-BACKBONE_PROPERTIES: Tuple[str, ...] = ("feature_info", "bf16", "state_dict", "determinism",
-                                        "batch_independence", "gradients", "onnx")
+BACKBONE_PROPERTIES: Tuple[str, ...] = ("feature_info", "determinism", "batch_independence", "state_dict", "bf16",
+                                        "gradients", "onnx")
 """The backbone properties, in the order :func:`check_backbone` runs them (names for ``only=`` / ``skip=``)."""
 BackboneSubject.properties = {
     "feature_info": feature_info,
-    "bf16": _generic.bf16,
-    "state_dict": _generic.state_dict,
     "determinism": _generic.determinism,
     "batch_independence": _generic.batch_independence,
+    "state_dict": _generic.state_dict,
+    "bf16": _generic.bf16,
     "gradients": _generic.gradients,
     "onnx": _generic.onnx,
 }
@@ -168,13 +168,13 @@ def check_backbone(
     * ``feature_info``: readable as the model reads it, strides finest first; at every input size of
       ``sizes`` forward returns one ``(B, channels[i], ceil(H/strides[i]), ceil(W/strides[i]))`` map per
       stage, floating point and finite (eval mode).
-    * ``bf16``: under ``torch.autocast(device, dtype=torch.bfloat16)`` the maps have the float32 shapes,
-      are finite and within 10% relative L2 error of float32 (last size).
+    * ``determinism``: two eval-mode forwards agree bitwise (CPU) and leave the state dict unchanged.
+    * ``batch_independence``: in eval mode a sample's maps do not depend on the other samples of its batch.
     * ``state_dict``: ``state_dict()`` survives ``torch.save`` / ``torch.load(weights_only=True)``; loaded
       with ``strict=True`` into a fresh instance (from the factory for a name or factory; else a copy whose
       state-dict tensors were overwritten with noise) it gives bitwise the same outputs.
-    * ``determinism``: two eval-mode forwards agree bitwise (CPU) and leave the state dict unchanged.
-    * ``batch_independence``: in eval mode a sample's maps do not depend on the other samples of its batch.
+    * ``bf16``: under ``torch.autocast(device, dtype=torch.bfloat16)`` the maps have the float32 shapes,
+      are finite and within 10% relative L2 error of float32 (last size).
     * ``gradients``: a training-mode backward through every map gives every trainable parameter a finite
       gradient.
     * ``onnx``: ``torch.onnx.export`` of the backbone alone (TorchScript; dynamo for an operator

@@ -213,16 +213,16 @@ def inputs(s: Subject) -> None:
                                  f"{size_text(size)} input")
 
 
-HEAD_PROPERTIES: Tuple[str, ...] = ("output", "inputs", "bf16", "state_dict", "determinism", "batch_independence",
+HEAD_PROPERTIES: Tuple[str, ...] = ("output", "inputs", "determinism", "batch_independence", "state_dict", "bf16",
                                     "gradients", "onnx")
 """The head properties, in the order :func:`check_head` runs them (names for ``only=`` / ``skip=``)."""
 HeadSubject.properties = {
     "output": output,
     "inputs": inputs,
-    "bf16": _generic.bf16,
-    "state_dict": _generic.state_dict,
     "determinism": _generic.determinism,
     "batch_independence": _generic.batch_independence,
+    "state_dict": _generic.state_dict,
+    "bf16": _generic.bf16,
     "gradients": _generic.gradients,
     "onnx": _generic.onnx,
 }
@@ -273,10 +273,10 @@ def check_head(
       ``(B, 1, ceil(H/s), ceil(W/s))`` for one output stride ``s`` at every size, finite and positive.
     * ``inputs``: the same with ``lonlat`` given to any head, a disc-shaped bool ``mask`` and a mask with
       a few valid pixels (a narrow camera in a wide patch): same shape, finite, positive.
+    * ``determinism``, ``batch_independence``, ``state_dict``: as for backbones (with a disc mask).
     * ``bf16``: bfloat16 feature maps (what a backbone gives under autocast) under
       ``torch.autocast(device, dtype=torch.bfloat16)``: same shape, finite, positive, within 10% relative
       L2 error of float32.
-    * ``state_dict``, ``determinism``, ``batch_independence``: as for backbones (with a disc mask).
     * ``gradients``: a training-mode backward from depth gives every trainable parameter a finite gradient
       and reaches every feature map (a map the head ignores never trains its backbone stage).
     * ``onnx``: ``torch.onnx.export`` of the head alone, with lonlat and mask as the network graph passes
