@@ -206,6 +206,24 @@ def test_bad_angles_and_weights(app, tmp_path):
         app.predict(p, weights="/etc/passwd")
 
 
+def test_estimate_from_a_fisheye_photo_of_a_room(app, tmp_path):
+    import camgeo
+    from camgeo.calib._room import render_room_scene
+    from camgeo.calib.selfcal import focal_at_centre
+
+    true = camgeo.KannalaBrandt(width=480, height=480, fx=125, fy=125, cx=241.3, cy=236.8, k1=0.004, k2=0.0007,
+                                k3=-0.002, k4=0.0002)
+    scene = render_room_scene(true, seed=10, yaw=0.7, pitch=0.3, roll=0.05, max_angle=math.radians(95.0))
+    photo = tmp_path / "room_fisheye.png"
+    assert scene.image.ndim == 2 and cv2.imwrite(str(photo), scene.image)  # grey: read back as RGB
+    res = app.predict(photo, camera=ESTIMATE, gravity_auto=True)
+    assert res.camera.model == "kannala_brandt"  # started from the image circle, not the pinhole
+    assert abs(res.camera.params["fx"] / focal_at_centre(true) - 1) < 0.02
+    assert any("estimated from the photo's straight lines, starting from its image circle" in n for n in res.notes)
+    assert abs(res.pitch_deg - math.degrees(0.3)) < 1.0 and abs(res.roll_deg - math.degrees(0.05)) < 1.0
+    assert any("estimated from the photo's straight lines (confidence" in n for n in res.notes)
+
+
 def test_estimate_and_auto_gravity_without_lines_say_so(app, tmp_path):
     flat = tmp_path / "flat.png"
     cv2.imwrite(str(flat), np.full((240, 320, 3), 128, np.uint8))
