@@ -206,6 +206,19 @@ def test_bad_angles_and_weights(app, tmp_path):
         app.predict(p, weights="/etc/passwd")
 
 
+def test_released_weights_not_cached_offline_say_how_to_fetch_them(app, tmp_path, monkeypatch):
+    from dac_models.weights.hub import HOME_ENV
+
+    monkeypatch.setenv("HF_HUB_OFFLINE", "1")
+    monkeypatch.setenv("HF_HUB_CACHE", str(tmp_path / "hub"))  # an empty cache, whatever this machine holds
+    monkeypatch.setenv(HOME_ENV, str(tmp_path / "home"))
+    assert "dac_resnet101.indoor" in app.choices
+    with pytest.raises(WebInputError, match=r"the weights 'dac_resnet101.indoor' could not be loaded: .*not in the "
+                                            r"Hugging Face cache .*dac download dac_resnet101.indoor"):
+        app.predict(_photo(tmp_path / "p.png"), weights="dac_resnet101.indoor")
+    assert "dac_resnet101.indoor" not in app._models  # nothing half-loaded is kept: the next try starts afresh
+
+
 def test_estimate_from_a_fisheye_photo_of_a_room(app, tmp_path):
     import camgeo
     from camgeo.calib._room import render_room_scene
