@@ -41,6 +41,8 @@ from hypothesis import strategies as st
 
 import camgeo
 from camgeo import CameraModel, camera_from_dict, list_camera_models, model_class
+from camgeo.testing import _contract as contract
+from camgeo.testing import model_spec
 
 try:
     import torch
@@ -66,104 +68,35 @@ class Case:
     probe_deg: float
 
 
-def _cls(name: str) -> Any:
-    return getattr(camgeo, name)
+def _case(name: str) -> Case:
+    """The battery case of a registered model, from its public :class:`camgeo.testing.ModelSpec`
+    (``camgeo/testing/_spec.py`` holds the built-ins' typical real calibrations; a plugin's model
+    class gives its own through ``testing_spec()``)."""
+    cls = model_class(name)
+    spec = model_spec(cls)
+    return Case(lambda: spec.make_example(cls), must_deg=spec.must_deg, probe_deg=spec.probe_deg)
+
+
+def _cases() -> Dict[str, Case]:
+    out = {}
+    for name in list_camera_models():
+        try:
+            out[name] = _case(name)
+        except LookupError:  # reported by test_every_registered_model_has_a_case
+            pass
+    return out
 
 
 # Parameters typical of real calibrations (values of the kind published by OpenCV
 # / Kalibr / Basalt / COLMAP / Aria calibrations; none is an identity model).
-CASES: Dict[str, Case] = {
-    "pinhole": Case(
-        lambda: _cls("Pinhole")(width=640, height=480, fx=525.3, fy=523.9, cx=319.7, cy=241.2),
-        must_deg=80.0,
-        probe_deg=89.0,
-    ),
-    "kannala_brandt": Case(  # ~200 degree fisheye (valid up to ~136 degrees)
-        lambda: _cls("KannalaBrandt")(
-            width=1344, height=1344, fx=340.2, fy=339.7, cx=671.8, cy=672.4,
-            k1=0.05, k2=-0.01, k3=0.002, k4=-0.0003,
-        ),
-        must_deg=130.0,
-        probe_deg=150.0,
-    ),
-    "equirectangular": Case(
-        lambda: _cls("Equirectangular")(
-            width=1024, height=512, fx=512 / math.pi, fy=512 / math.pi, cx=511.5, cy=255.5
-        ),
-        must_deg=179.0,
-        probe_deg=180.0,
-    ),
-    "opencv": Case(  # full 14-coefficient rational + thin prism + tilt, wide-angle lens
-        lambda: _cls("OpenCV")(
-            width=1280, height=960, fx=702.4, fy=701.9, cx=640.3, cy=479.6,
-            k1=-0.25, k2=0.08, p1=2e-4, p2=-3e-4, k3=-0.01, k4=0.05, k5=-0.01, k6=0.002,
-            s1=1e-4, s2=-2e-5, s3=-1e-4, s4=3e-5, tau_x=0.002, tau_y=-0.001,
-        ),
-        must_deg=45.0,
-        probe_deg=70.0,
-    ),
-    "division": Case(  # one-parameter division model, barrel distortion
-        lambda: _cls("Division")(width=1280, height=960, fx=610.5, fy=609.8, cx=641.2, cy=478.9, k=-0.18),
-        must_deg=60.0,
-        probe_deg=120.0,
-    ),
-    "thin_prism_fisheye": Case(  # COLMAP THIN_PRISM_FISHEYE (ETH3D-like)
-        lambda: _cls("ThinPrismFisheye")(
-            width=752, height=480, fx=361.6, fy=361.2, cx=376.3, cy=239.8,
-            k1=0.028, k2=-0.0042, p1=1.1e-4, p2=-5.3e-5, k3=5.2e-4, k4=-3.1e-5, sx1=3.2e-4, sy1=-2.1e-4,
-        ),
-        must_deg=80.0,
-        probe_deg=120.0,
-    ),
-    "fisheye624": Case(  # Project Aria SLAM-camera-like FISHEYE624
-        lambda: _cls("Fisheye624")(
-            width=640, height=480, fx=241.3, fy=241.3, cx=318.6, cy=237.4,
-            k0=-0.0255, k1=0.0978, k2=-0.0676, k3=0.0106, k4=0.0048, k5=-0.0016,
-            p0=1.2e-4, p1=-2.3e-4, s0=2.1e-4, s1=-1.1e-4, s2=-3.2e-4, s3=5.0e-5,
-        ),
-        must_deg=75.0,
-        probe_deg=110.0,
-    ),
-    "field_of_view": Case(  # Devernay-Faugeras FOV model (PTAM / DSO style)
-        lambda: _cls("FieldOfView")(width=752, height=480, fx=270.4, fy=269.8, cx=376.1, cy=240.3, w=0.93),
-        must_deg=75.0,
-        probe_deg=150.0,
-    ),
-    "mei": Case(  # Mei / cv2.omnidir with xi ~ 1 and radtan distortion
-        lambda: _cls("Mei")(
-            width=1280, height=960, fx=560.3, fy=559.6, cx=640.5, cy=481.2,
-            xi=0.98, k1=-0.12, k2=0.03, p1=3e-4, p2=-2e-4,
-        ),
-        must_deg=95.0,
-        probe_deg=160.0,
-    ),
-    "unified": Case(  # UCM (alpha form, TUM-VI-like); valid to ~129 degrees
-        lambda: _cls("UnifiedCamera")(width=512, height=512, fx=380.2, fy=380.0, cx=255.8, cy=256.3, alpha=0.61),
-        must_deg=110.0,
-        probe_deg=140.0,
-    ),
-    "extended_unified": Case(  # EUCM (TUM-VI-like)
-        lambda: _cls("ExtendedUnified")(
-            width=512, height=512, fx=156.1, fy=156.0, cx=254.9, cy=256.7, alpha=0.63, beta=1.04
-        ),
-        must_deg=110.0,
-        probe_deg=140.0,
-    ),
-    "double_sphere": Case(  # Double Sphere (TUM-VI-like); valid to ~122 degrees
-        lambda: _cls("DoubleSphere")(
-            width=512, height=512, fx=158.3, fy=158.2, cx=254.9, cy=256.9, xi=-0.2, alpha=0.6
-        ),
-        must_deg=110.0,
-        probe_deg=140.0,
-    ),
-}
+CASES: Dict[str, Case] = _cases()
 
 MODELS = [name for name in list_camera_models() if name in CASES]
 
 
 def test_every_registered_model_has_a_case() -> None:
     missing = sorted(set(list_camera_models()) - set(CASES))
-    assert not missing, f"registered camera models without a battery case in CASES: {missing}"
+    assert not missing, f"registered camera models without a camgeo.testing.ModelSpec (battery case): {missing}"
 
 
 def test_registry_names_resolve() -> None:
@@ -232,6 +165,7 @@ def test_smoke(cam: CameraModel) -> None:
     uv0, ok0 = cam.project(np.array([0.0, 0.0, 1.0]))
     assert bool(ok0)
     np.testing.assert_allclose(uv0, [cam.cx, cam.cy], atol=1e-9)
+    contract.assert_principal_axis(cam)
     rays, rok = cam.unproject(uv)
     assert bool(rok) and rays.shape == (3,)
     assert cam.model in list_camera_models()
@@ -242,6 +176,7 @@ def test_smoke(cam: CameraModel) -> None:
 def test_batch_shapes(cam: CameraModel, case: Case, shape: tuple) -> None:
     n = int(np.prod(shape)) if shape else 1
     pts = scaled_points(directions(max(n, 1), case.must_deg, seed=3))[:n].reshape(*shape, 3)
+    contract.assert_batch_shapes(cam, pts.reshape(-1, 3) if n else np.zeros((0, 3)), shape)
     uv, ok = cam.project(pts)
     assert uv.shape == (*shape, 2) and ok.shape == shape and ok.dtype == np.bool_
     assert ok.all()
@@ -289,6 +224,7 @@ def test_inputs_not_mutated(cam: CameraModel, case: Case) -> None:
     uv_keep = uv.copy()
     cam.unproject(uv)
     np.testing.assert_array_equal(uv, uv_keep)
+    contract.assert_inputs_kept(cam, pts)
 
 
 def test_python_lists_accepted(cam: CameraModel) -> None:
@@ -323,6 +259,7 @@ def test_torch_dtype_device_preserved(cam: CameraModel, case: Case, dtype: str, 
 def test_rays_are_unit(cam: CameraModel) -> None:
     rays, ok = cam.unproject(pixel_centres(cam))
     assert ok.any()
+    contract.assert_unit_rays(cam, pixel_centres(cam))
     norms = np.linalg.norm(rays[ok], axis=-1)
     np.testing.assert_allclose(norms, 1.0, rtol=0, atol=1e-12)
 
@@ -334,6 +271,8 @@ def test_roundtrip_pixels_float64(cam: CameraModel) -> None:
     # the central region of every camera is in its domain
     centre = np.abs(uv - [cam.width / 2, cam.height / 2]).max(axis=-1) < min(cam.width, cam.height) / 8
     assert ok[centre].all()
+    contract.assert_centre_valid(cam, uv)
+    contract.assert_round_trip_pixels(cam, uv)
     back, bok = cam.project(rays[ok])
     assert bok.all(), "unprojected valid pixels must project back as valid"
     err = np.linalg.norm(back - uv[ok], axis=-1)
@@ -346,6 +285,7 @@ def test_roundtrip_directions_float64(cam: CameraModel, case: Case) -> None:
     _, ok_must = cam.project(scaled_points(must))
     assert ok_must.all(), f"directions below {case.must_deg} deg must be valid"
     dirs = np.concatenate([must, directions(400, case.probe_deg, seed=8)])
+    contract.assert_round_trip_rays(cam, scaled_points(dirs), must=np.arange(len(dirs)) < len(must))
     uv, ok = cam.project(scaled_points(dirs))
     rays, rok = cam.unproject(uv[ok])
     assert rok.all(), "projected valid points must unproject as valid"
@@ -402,6 +342,7 @@ def test_roundtrip_float32(cam: CameraModel) -> None:
     jac = f32.abs_jacobian(lambda c, p: c.project(p), cam, rays64[both])
     bound = np.einsum("...ij,...j->...i", jac, r_scale[both]) + p_scale
     f32.assert_within(back, uv[both].astype(np.float64), bound, what="round trip pixels")
+    contract.assert_float32(cam, pixel_centres(cam))  # the public contract's (looser, derivative-free) bound
 
 
 @requires_torch
@@ -416,6 +357,7 @@ def test_numpy_torch_agree_float64(cam: CameraModel, case: Case) -> None:
     r_t, rok_t = cam.unproject(torch.from_numpy(uv))
     np.testing.assert_array_equal(rok_t.numpy(), rok_np)
     np.testing.assert_allclose(r_t.numpy(), r_np, rtol=1e-12, atol=1e-12)
+    contract.assert_numpy_torch_agree(cam, pts, uv)
 
 
 @requires_torch
@@ -466,6 +408,18 @@ def test_invalid_sentinels_everywhere(cam: CameraModel) -> None:
     assert np.isfinite(rays).all()
     np.testing.assert_array_equal(rays[~rok], 0.0)
     np.testing.assert_allclose(np.linalg.norm(rays[rok], axis=-1), 1.0, atol=1e-12)
+    contract.assert_sentinels(cam, scaled_points(directions(4, 30.0, seed=12)), pts, far)
+
+
+def test_domain(cam: CameraModel) -> None:
+    """Nothing beyond the model's documented domain (ModelSpec.max_incidence_deg) is valid; behind-camera
+    points that are valid are not mirrored."""
+    contract.assert_domain(cam, scaled_points(directions(2000, 180.0, seed=21)),
+                           math.radians(model_spec(cam).max_incidence_deg))
+
+
+def test_bad_arrays_refused(cam: CameraModel) -> None:
+    contract.assert_bad_arrays_refused(cam)
 
 
 @requires_torch
@@ -481,6 +435,7 @@ def test_gradients_finite_with_invalid_entries(cam: CameraModel, case: Case) -> 
     rays, _ = cam.unproject(uvq)
     rays.sum().backward()
     assert torch.isfinite(uvq.grad).all()
+    contract.assert_gradients(cam, pts_np[:4])
 
 
 @pytest.mark.parametrize("dtype", [np.int64, np.int32, np.bool_])
@@ -519,6 +474,7 @@ def test_dict_roundtrip(cam: CameraModel) -> None:
     assert again == cam and type(again) is type(cam) and hash(again) == hash(cam)
     pts = directions(10, 30.0, seed=16)
     np.testing.assert_array_equal(again.project(pts)[0], cam.project(pts)[0])
+    contract.assert_dict_round_trip(cam, pts)
 
 
 def test_pickle_and_copy(cam: CameraModel) -> None:
@@ -526,6 +482,7 @@ def test_pickle_and_copy(cam: CameraModel) -> None:
         assert other == cam and type(other) is type(cam)
         pts = directions(10, 30.0, seed=17)
         np.testing.assert_array_equal(other.project(pts)[0], cam.project(pts)[0])
+    contract.assert_copies(cam, directions(10, 30.0, seed=17))
 
 
 def test_immutable(cam: CameraModel) -> None:
@@ -552,6 +509,7 @@ def test_scaled_geometry(cam: CameraModel, case: Case, s: float, sy: Any) -> Non
     uv2, ok2 = sc.project(pts)
     assert ok.all() and ok2.all()
     np.testing.assert_allclose(uv2, (uv + 0.5) * [s, syy] - 0.5, rtol=0, atol=1e-9 * max(cam.size))
+    contract.assert_scaled(cam, pts, s, sy)
 
 
 def test_cropped_geometry(cam: CameraModel, case: Case) -> None:
@@ -569,6 +527,14 @@ def test_cropped_geometry(cam: CameraModel, case: Case) -> None:
     rays, _ = cam.unproject(uv)
     rays2, _ = cr.unproject(uv - [left, top])
     np.testing.assert_allclose(rays2[inside], rays[inside], atol=1e-12)
+    contract.assert_cropped(cam, pts, left, top, w, h)
+
+
+def test_contains(cam: CameraModel) -> None:
+    uv = np.random.default_rng(22).uniform(-0.6, 1.1, (500, 2)) * [cam.width, cam.height]
+    uv[:4] = [[-0.5, -0.5], [cam.width - 0.5, cam.height - 0.5], [-0.5001, 0.0], [0.0, cam.height - 0.4999]]
+    for margin in (0.0, 2.5):
+        contract.assert_contains(cam, uv, margin)
 
 
 def test_replace(cam: CameraModel) -> None:
@@ -579,6 +545,7 @@ def test_replace(cam: CameraModel) -> None:
 
 
 def test_fov_sane(cam: CameraModel) -> None:
+    contract.assert_fov(cam, samples=401)
     fov = cam.fov(samples=401)
     assert 0 < fov.horizontal <= 2 * math.pi + 1e-9
     assert 0 < fov.vertical <= 2 * math.pi + 1e-9
@@ -603,6 +570,10 @@ def test_bad_fx_rejected(cam: CameraModel, value: float) -> None:
     d["params"]["fx"] = value
     with pytest.raises(ValueError, match="fx"):
         camera_from_dict(d)
+
+
+def test_validation_names_the_parameter(cam: CameraModel) -> None:
+    contract.assert_validation(cam, [n for n in cam.param_names if n not in ("fx", "fy", "cx", "cy")])
 
 
 def test_bad_size_rejected(cam: CameraModel) -> None:

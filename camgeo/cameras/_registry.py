@@ -1,12 +1,18 @@
 """The camera-model registry: model name -> :class:`~camgeo.cameras.base.CameraModel` subclass.
 
 ``camgeo.cameras.base`` re-exports these names (their documented home); the registry loads
-the built-in models (``cameras/_builtin.py``) on its first lookup.
+the built-in models (``cameras/_builtin.py``) and then the models of installed plugins (the
+entry-point group :data:`ENTRY_POINT_GROUP`, see ``docs/testing.md``) on its first lookup --
+never at ``import camgeo``.  A plugin whose entry point fails to load is skipped with a
+:class:`CameraPluginWarning` naming its distribution; a plugin model under a name that is
+already taken is a ``ValueError`` naming both sources, raised by every registry query.
 """
 
 from __future__ import annotations
 
-from typing import TYPE_CHECKING, Any, Dict, Mapping, Type
+import os
+import warnings
+from typing import TYPE_CHECKING, Any, Dict, Iterable, List, Mapping, Type
 
 import numpy as np
 
@@ -27,11 +33,68 @@ MODEL_ALIASES: Dict[str, str] = {
 }
 
 
+#: The entry-point group through which an installed package registers camera models: each entry
+#: point names a :class:`~camgeo.cameras.base.CameraModel` subclass (or a list of them), e.g. in the
+#: plugin's ``pyproject.toml``: ``[project.entry-points."camgeo.camera_models"]``
+#: ``equisolid = "my_package.camera:Equisolid"`` (the entry point's name is the model's ``model``).
+ENTRY_POINT_GROUP = "camgeo.camera_models"
+#: Set to 1 / true / yes / on to load no camera-model plugins.
+DISABLE_ENV = "CAMGEO_DISABLE_PLUGINS"
+
+
+class CameraPluginWarning(UserWarning):
+    """A camera-model plugin's entry point could not be loaded (the message names its distribution)."""
+
+
+#: ``{entry point label: error}`` of the plugins that failed to load (filled on the first query).
+FAILED_PLUGINS: Dict[str, str] = {}
+
+
+def _entry_points() -> Iterable[Any]:
+    from importlib.metadata import entry_points
+
+    return entry_points(group=ENTRY_POINT_GROUP)
+
+
+def _plugin_classes(obj: Any) -> List[Type[CameraModel]]:
+    """The camera classes an entry point names: one class or a list / tuple of them."""
+    items = list(obj) if isinstance(obj, (list, tuple)) else [obj]
+    for item in items:  # (CameraModel by its place: importing cameras.base here would be an import cycle)
+        is_camera = isinstance(item, type) and any(
+            c.__name__ == "CameraModel" and c.__module__ == "camgeo.cameras.base" for c in item.__mro__)
+        if not (is_camera and getattr(item, "model", "")):
+            raise TypeError(f"expected a CameraModel subclass with a registry name (model = ...), got {item!r}")
+    return items
+
+
+def load_plugins(lookup: Lookup[Type[CameraModel]], eps: Iterable[Any]) -> None:
+    """Register the camera models of the entry points ``eps`` in ``lookup``.
+
+    An entry point that fails to load (or names no camera class) is skipped with a
+    :class:`CameraPluginWarning` naming the distribution; a name clash raises ``ValueError``.
+    """
+    for ep in eps:
+        dist = getattr(getattr(ep, "dist", None), "name", None) or "<unknown distribution>"
+        label = f"{ep.name} = {ep.value} (distribution {dist!r}, entry-point group {ENTRY_POINT_GROUP!r})"
+        try:
+            classes = _plugin_classes(ep.load())
+        except Exception as exc:  # noqa: BLE001 - a broken plugin must not break camgeo
+            FAILED_PLUGINS[label] = f"{type(exc).__name__}: {exc}"
+            warnings.warn(f"camgeo: could not load the camera-model plugin {label}: {type(exc).__name__}: {exc}",
+                          CameraPluginWarning, stacklevel=3)
+            continue
+        for cls in classes:
+            lookup.add(cls.model, cls, source=f"plugin {dist!r} ({cls.__module__}.{cls.__qualname__}, "
+                                              f"entry point {ep.name!r})")
+
+
 def _ensure_builtin_models() -> None:
     from . import _builtin  # noqa: F401  (imports every built-in model module)
 
     for alias, name in MODEL_ALIASES.items():
         _MODELS.add_alias(alias, name, source="camgeo")
+    if os.environ.get(DISABLE_ENV, "").strip().lower() not in ("1", "true", "yes", "on"):
+        load_plugins(_MODELS, _entry_points())
 
 
 _MODELS: Lookup[Type[CameraModel]] = Lookup("camera model", load=_ensure_builtin_models)

@@ -27,9 +27,11 @@ Adding a camera model (the checklist of ``docs/contributing.md``):
    work with array parameters (batched cameras, ``cameras/_batched.py``): no
    Python ``if`` on a parameter there, and shortcuts taken for particular values
    (``_radial_only``, ...) switched off in ``_bind_constants``.
-4. ``@register_model`` and an import in ``cameras/_builtin.py``.
-5. A case in ``tests/test_camera_battery.py::CASES`` plus an oracle test
-   (OpenCV / pycolmap where they are right, closed forms or round trips beyond).
+4. ``@register_model`` and an import in ``cameras/_builtin.py`` -- or, from another package,
+   the ``camgeo.camera_models`` entry point (``docs/testing.md``); nothing in camgeo changes.
+5. A ``camgeo.testing.ModelSpec`` (``testing/_spec.py``, or a ``testing_spec()`` classmethod):
+   realistic parameters; ``check_camera_model`` then runs the contract and the battery covers
+   the model; plus an oracle test (OpenCV / pycolmap where right, closed forms beyond).
 6. COLMAP name and id in ``camgeo/colmap.py``; the ``models`` of each file
    format in ``camgeo/io`` that can express it.
 7. A page or section in ``docs/models/`` and the class in ``docs/api/camgeo.md``.
