@@ -62,7 +62,7 @@ def _plugin_classes(obj: Any) -> List[Type[CameraModel]]:
     for item in items:  # (CameraModel by its place: importing cameras.base here would be an import cycle)
         is_camera = isinstance(item, type) and any(
             c.__name__ == "CameraModel" and c.__module__ == "camgeo.cameras.base" for c in item.__mro__)
-        if not (is_camera and getattr(item, "model", "")):
+        if not (is_camera and isinstance(getattr(item, "model", None), str) and item.model):
             raise TypeError(f"expected a CameraModel subclass with a registry name (model = ...), got {item!r}")
     return items
 
