@@ -70,7 +70,7 @@ def test_full_size_resnet18_not_pretrained():
     report = check_backbone("timm:resnet18", sizes=((64, 96), (97, 131)),
                             skip={"bf16": "bf16 convolutions of 11M parameters take ~5 s on this CPU",
                                   "onnx": "tiny_cnn and resnet50 cover the convolution export"})
-    assert report.passed == ("feature_info", "determinism", "batch_independence", "state_dict", "gradients")
+    assert report.passed == ("factory", "feature_info", "determinism", "batch_independence", "state_dict", "gradients")
 
 
 #: registered built-in head -> check_head arguments (built with its tiny_kwargs for tiny_cnn's feature maps)
@@ -239,6 +239,7 @@ def test_nondeterministic_in_eval_mode():
     # the full check lists every promise the dropout breaks, determinism among them
     msg = _fails(lambda: check_backbone(DropoutInEval(), skip={"onnx": "not needed here"}),
                  r"^backbone 'DropoutInEval' breaks \d of 6 properties \(held: feature_info[,)]")
+    assert "factory" not in msg  # an instance: skipped, not held or broken
     assert "  [determinism] two eval-mode forwards" in msg
     assert re.search(r"  \[batch_independence\] .*\(likely a consequence of \[determinism\]", msg)
 
@@ -270,6 +271,17 @@ def test_onnx_graph_with_a_baked_in_value():
     _fails(lambda: check_backbone(ItemScale(), only=["onnx"]),
            r"^backbone 'ItemScale' \[onnx\]: onnxruntime's stage 1 \(stride 4\) differs from torch's .* second "
            r"97x131 input after export \(torchscript\): the trace baked something in")
+
+
+def test_factory_without_pretrained():
+    def no_pretrained(width=8):
+        return TinyCNN((width, width, width, width))
+
+    _fails(lambda: check_backbone(no_pretrained, only=["factory"]),
+           r"^backbone 'no_pretrained' \[factory\]: factory\(pretrained=False, ...\) raised TypeError: .*a backbone "
+           r"factory takes pretrained=")
+    report = check_backbone(TinyCNN(), only=["factory", "feature_info"])
+    assert report.passed == ("feature_info",) and "given an instance" in report.skipped["factory"]
 
 
 def test_state_outside_the_state_dict_is_caught_through_a_factory():

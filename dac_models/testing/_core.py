@@ -102,7 +102,8 @@ class Subject:
     Attributes:
         module: the module as given (never modified; properties use :meth:`copy`).
         name: the registry name, ``name=`` or the class name.
-        rebuild: builds an independent instance (from a registry name or a factory), or ``None``.
+        rebuild: ``rebuild(**extra)`` builds an independent instance (from a registry name or a factory,
+            with ``extra`` factory arguments on top of the check's), or ``None`` for an instance.
         sizes: input sizes ``(H, W)``; ``batch``: samples per input; ``seed``: of the random inputs.
     """
 
@@ -110,7 +111,7 @@ class Subject:
     #: property name -> function(subject), in the order :func:`run_checks` runs them
     properties: Dict[str, Callable[[Subject], None]] = {}
 
-    def __init__(self, module: nn.Module, name: str, rebuild: Optional[Callable[[], nn.Module]],
+    def __init__(self, module: nn.Module, name: str, rebuild: Optional[Callable[..., nn.Module]],
                  sizes: Tuple[Size, ...], batch: int, seed: int, device: torch.device) -> None:
         self.module = module
         self.name = name
@@ -267,7 +268,7 @@ def run_checks(subject: Subject, run: List[str], skipped: Dict[str, str]) -> Che
     if len(failures) == 1:
         raise AssertionError(f"{subject.label} [{failures[0][0]}]: {failures[0][1]}") from failures[0][2]
     if failures:
-        lines = [f"{subject.label} breaks {len(failures)} of {len(run)} properties "
+        lines = [f"{subject.label} breaks {len(failures)} of {len(failures) + len(passed)} properties "
                  f"(held: {', '.join(passed) or 'none'}):"]
         lines += [f"  [{p}] {msg}" for p, msg, _ in failures]
         raise AssertionError("\n".join(lines)) from failures[0][2]
@@ -317,8 +318,8 @@ def resolve(kind: str, obj: Any, kwargs: Optional[Mapping[str, Any]], tiny: bool
         raise TypeError(f"{kind} must be an nn.Module, a registered {kind} name or a factory, "
                         f"got {type(obj).__name__}")
 
-    def rebuild() -> Any:
-        return build(factory, kw)
+    def rebuild(**extra: Any) -> Any:
+        return build(factory, {**kw, **extra})
 
     torch.manual_seed(seed)
     module = rebuild()

@@ -16,11 +16,13 @@ from ._core import (
     DEFAULT_SIZES,
     CheckReport,
     Named,
+    PropertySkipped,
     Size,
     Subject,
     ceil_size,
     check_options,
     checked,
+    list_names,
     resolve,
     size_text,
     strides_giving,
@@ -101,6 +103,28 @@ def _mismatch(i: int, channels: int, stride: int, f: torch.Tensor, size: Size) -
     return f"{said}, forward gave {int(f.shape[1])} channels {where} for a {size_text(size)} input"
 
 
+def factory(s: Subject) -> None:
+    """The factory takes ``pretrained=False`` (``create_model(..., pretrained=...)`` passes it on) and
+    builds the same architecture (the same state-dict keys and shapes)."""
+    from torch import nn
+
+    if s.rebuild is None:
+        raise PropertySkipped("given an instance: no factory to call (pass the factory or the registry name)")
+    try:
+        built = s.rebuild(pretrained=False)
+    except Exception as exc:  # noqa: BLE001
+        raise AssertionError(f"factory(pretrained=False, ...) raised {type(exc).__name__}: {exc}; a backbone factory "
+                             "takes pretrained= (create_model(..., pretrained=...) passes it on)") from exc
+    if not isinstance(built, nn.Module):
+        raise AssertionError(f"factory(pretrained=False, ...) returned {type(built).__name__}, not an nn.Module")
+    want = {k: tuple(v.shape) for k, v in s.module.state_dict().items()}
+    got = {k: tuple(v.shape) for k, v in built.state_dict().items()}
+    if got != want:
+        diff = sorted(set(want) ^ set(got)) or sorted(k for k in want if want[k] != got[k])
+        raise AssertionError(f"factory(pretrained=False, ...) builds another architecture than without it "
+                             f"(state-dict keys or shapes differ: {list_names(diff)})")
+
+
 def feature_info(s: Subject) -> None:
     """``feature_info`` is readable, finest first, and every forward map at every size has its channels,
     the batch, ``ceil(H / stride) x ceil(W / stride)`` pixels and finite floating-point values."""
@@ -130,10 +154,11 @@ def feature_info(s: Subject) -> None:
             s.check_values(name, f, f"for a {size_text(size)} input")
 
 
-BACKBONE_PROPERTIES: Tuple[str, ...] = ("feature_info", "determinism", "batch_independence", "state_dict", "bf16",
+BACKBONE_PROPERTIES: Tuple[str, ...] = ("factory", "feature_info", "determinism", "batch_independence", "state_dict", "bf16",
                                         "gradients", "onnx")
 """The backbone properties, in the order :func:`check_backbone` runs them (names for ``only=`` / ``skip=``)."""
 BackboneSubject.properties = {
+    "factory": factory,
     "feature_info": feature_info,
     "determinism": _generic.determinism,
     "batch_independence": _generic.batch_independence,
@@ -165,6 +190,8 @@ def check_backbone(
 
     The properties (:data:`BACKBONE_PROPERTIES`), each on a deep copy (``backbone`` is not changed):
 
+    * ``factory`` (a name or a factory): ``factory(pretrained=False, **kwargs)`` builds the same
+      architecture (``create_model(..., pretrained=...)`` passes ``pretrained`` on).
     * ``feature_info``: readable as the model reads it, strides finest first; at every input size of
       ``sizes`` forward returns one ``(B, channels[i], ceil(H/strides[i]), ceil(W/strides[i]))`` map per
       stage, floating point and finite (eval mode).
