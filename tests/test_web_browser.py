@@ -44,6 +44,8 @@ def _chromium() -> Optional[str]:
     return None
 
 
+pytest.importorskip("gradio", reason="the web demo needs Gradio: pip install 'camgeo-dac[web]'")
+pytest.importorskip("playwright.sync_api", reason="the browser test needs Playwright (Python): the test extra has it")
 CHROMIUM = _chromium()
 pytestmark = pytest.mark.skipif(
     CHROMIUM is None, reason="no Chromium executable (/usr/bin/chromium, chromium, chromium-browser, google-chrome or "
@@ -155,7 +157,8 @@ def _predict_and_wait(page, text: str, timeout: float = 90_000) -> None:
 
 
 def test_predict_download_error_and_ctrl_c_in_a_real_browser(server, tmp_path):
-    sync_api = pytest.importorskip("playwright.sync_api")
+    from playwright import sync_api
+
     srv, shot = server
     photo, sample, (w, h), pitch = _scene(tmp_path, render=bool(shot))
     bad = tmp_path / "broken.png"
