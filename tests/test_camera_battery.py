@@ -100,10 +100,14 @@ def test_every_registered_model_has_a_case() -> None:
 
 
 def test_registry_names_resolve() -> None:
+    import camgeo.cameras
+
     for name in list_camera_models():
         cls = model_class(name)
         assert cls.model == name
-        assert getattr(camgeo, cls.__name__) is cls
+        assert getattr(camgeo.cameras, cls.__name__) is cls  # plugin models too
+        if cls.__module__.startswith("camgeo."):  # built-ins: camgeo.<ClassName>
+            assert getattr(camgeo, cls.__name__) is cls
 
 
 @pytest.fixture(params=MODELS)
@@ -225,6 +229,22 @@ def test_inputs_not_mutated(cam: CameraModel, case: Case) -> None:
     cam.unproject(uv)
     np.testing.assert_array_equal(uv, uv_keep)
     contract.assert_inputs_kept(cam, pts)
+
+
+def test_dtypes_contract(cam: CameraModel, case: Case) -> None:
+    contract.assert_dtypes(cam, scaled_points(directions(8, case.must_deg, seed=23)))
+
+
+def test_battery_runs_every_contract_assertion() -> None:
+    """The public contract (camgeo.testing) and this battery share their assertion functions: every
+    ``assert_*`` of ``camgeo/testing/_contract.py`` is called here, so the two cannot drift apart."""
+    import inspect
+    import sys
+
+    names = {n for n, f in vars(contract).items() if n.startswith("assert_") and inspect.isfunction(f)}
+    source = inspect.getsource(sys.modules[__name__])
+    missing = sorted(n for n in names if f"contract.{n}(" not in source)
+    assert not missing, f"contract assertions the battery does not run: {missing}"
 
 
 def test_python_lists_accepted(cam: CameraModel) -> None:
