@@ -92,6 +92,14 @@ def test_builtin_heads_keep_the_contract(name):
     assert set(report.skipped) == set(HEAD_CASES[name].get("skip", {}))
 
 
+def test_head_with_the_deformable_attention_decoder():
+    """The official attn_dec: true variant (dac_swinl.outdoor), at tiny widths."""
+    report = check_head("idisc", tiny=True, kwargs={"pixel_decoder": "defattn", "decoder_depth": 1, "decoder_heads": 2,
+                                                    "decoder_points": 2},
+                        skip={"onnx": "its export holds (checked by hand: 4 s on 2 cores), too slow for this file"})
+    assert len(report.passed) == len(HEAD_PROPERTIES) - 1
+
+
 def test_head_instance_with_the_features_of_a_two_level_backbone():
     from dac_models._builtin import TINY_HEAD
     from dac_models.heads import IDiscHead
