@@ -2,20 +2,25 @@
 
 A single-image metric-depth network estimates each frame's scale on its own, so depth along a
 video "breathes": measured on the shipped model and the renderer's rooms (``benchmarks/bench_flicker.py``)
-the log scale error ``log(median predicted / true)`` wanders by 3-6 % from frame to frame, and
-mostly *slowly*: it follows what the camera sees.  A filter of any per-frame statistic (the median
+the log scale error ``log(median predicted / true)`` has a standard deviation of 2-16 % over a
+sequence, but only 1-2 % from one frame to the next: it wanders *slowly*, following what the camera sees.  A filter of any per-frame statistic (the median
 log depth, a quantile band) cannot remove that part: a moving camera changes the true median depth
 just as slowly, and no statistic of one frame tells the two apart.
 
-:class:`ScaleStabilizer` therefore measures scale *geometrically*.  Points tracked from the previous
-frame into this one (Shi-Tomasi corners, pyramidal Lucas-Kanade flow with a forward-backward check)
-are lifted to 3-D with each frame's depth (``ray * range``).  A rigid camera motion preserves the
-distance between two scene points, so the median over point pairs of
-``log(|P_i - P_j| in this frame / |Q_i - Q_j| in the previous output)`` is the log scale of the new
-raw prediction relative to the previous *output*, whatever the camera did (translation, rotation,
-walking towards a wall) -- the step ``g``.  Pairs much shorter than the typical pair are left out
-(their ratio is dominated by per-pixel depth noise); the median rejects points on moving objects
-and at occlusion edges.
+:class:`ScaleStabilizer` therefore measures scale *geometrically*.  Corners of the previous frame
+are tracked into this one (Shi-Tomasi corners, pyramidal Lucas-Kanade flow, forward-backward error
+below one pixel).  The camera motion comes from PnP (RANSAC, then refined) on the previous *output*'s
+3-D points (``ray * range``) and the rays they are seen along now: only the previous depth enters,
+so the motion is in the previous output's units and the new frame's scale error cannot leak into
+it.  Every previous pixel is moved with that motion and projected into this camera (the nearest
+surface kept), and the median of ``log(new range / moved range)`` over the tens of thousands of
+pixels seen in both is the **step** ``g``: the scale of the new raw prediction relative to the
+previous output, whatever the camera did (translation, rotation, walking towards a wall).  Where
+PnP fails, the step is the median over point pairs of ``log(|P_i - P_j| / |Q_i - Q_j|)`` (a rigid
+motion keeps the distance between two scene points; short pairs are left out).  On exact depth
+the step is within 0.002 of the truth (renderer sequences); on the network's depth its error is
+0.006-0.02 per frame, because the network's error is not one factor per frame: the same surface is
+predicted a little differently as it crosses the image, and these differences add up along a chain.
 
 The running estimate is a recursive mean of the raw scale, expressed in the previous output's
 frame: with ``x`` the log scale error of the output and ``a`` that of the raw frame,
@@ -275,7 +280,7 @@ def _motion(q: np.ndarray, rays: np.ndarray) -> Optional[Tuple[np.ndarray, np.nd
                                              iterationsCount=100, flags=cv2.SOLVEPNP_EPNP)
     if not ok or inl is None or len(inl) < 6:
         return None
-    idx = inl.ravel()
+    idx = np.asarray(inl, np.intp).ravel()
     ok, rvec, tvec = cv2.solvePnP(obj[idx], img[idx], np.eye(3), None, rvec, tvec, True, cv2.SOLVEPNP_ITERATIVE)
     if not ok:
         return None
