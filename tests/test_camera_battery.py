@@ -279,9 +279,7 @@ def test_torch_dtype_device_preserved(cam: CameraModel, case: Case, dtype: str, 
 def test_rays_are_unit(cam: CameraModel) -> None:
     rays, ok = cam.unproject(pixel_centres(cam))
     assert ok.any()
-    contract.assert_unit_rays(cam, pixel_centres(cam))
-    norms = np.linalg.norm(rays[ok], axis=-1)
-    np.testing.assert_allclose(norms, 1.0, rtol=0, atol=1e-12)
+    contract.assert_unit_rays(cam, pixel_centres(cam))  # |ray| = 1 within 1e-12, invalid rays 0
 
 
 def test_roundtrip_pixels_float64(cam: CameraModel) -> None:
@@ -292,25 +290,15 @@ def test_roundtrip_pixels_float64(cam: CameraModel) -> None:
     centre = np.abs(uv - [cam.width / 2, cam.height / 2]).max(axis=-1) < min(cam.width, cam.height) / 8
     assert ok[centre].all()
     contract.assert_centre_valid(cam, uv)
-    contract.assert_round_trip_pixels(cam, uv)
-    back, bok = cam.project(rays[ok])
-    assert bok.all(), "unprojected valid pixels must project back as valid"
-    err = np.linalg.norm(back - uv[ok], axis=-1)
-    assert err.max() < 1e-6, f"max round-trip error {err.max():.3g} px"
+    contract.assert_round_trip_pixels(cam, uv, tol_px=1e-6)  # valid pixels project back valid, < 1e-6 px
 
 
 def test_roundtrip_directions_float64(cam: CameraModel, case: Case) -> None:
     """unproject(project(X)) == X / |X| over random directions (beyond 90 deg where valid)."""
     must = directions(400, case.must_deg, seed=7)
-    _, ok_must = cam.project(scaled_points(must))
-    assert ok_must.all(), f"directions below {case.must_deg} deg must be valid"
     dirs = np.concatenate([must, directions(400, case.probe_deg, seed=8)])
-    contract.assert_round_trip_rays(cam, scaled_points(dirs), must=np.arange(len(dirs)) < len(must))
-    uv, ok = cam.project(scaled_points(dirs))
-    rays, rok = cam.unproject(uv[ok])
-    assert rok.all(), "projected valid points must unproject as valid"
-    err = angle_between(rays, dirs[ok])
-    assert err.max() < 1e-9, f"max ray error {err.max():.3g} rad"
+    # every must direction valid; valid ones unproject valid and within 1e-9 rad
+    contract.assert_round_trip_rays(cam, scaled_points(dirs), tol_rad=1e-9, must=np.arange(len(dirs)) < len(must))
 
 
 @given(
@@ -382,8 +370,9 @@ def test_numpy_torch_agree_float64(cam: CameraModel, case: Case) -> None:
 
 @requires_torch
 def test_gradcheck_project(cam: CameraModel, case: Case) -> None:
-    pts = torch.from_numpy(valid_inner_points(cam, case, 6, seed=10)).requires_grad_(True)
-    assert torch.autograd.gradcheck(lambda p: cam.project(p)[0], (pts,), eps=1e-6, atol=1e-5, rtol=1e-4)
+    """gradcheck of project at 6 inner points and of unproject at their pixels; finite gradients
+    next to NaN / zero entries (camgeo.testing's gradients property)."""
+    contract.assert_gradients(cam, valid_inner_points(cam, case, 6, seed=10))
 
 
 @requires_torch
@@ -418,16 +407,10 @@ def test_nan_pixels_invalid(cam: CameraModel) -> None:
 
 
 def test_invalid_sentinels_everywhere(cam: CameraModel) -> None:
-    """Far outside the image and behind the camera: whatever is invalid carries the sentinels."""
+    """Far outside the image and behind the camera: whatever is invalid carries the sentinels
+    (finite values, uv = -1, rays 0, valid rays unit within 1e-12)."""
     pts = directions(2000, 180.0, seed=13)
-    uv, ok = cam.project(pts)
-    assert np.isfinite(uv).all()
-    np.testing.assert_array_equal(uv[~ok], camgeo.INVALID_PIXEL)
     far = np.random.default_rng(14).uniform(-20, 20, (2000, 2)) * [cam.width, cam.height]
-    rays, rok = cam.unproject(far)
-    assert np.isfinite(rays).all()
-    np.testing.assert_array_equal(rays[~rok], 0.0)
-    np.testing.assert_allclose(np.linalg.norm(rays[rok], axis=-1), 1.0, atol=1e-12)
     contract.assert_sentinels(cam, scaled_points(directions(4, 30.0, seed=12)), pts, far)
 
 
@@ -455,7 +438,6 @@ def test_gradients_finite_with_invalid_entries(cam: CameraModel, case: Case) -> 
     rays, _ = cam.unproject(uvq)
     rays.sum().backward()
     assert torch.isfinite(uvq.grad).all()
-    contract.assert_gradients(cam, pts_np[:4])
 
 
 @pytest.mark.parametrize("dtype", [np.int64, np.int32, np.bool_])
@@ -565,21 +547,9 @@ def test_replace(cam: CameraModel) -> None:
 
 
 def test_fov_sane(cam: CameraModel) -> None:
+    """0 < extents <= 2 pi (max_angle <= pi); every valid pixel of a 31x31 grid below max_angle (up to
+    the sampling of fov()); the horizontal extent covers the principal row's two image edges."""
     contract.assert_fov(cam, samples=401)
-    fov = cam.fov(samples=401)
-    assert 0 < fov.horizontal <= 2 * math.pi + 1e-9
-    assert 0 < fov.vertical <= 2 * math.pi + 1e-9
-    assert 0 < fov.max_angle <= math.pi + 1e-9
-    # every valid pixel's incidence angle is below max_angle (up to the coarse sampling of fov())
-    rays, ok = cam.unproject(pixel_centres(cam, 31))
-    theta = np.arccos(np.clip(rays[ok][:, 2], -1, 1))
-    step = 2.0 * max(cam.width, cam.height) / 200 / min(cam.fx, cam.fy)  # ~grid spacing in radians (upper bound)
-    assert theta.max() <= fov.max_angle + step
-    # and the horizontal extent covers the principal row's two image edges
-    edge, eok = cam.unproject(np.array([[-0.5, cam.cy], [cam.width - 0.5, cam.cy]]))
-    if eok.all() and 0 <= cam.cy <= cam.height - 1:
-        th = np.arccos(np.clip(edge[:, 2], -1, 1))
-        assert fov.horizontal >= th.sum() - 1e-6
 
 
 @pytest.mark.parametrize("value", [0.0, -10.0, float("nan"), float("inf")])
