@@ -304,11 +304,16 @@ def predict_video(
         progress: show a tqdm bar in frames/s (a string is its label).
         prefetch_frames: frames decoded ahead in a background thread (0: none).
         gravity_every: with ``"auto"``, estimate on every n-th frame (the others keep the running value).
-        temporal: keep the metric scale stable along the sequence (``False``: every frame's
-            scale on its own, as :meth:`~dac_models.infer.DepthAnyCamera.predict` gives it).
+        temporal: keep the metric scale stable along the sequence
+            (:class:`~dac_models.infer.temporal.ScaleStabilizer`: each frame's depth is multiplied
+            by a factor measured against the previous output; sharded, each process stabilises its
+            own frames).  ``False``: every frame's scale on its own, bit-identical to
+            :meth:`~dac_models.infer.DepthAnyCamera.predict` per frame.
 
     Yields:
-        :class:`~dac_models.infer.DepthPrediction` per frame in order, ``.frame`` set.
+        :class:`~dac_models.infer.DepthPrediction` per frame in order, ``.frame`` set; with
+        ``temporal``, ``.temporal`` is the frame's :class:`~dac_models.infer.temporal.ScaleInfo`
+        (``range``, ``z`` and ``erp_range`` already scaled by ``.temporal.scale``).
 
     Raises:
         ValueError: the camera cannot be planned (before any frame is read), a frame's size
@@ -423,7 +428,7 @@ def write_sequence(predictor: Any, source: Any, camera: CameraLike, writer: Any,
         temporal: keep the metric scale stable along the sequence (see :func:`predict_video`).
 
     Returns:
-        The ``meta.json`` content on rank 0, ``{}`` on the others.
+        The ``meta.json`` content on rank 0 (with ``"temporal"``: :func:`temporal_meta`), ``{}`` on the others.
     """
     from ..distributed import all_ranks, current, gather_to_main, merge_shards
 
