@@ -359,7 +359,9 @@ def test_pytest_plugin_gives_the_battery_in_one_line(tmp_path: Path) -> None:
     (tmp_path / "pytest.ini").write_text("[pytest]\n")
     env = {**os.environ, "CI": "true", "PYTHONPATH": str(ROOT)}
     env.pop("HYPOTHESIS_PROFILE", None)
-    out = subprocess.run([sys.executable, "-m", "pytest", "-q", "-p", "camgeo.testing.pytest_plugin", "-p",
+    from test_plugin_suite import _plugin_args  # -p ..., unless a pytest11 entry point loads it already
+
+    out = subprocess.run([sys.executable, "-m", "pytest", "-q", *_plugin_args(), "-p",
                           "no:cacheprovider", "--camgeo-max-examples", "1", "test_downstream.py"],
                          cwd=tmp_path, capture_output=True, text=True, env=env, timeout=300)
     n = len(camgeo.list_camera_models())
