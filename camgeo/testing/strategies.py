@@ -49,6 +49,13 @@ def _edge_radius(cls: Type[CameraModel], w: int, h: int, dist: dict, edge: float
     return None
 
 
+def _short(v: float, scale: float = 0.0) -> float:
+    """``v`` with 7 significant digits, as calibration files write them, and 0 below ``1e-7 * scale``: a
+    camera's repr is then exact (a failing example can be typed back in), and no term is a
+    denormal-sized draw like 1e-38 that no lens has."""
+    return 0.0 if abs(v) < 1e-7 * scale else float(f"{v:.7g}")
+
+
 def model_cameras(model: ModelLike, spec: Optional[ModelSpec] = None) -> st.SearchStrategy[CameraModel]:
     """Realistic cameras of one model (its :class:`ModelSpec`: sizes, edge field of view, distortion
     ranges); the spec's representative calibration is drawn too, and failures shrink towards it."""
@@ -58,15 +65,15 @@ def model_cameras(model: ModelLike, spec: Optional[ModelSpec] = None) -> st.Sear
     @st.composite
     def drawn(draw: Any) -> CameraModel:
         w, h = draw(st.sampled_from(list(spec.sizes)))
-        dist = {k: draw(st.floats(lo, hi)) for k, (lo, hi) in spec.distortion.items()}
+        dist = {k: _short(draw(st.floats(lo, hi)), max(abs(lo), abs(hi))) for k, (lo, hi) in spec.distortion.items()}
         edge = math.radians(draw(st.floats(*spec.edge_deg)))
         r = _edge_radius(cls, w, h, dist, edge)
         if r is None:
             return draw(st.nothing())
-        fx = (w / 2) / r
-        fy = fx if spec.square_pixels else fx * draw(st.floats(0.995, 1.005))
-        cx = (w - 1) / 2 + w * draw(st.floats(-0.02, 0.02))
-        cy = (h - 1) / 2 + h * draw(st.floats(-0.02, 0.02))
+        fx = _short((w / 2) / r)
+        fy = fx if spec.square_pixels else _short(fx * draw(st.floats(0.995, 1.005)))
+        cx = _short((w - 1) / 2 + w * draw(st.floats(-0.02, 0.02)))
+        cy = _short((h - 1) / 2 + h * draw(st.floats(-0.02, 0.02)))
         try:
             return cls(width=w, height=h, fx=fx, fy=fy, cx=cx, cy=cy, **dist)
         except ValueError:  # outside the model's domain after all
