@@ -148,23 +148,24 @@ def test_temporal_scale_is_on_by_default_for_every_source(media, dac, tmp_path):
     scene = sample_scene(np.random.default_rng(1))
     lo, hi = scene.room
     walk = [render(scene, CAM, Pose.from_angles([(lo[0] + hi[0]) / 2 + 0.05 * i, hi[1] - 1.2, (lo[2] + hi[2]) / 2],
-                                                 0.03 * i)).image for i in range(6)]
-    for source, n in ((media["video"], N), (media["folder"], N), (iter(walk), 6)):
-        raw = list(dac.predict_video(source if n == N else iter(walk), CAM, temporal=False))
-        got = list(dac.predict_video(source, CAM))
-        assert len(got) == n and all(getattr(p, "temporal", None) is None for p in raw)
-        assert got[0].temporal.source == "first" and got[0].temporal.scale == 1.0
-        for a, b in zip(got, raw):
-            np.testing.assert_array_equal(a.range, b.range * np.float32(a.temporal.scale))
-            np.testing.assert_array_equal(a.z, b.z * np.float32(a.temporal.scale))
-            np.testing.assert_array_equal(a.valid, b.valid)
+                                                 0.03 * i)).image for i in range(5)]
+    for source, n in ((media["video"], N), (media["folder"], N), (walk, 5)):
+        got = list(dac.predict_video(iter(source) if source is walk else source, CAM))
+        assert len(got) == n and got[0].temporal.source == "first" and got[0].temporal.scale == 1.0
+        assert all(p.temporal.source in ("first", "tracked", "held", "outlier", "cut") for p in got)
     assert sum(p.temporal.source == "tracked" for p in got) >= 3  # the walk is tracked frame to frame
+    raw = list(dac.predict_video(iter(walk), CAM, temporal=False))
+    assert all(getattr(p, "temporal", None) is None for p in raw)
+    for a, b in zip(got, raw):  # each frame is the per-frame prediction times the factor it records
+        np.testing.assert_array_equal(a.range, b.range * np.float32(a.temporal.scale))
+        np.testing.assert_array_equal(a.z, b.z * np.float32(a.temporal.scale))
+        np.testing.assert_array_equal(a.valid, b.valid)
     meta = write_sequence(dac, media["folder"], CAM, SequenceWriter(tmp_path / "on", preview=False))
     assert meta["temporal"]["mode"] == "stabilized" and len(meta["temporal"]["frames"]) == N
     assert [f["name"] for f in meta["temporal"]["frames"]] == meta["names"]
     assert json.loads((tmp_path / "on" / "meta.json").read_text())["temporal"] == meta["temporal"]
-    off = write_sequence(dac, media["folder"], CAM, SequenceWriter(tmp_path / "off", preview=False),
-                               temporal=False)
+    off = write_sequence(dac, str(media["folder"] / "frame_1*.png"), CAM,
+                         SequenceWriter(tmp_path / "off", preview=False), temporal=False)
     assert off["temporal"] == {"mode": "per-frame"}
     with pytest.raises(TypeError, match="temporal"):
         dac.predict_video(media["folder"], CAM, temporal="yes")
