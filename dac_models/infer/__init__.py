@@ -38,7 +38,9 @@ prediction costs the network plus a few remaps.  Video and frame sequences:
 
 Layout: :mod:`.predictor` (:class:`DepthAnyCamera`, :class:`DepthPrediction`),
 :mod:`.plan` (:func:`forward_ratio`, :class:`InferencePlan`, :class:`PlanCache`), :mod:`.images`
-(image and camera inputs), :mod:`.video` (frame sources and :func:`~.video.predict_video`).
+(image and camera inputs), :mod:`.video` (frame sources and :func:`~.video.predict_video`),
+:mod:`.temporal` (the metric scale kept steady along a sequence), :mod:`.recording` (ROS bags and
+MCAP in and out), :mod:`.gravity` (pitch and roll from the image).
 """
 
 from __future__ import annotations
@@ -65,6 +67,9 @@ _EXPORTS = {
     "DepthAnyCamera": "predictor",
     "DepthPrediction": "predictor",
     "default_precision": "predictor",
+    "predict_recording": "recording",
+    "read_recording": "recording",
+    "ScaleStabilizer": "temporal",
 }
 
 __all__ = [
@@ -87,6 +92,9 @@ __all__ = [
     "load_image",
     "image_size",
     "camera_for_size",
+    "predict_recording",
+    "read_recording",
+    "ScaleStabilizer",
 ]
 
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
