@@ -25,7 +25,10 @@ from camgeo.calib.calibrate import MODEL_ALIASES, calibrate, compare_models
 
 BOARD = grid_points(6, 7, 0.04)
 W, H = 640, 480
-MODELS = [m for m in camgeo.list_camera_models() if m != "equirectangular"]
+# the built-in lens models (a plugin's model, e.g. the example plugin's equisolid, has no test camera
+# here: its contract is camgeo.testing's, run by its own package)
+MODELS = [m for m in camgeo.list_camera_models()
+          if m != "equirectangular" and camgeo.model_class(m).__module__.startswith("camgeo.")]
 
 
 def _mid(lo, hi):

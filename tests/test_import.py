@@ -135,7 +135,9 @@ def test_camgeo_facade_lists_the_camera_api_and_every_builtin_camera_class() -> 
     for name in cameras.__all__:
         assert name in table, name
         assert getattr(camgeo, name) is getattr(cameras, name)
-    builtin = [cameras.model_class(m) for m in cameras.list_camera_models()]
+    builtin = [cls for cls in map(cameras.model_class, cameras.list_camera_models())
+               if cls.__module__.startswith("camgeo.")]  # not a plugin's model (served by its own package)
+    assert len(builtin) >= 12
     for cls in builtin:
         assert table.get(cls.__name__) == cls.__module__.removeprefix("camgeo."), cls.__name__
         assert getattr(camgeo, cls.__name__) is cls
