@@ -89,6 +89,35 @@ def test_predict_png_z_and_scale(setup, tmp_path):
     assert not (tmp_path / "view0.ply").exists()
 
 
+def test_predict_runtime_onnx_matches_torch(setup, tmp_path):
+    """``--runtime onnx``: the exported graph (kept in --graph-dir, reused by the next run) writes the same files
+    as the torch runtime, within the issue's parity limits (median relative range difference <= 1e-3, 99th
+    percentile <= 1e-2, equal masks); the runtime is recorded in meta.json."""
+    pytest.importorskip("onnxruntime")
+    pytest.importorskip("onnx")
+    root, weights = setup
+    img = root / "imgs" / "view0.png"
+    common = [str(img), "--camera", str(root / "cam.json"), "--weights", str(weights), "--pitch-deg", "5", "--no-ply",
+              "--no-preview", "--no-progress"]
+    assert cli.main(["predict", *common, "-o", str(tmp_path / "torch")]) == 0
+    graphs = tmp_path / "graphs"
+    assert cli.main(["predict", *common, "--runtime", "onnx", "--graph-dir", str(graphs), "-o", str(tmp_path / "a")]) == 0
+    files = sorted(graphs.glob("*.onnx"))
+    assert len(files) == 1
+    stamp = files[0].stat().st_mtime_ns
+    assert cli.main(["predict", *common, "--runtime", "onnx", "--graph-dir", str(graphs), "-o", str(tmp_path / "b")]) == 0
+    assert sorted(graphs.glob("*.onnx")) == files and files[0].stat().st_mtime_ns == stamp  # reused, not re-exported
+    ref = np.load(tmp_path / "torch" / "view0_range.npy")
+    for run in ("a", "b"):
+        got = np.load(tmp_path / run / "view0_range.npy")
+        assert np.array_equal(np.isfinite(got), np.isfinite(ref))
+        ok = np.isfinite(ref)
+        rel = np.abs(got[ok] - ref[ok]) / ref[ok]
+        assert np.median(rel) <= 1e-3 and np.percentile(rel, 99) <= 1e-2, (np.median(rel), np.percentile(rel, 99))
+        assert json.loads((tmp_path / run / "view0_meta.json").read_text())["runtime"] == "onnx"
+    assert json.loads((tmp_path / "torch" / "view0_meta.json").read_text())["runtime"] == "torch"
+
+
 def test_models_lists_the_registry():
     r = _run("models", "--json")
     assert r.returncode == 0, r.stderr

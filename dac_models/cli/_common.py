@@ -192,6 +192,10 @@ def predictor(args: argparse.Namespace) -> Any:
 
         torch.manual_seed(getattr(args, "seed", 0) or 0)
         return DepthAnyCamera(create_model(args.random_init), **kw), True
+    runtime = getattr(args, "runtime", "torch")
+    if runtime != "torch":
+        kw["runtime"] = runtime
+        kw["graph_dir"] = getattr(args, "graph_dir", None)
     return DepthAnyCamera(args.weights, **kw), False
 
 
@@ -213,6 +217,36 @@ def add_model_args(p: argparse.ArgumentParser, random_help: str) -> None:
     p.add_argument("--device", default=None, help="torch device (default: cuda if available, else cpu)")
     p.add_argument("--precision", choices=("auto", "fp32", "bf16", "fp16"), default="auto",
                    help="auto (default): bf16 on CPUs with native bfloat16, else fp32")
+
+
+def add_runtime_args(p: argparse.ArgumentParser) -> None:
+    """``--runtime`` and ``--graph-dir``: the exported fixed-camera graph on onnxruntime / OpenVINO."""
+    p.add_argument("--runtime", choices=("torch", "onnx", "openvino"), default="torch",
+                   help="torch (default); onnx: onnxruntime on the exported fixed-camera graph (exported per camera "
+                        "and view on first use; pip install 'camgeo-dac[deploy]'); openvino: the same graph on "
+                        "OpenVINO ('camgeo-dac[openvino]'); --weights may then be a prebuilt .onnx")
+    p.add_argument("--graph-dir", default=None, metavar="DIR",
+                   help="with --runtime onnx/openvino: keep the exported graphs here (the next run reuses them)")
+
+
+def check_runtime_args(args: argparse.Namespace) -> None:
+    """What a graph runtime cannot do, refused by the flags that ask for it (before any model loads)."""
+    runtime = getattr(args, "runtime", "torch")
+    if runtime == "torch":
+        if getattr(args, "graph_dir", None) is not None:
+            raise UsageError("--graph-dir applies to --runtime onnx / openvino")
+        if str(getattr(args, "weights", "")).endswith(".onnx"):
+            raise UsageError(f"--weights {args.weights}: an .onnx graph runs with --runtime onnx or openvino")
+        return
+    if getattr(args, "gravity", None) == "auto":
+        raise UsageError(f"--runtime {runtime} runs graphs exported for given views: --gravity auto would need a new "
+                         "export per image; pass --pitch-deg / --roll-deg or use --runtime torch")
+    if args.device is not None and args.device != "cpu":
+        raise UsageError(f"--runtime {runtime} runs on the CPU: drop --device {args.device} (or use --runtime torch)")
+    if args.precision not in ("auto", "fp32"):
+        raise UsageError(f"--runtime {runtime} runs the fp32 graph: drop --precision {args.precision}")
+    if getattr(args, "random_init", None):
+        raise UsageError(f"--runtime {runtime} needs trained weights to export: drop --random-init")
 
 
 def weights_info(dac: Any) -> Any:

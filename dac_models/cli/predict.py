@@ -17,8 +17,10 @@ from ._common import (
     CLIError,
     add_image_size_arg,
     add_model_args,
+    add_runtime_args,
     angle_deg,
     check_device,
+    check_runtime_args,
     fit_camera,
     load_camera,
     predictor,
@@ -121,6 +123,7 @@ class _Inputs:
 def _cmd_predict(args: argparse.Namespace) -> int:
     from ..distributed import barrier, cleanup, init_distributed
 
+    check_runtime_args(args)
     if _recording_inputs(args):
         return _cmd_recording(args, _angles)
     if args.camera is None:
@@ -205,7 +208,7 @@ def _predict_images(args: argparse.Namespace, dac: Any, inputs: _Inputs, out: Pa
         write_prediction(pred, image, out, names[i], png_scale=args.png_scale, png_kind=args.png_kind,
                          ply=not args.no_ply, preview=not args.no_preview, ply_stride=args.ply_stride,
                          extra={"image": str(path), "model": dac.name, "weights": dac.source, "untrained": untrained,
-                                "weights_info": weights_info(dac)})
+                                "weights_info": weights_info(dac), "runtime": dac.runtime})
     return len(images)
 
 
@@ -221,7 +224,7 @@ def _predict_sequence(args: argparse.Namespace, dac: Any, camera: CameraModel, s
         preview=not args.no_preview, preview_range=args.preview_range,
         fps=args.fps or src.fps, ply_every=args.ply_every, ply_stride=args.ply_stride,
         meta={"source": str(seq) if not isinstance(seq, list) else [str(p) for p in seq], "model": dac.name,
-              "weights": dac.source, "weights_info": weights_info(dac), "untrained": untrained,
+              "weights": dac.source, "weights_info": weights_info(dac), "untrained": untrained, "runtime": dac.runtime,
               "precision": dac.precision,
               "processes": info.world_size})
     try:
@@ -255,6 +258,7 @@ def add_parser(sub: Any) -> None:
                         "camera comes from a CameraInfo topic)")
     add_image_size_arg(p)
     add_model_args(p, "use an untrained randomly initialised model (default dac_tiny) -- for testing only")
+    add_runtime_args(p)
     p.add_argument("--pitch-deg", type=angle_deg("--pitch-deg"), default=None,
                    help="camera pitch up, degrees in [-90, 90] (default 0: level)")
     p.add_argument("--roll-deg", type=angle_deg("--roll-deg"), default=None,
