@@ -65,6 +65,9 @@ class DepthPrediction:
         gravity: where :attr:`pitch` and :attr:`roll` came from
             (:class:`~dac_models.infer.gravity.GravityInfo`: given, estimated with ``"auto"``,
             smoothed over a sequence, or level after a failed estimate).
+        temporal: in a sequence predicted with ``temporal=True``, the frame's
+            :class:`~dac_models.infer.temporal.ScaleInfo` (the factor ``range``, ``z`` and
+            ``erp_range`` were multiplied by, and how it was found); else ``None``.
 
     ``rays`` is the plan's cached array, shared by every prediction of that camera (read-only).
     :attr:`points` is computed on first access (most video uses never need it).
@@ -87,6 +90,7 @@ class DepthPrediction:
     resample: str = "bilinear"
     frame: Any = None
     gravity: Optional[GravityInfo] = None
+    temporal: Any = None
 
     @functools.cached_property
     def points(self) -> np.ndarray:
