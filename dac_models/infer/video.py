@@ -433,9 +433,12 @@ def write_sequence(predictor: Any, source: Any, camera: CameraLike, writer: Any,
     from ..distributed import all_ranks, current, gather_to_main, merge_shards
 
     info = current() if dist is None else dist
+    # sharded, every process predicts raw frames and rank 0 runs the one stabiliser over each round in frame
+    # order (_ShardedScale): the factors are those one process finds
     preds = predict_video(predictor, source, camera, pitch, roll, mask, batch_size=batch_size,
                           shard=(info.rank, info.world_size), progress=progress if info.is_main else False,
-                          gravity_every=gravity_every, temporal=temporal)
+                          gravity_every=gravity_every, temporal=temporal and not info.distributed)
+    sharded = _ShardedScale(camera, info) if temporal and info.distributed else None
     scales: List[Tuple[int, Dict[str, Any]]] = []  # (frame index, ScaleInfo.to_dict())
     if not info.distributed:
         for p in preds:
@@ -446,6 +449,8 @@ def write_sequence(predictor: Any, source: Any, camera: CameraLike, writer: Any,
     names: List[Tuple[int, str]] = []
     while True:
         p = next(preds, None)
+        if sharded is not None:
+            sharded.round(p)
         if p is not None:
             writer.write_files(p)
             names.append((p.frame.index, p.frame.name))
@@ -462,6 +467,41 @@ def write_sequence(predictor: Any, source: Any, camera: CameraLike, writer: Any,
     writer.meta["temporal"] = temporal_meta([s for part in parts for s in part[3]], temporal)
     return writer.close(frames=merge_shards([part[0] for part in parts]), saturated=sum(part[1] for part in parts),
                         gravity=[g for part in parts for g in part[2]])
+
+
+class _ShardedScale:
+    """One :class:`ScaleStabilizer` for a sharded sequence: each round, every process sends its raw frame
+    (index, range, valid, image; its rays once) to rank 0, which updates the stabiliser in frame order and
+    sends every process its frame's :class:`~dac_models.infer.temporal.ScaleInfo` back."""
+
+    def __init__(self, camera: CameraLike, info: Any) -> None:
+        from .images import as_camera
+
+        self.camera, self.info = as_camera(camera), info
+        self.stabilizer = ScaleStabilizer() if info.is_main else None
+        self.rays: Any = None
+        self.sent_rays = False
+
+    def round(self, p: Any) -> None:
+        from ..distributed import gather_all, gather_to_main
+        from .images import image_array
+
+        item = None
+        if p is not None:
+            item = (p.frame.index, p.range, p.valid, p.frame.image, None if self.sent_rays else p.rays)
+            self.sent_rays = True
+        got = gather_to_main(item, self.info)
+        table: Optional[Dict[int, Any]] = None
+        if got is not None and self.stabilizer is not None:
+            table = {}
+            for idx, rng, ok, im, rays in sorted((g for g in got if g is not None), key=lambda g: g[0]):
+                self.rays = rays if self.rays is None else self.rays
+                table[idx] = self.stabilizer.update(rng, ok, image_array(im, self.camera, f"frame {idx}"), self.rays,
+                                                    self.camera)
+        table = gather_all(table, self.info)[0]
+        if p is not None and table is not None:
+            p.temporal = table[p.frame.index]
+            apply_scale(p, p.temporal.scale)
 
 
 def _record_scale(scales: List[Tuple[int, Dict[str, Any]]], p: Any) -> None:
