@@ -171,6 +171,23 @@ def test_nan_pixels_are_holes_for_tensors_and_batches(interpolation: str) -> Non
     assert np.isfinite(out[ok]).all() and ok[0].sum() < ok[1].sum()
 
 
+def test_huge_finite_pixels_are_not_holes() -> None:
+    """The samplers' no-hole test sums the output first; finite values whose sum overflows (float32 near its
+    maximum, NumPy and Torch) still keep every valid pixel, +inf and -inf together are still holes."""
+    torch = pytest.importorskip("torch")
+    clean = np.full((FISH.height, FISH.width, 3), 3e38, np.float32)
+    _, ok_ref = image_to_erp(np.zeros_like(clean), FISH, FISH_PATCH, 0.1)
+    for x in (clean, torch.from_numpy(clean).permute(2, 0, 1)):
+        out, ok = image_to_erp(x, FISH, FISH_PATCH, 0.1)
+        assert np.array_equal(np.asarray(ok), ok_ref)
+    both = clean.copy()
+    both[: FISH.height // 2] = np.inf
+    both[FISH.height // 2:] = -np.inf
+    for x in (both, torch.from_numpy(both).permute(2, 0, 1)):
+        out, ok = image_to_erp(x, FISH, FISH_PATCH, 0.1)
+        assert not np.asarray(ok).any()
+
+
 def test_nan_pixels_back_from_the_patch() -> None:
     """``erp_to_image`` (the way back) treats NaN patch pixels -- a network's holes -- the same way."""
     erp, ok = image_to_erp(_holes(3)[0], FISH, FISH_PATCH, 0.1)

@@ -140,6 +140,8 @@ def finite_samples(out: Any, valid: Any, border: Any) -> Tuple[Any, Any]:
             return out, valid
         import torch
 
+        if out.numel() and bool(torch.isfinite(out.sum())):  # no NaN / inf anywhere (a sum that overflows
+            return out, valid  # only sends finite values down the exact path below): a few % of a warp
         finite = torch.isfinite(out).all(dim=-3)
         while finite.ndim > valid.ndim:  # (one map for every image of a batch)
             finite = finite.all(dim=0)
@@ -148,6 +150,8 @@ def finite_samples(out: Any, valid: Any, border: Any) -> Tuple[Any, Any]:
         bt = bt.reshape(-1, 1, 1) if bt.ndim == 1 else bt
         return torch.where(new.unsqueeze(-3), out, bt), new
     if not np.issubdtype(out.dtype, np.floating):
+        return out, valid
+    if out.size and np.isfinite(out.sum(dtype=np.float64)):  # the fast test, as for Torch
         return out, valid
     ok = np.isfinite(out)
     if ok.all():
