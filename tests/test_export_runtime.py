@@ -15,6 +15,8 @@ torch = pytest.importorskip("torch")
 pytest.importorskip("onnxruntime")
 pytest.importorskip("onnx")
 
+from test_export import _image  # noqa: E402  (the textured test image of the export tests)
+
 import camgeo  # noqa: E402
 import dac_models  # noqa: E402
 from dac_models.config import DACConfig  # noqa: E402
@@ -26,14 +28,6 @@ WIDE = camgeo.KannalaBrandt(width=56, height=40, fx=18, fy=18, cx=27.5, cy=19.5,
 PITCH = 0.2
 
 pytestmark = pytest.mark.usefixtures("one_torch_thread")
-
-
-def _image(hw=(48, 64), seed=0):
-    h, w = hw
-    y, x = np.mgrid[0:h, 0:w].astype(np.float32)
-    rng = np.random.default_rng(seed)
-    base = np.stack([x / w, y / h, 0.5 + 0.5 * np.sin(x / 3.0) * np.cos(y / 4.0)], axis=-1)
-    return np.clip((base * 0.8 + 0.2 * rng.random((h, w, 3))) * 255, 0, 255).astype(np.uint8)
 
 
 def _assert_same_prediction(got, ref):

@@ -9,6 +9,7 @@ onnxruntime or openvino -- no torch, no camgeo -- so a deployment can ship this 
 from __future__ import annotations
 
 import dataclasses
+import importlib
 import json
 import os
 from typing import Any, Dict, Optional, Sequence
@@ -41,13 +42,16 @@ def _decode(props: Dict[str, str], path: Any) -> Dict[str, Any]:
     return meta
 
 
-def _onnxruntime() -> Any:
+def _runtime_module(name: str, what: str, extra: str) -> Any:
     try:
-        import onnxruntime
+        return importlib.import_module(name)
     except ModuleNotFoundError as exc:
-        raise ModuleNotFoundError("running an exported graph needs onnxruntime: pip install onnxruntime "
-                                  "(or pip install 'camgeo-dac[deploy]')", name="onnxruntime") from exc
-    return onnxruntime
+        raise ModuleNotFoundError(f"{what} needs {name}: pip install {name} (or pip install 'camgeo-dac[{extra}]')",
+                                  name=name) from exc
+
+
+def _onnxruntime() -> Any:
+    return _runtime_module("onnxruntime", "running an exported graph", "deploy")
 
 
 @dataclasses.dataclass
@@ -237,12 +241,7 @@ class OpenVinoPredictor:
 
 
 def _openvino() -> Any:
-    try:
-        import openvino
-    except ModuleNotFoundError as exc:
-        raise ModuleNotFoundError("running a graph with OpenVINO needs openvino: pip install openvino "
-                                  "(or pip install 'camgeo-dac[openvino]')", name="openvino") from exc
-    return openvino
+    return _runtime_module("openvino", "running a graph with OpenVINO", "openvino")
 
 
 def _ov_metadata(path: str) -> Dict[str, str]:

@@ -12,7 +12,7 @@ import io
 import os
 import tempfile
 import warnings
-from typing import TYPE_CHECKING, Any, Dict, List, Sequence, Tuple
+from typing import TYPE_CHECKING, Any, Callable, Dict, List, Sequence, Tuple
 
 import numpy as np
 
@@ -261,3 +261,14 @@ def _compare_onnx(got: Sequence[Any], want: Named, exporter: str, probe: Dict[st
                 f"{size_text(probe['size'])} input after export ({exporter}): the trace baked something in (a "
                 "value read through .item() / .numpy() / Python numbers) or an operator converts differently")
 
+
+
+#: the properties backbones and heads share, in the order the checks run them (after their own)
+COMMON: Dict[str, Callable[[Subject], None]] = {
+    "determinism": determinism,
+    "batch_independence": batch_independence,
+    "state_dict": state_dict,
+    "bf16": bf16,
+    "gradients": gradients,
+    "onnx": onnx,
+}

@@ -154,19 +154,13 @@ def feature_info(s: Subject) -> None:
             s.check_values(name, f, f"for a {size_text(size)} input")
 
 
-BACKBONE_PROPERTIES: Tuple[str, ...] = ("factory", "feature_info", "determinism", "batch_independence", "state_dict", "bf16",
-                                        "gradients", "onnx")
-"""The backbone properties, in the order :func:`check_backbone` runs them (names for ``only=`` / ``skip=``)."""
 BackboneSubject.properties = {
     "factory": factory,
     "feature_info": feature_info,
-    "determinism": _generic.determinism,
-    "batch_independence": _generic.batch_independence,
-    "state_dict": _generic.state_dict,
-    "bf16": _generic.bf16,
-    "gradients": _generic.gradients,
-    "onnx": _generic.onnx,
+    **_generic.COMMON,
 }
+BACKBONE_PROPERTIES: Tuple[str, ...] = tuple(BackboneSubject.properties)
+"""The backbone properties, in the order :func:`check_backbone` runs them (names for ``only=`` / ``skip=``)."""
 
 
 def _build_backbone(factory: Callable[..., Any], kw: Dict[str, Any]) -> Any:

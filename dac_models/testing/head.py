@@ -213,19 +213,13 @@ def inputs(s: Subject) -> None:
                                  f"{size_text(size)} input")
 
 
-HEAD_PROPERTIES: Tuple[str, ...] = ("output", "inputs", "determinism", "batch_independence", "state_dict", "bf16",
-                                    "gradients", "onnx")
-"""The head properties, in the order :func:`check_head` runs them (names for ``only=`` / ``skip=``)."""
 HeadSubject.properties = {
     "output": output,
     "inputs": inputs,
-    "determinism": _generic.determinism,
-    "batch_independence": _generic.batch_independence,
-    "state_dict": _generic.state_dict,
-    "bf16": _generic.bf16,
-    "gradients": _generic.gradients,
-    "onnx": _generic.onnx,
+    **_generic.COMMON,
 }
+HEAD_PROPERTIES: Tuple[str, ...] = tuple(HeadSubject.properties)
+"""The head properties, in the order :func:`check_head` runs them (names for ``only=`` / ``skip=``)."""
 
 
 def _feature_spec(head: Any, in_channels: Any, in_strides: Any) -> Tuple[Tuple[int, ...], Tuple[int, ...]]:
