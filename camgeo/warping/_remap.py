@@ -151,7 +151,9 @@ def finite_samples(out: Any, valid: Any, border: Any) -> Tuple[Any, Any]:
         return torch.where(new.unsqueeze(-3), out, bt), new
     if not np.issubdtype(out.dtype, np.floating):
         return out, valid
-    if out.size and np.isfinite(out.sum(dtype=np.float64)):  # the fast test, as for Torch
+    with np.errstate(invalid="ignore", over="ignore"):  # (inf - inf in the sum: the exact test below decides)
+        total = out.sum(dtype=np.float64) if out.size else np.nan
+    if np.isfinite(total):  # the fast test, as for Torch
         return out, valid
     ok = np.isfinite(out)
     if ok.all():
