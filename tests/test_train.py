@@ -227,6 +227,19 @@ def test_ema_bf16_and_accumulation(tmp_path):
         T.Trainer(tiny(tmp_path, "f16", **{"train.precision": "fp16", "train.device": "cpu"}))
 
 
+def test_precision_auto_follows_the_cpu(tmp_path, monkeypatch):
+    """``train.precision: auto`` is bf16 exactly where the CPU computes bfloat16 natively (the rule of
+    ``DepthAnyCamera(precision="auto")``), fp32 elsewhere -- both answers of the probe, on any machine."""
+    from dac_models.infer import predictor
+
+    for native, want, dtype in ((True, "bf16", torch.bfloat16), (False, "fp32", None)):
+        monkeypatch.setattr(torch.ops.mkldnn, "_is_mkldnn_bf16_supported", lambda n=native: n)
+        assert predictor.default_precision("cpu") == want
+        tr = T.Trainer(tiny(tmp_path, f"auto_{want}", **{"train.precision": "auto", "train.device": "cpu"}))
+        assert tr.precision == want and tr.amp_dtype == dtype
+    assert T.load_config("indoor_v3_r18")["train"]["precision"] == "auto"
+
+
 def test_perspective_baseline_trains(tmp_path):
     cfg = tiny(tmp_path, "persp", **{
         "model.name": "idisc_resnet101", "model.overrides": {"backbone": "tiny_cnn", "head_kwargs": {

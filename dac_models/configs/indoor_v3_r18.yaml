@@ -42,6 +42,8 @@ optim:
 train:
   steps: 6000
   threads: 2
+  precision: auto     # bf16 where the CPU has native bfloat16 (AMX / AVX512-BF16), else fp32: emulated bf16
+                      # ran 0.47 samples/s against fp32's 5.9 on the 2-core AVX2 EPYC (2026-12-22)
   ema: {enabled: true, decay: 0.99, every: 5, eval: true}
 log:
   val_every: 500

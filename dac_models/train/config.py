@@ -143,7 +143,7 @@ class TrainSection:
     def __post_init__(self) -> None:
         for key in ("steps", "batch_size", "accum_steps"):
             _positive_int(getattr(self, key), f"train.{key}")
-        _one_of(self.precision, "train.precision", ("fp32", "bf16", "fp16"))
+        _one_of(self.precision, "train.precision", ("fp32", "bf16", "fp16", "auto"))
         if self.device not in ("auto", "cpu", "cuda") and not str(self.device).startswith("cuda:"):
             raise ValueError(f"train.device must be 'auto', 'cpu' or 'cuda', got {self.device!r}")
 

@@ -153,6 +153,12 @@ class Trainer:
         else:
             self.scheduler = torch.optim.lr_scheduler.LambdaLR(self.optimizer, lambda _: 1.0)
         prec = cfg.train.precision
+        if prec == "auto":  # bf16 only where the CPU computes it natively (emulated bf16 trains ~12x slower)
+            from ..infer.predictor import default_precision
+
+            prec = default_precision(self.device)
+        #: the precision the run uses (``train.precision``, with ``auto`` resolved)
+        self.precision = prec
         self.amp_dtype = {"fp32": None, "bf16": torch.bfloat16, "fp16": torch.float16}[prec]
         self.scaler = torch.amp.GradScaler("cuda", enabled=(prec == "fp16"))
 
