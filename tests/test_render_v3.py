@@ -179,3 +179,20 @@ if __name__ == "__main__":  # regenerate the golden file (only from a commit who
             arrays[f"{name}/{key}"] = getattr(view, key)
     np.savez_compressed(GOLDEN, **arrays)
     print(GOLDEN, GOLDEN.stat().st_size)
+
+
+def test_wall_furniture_wider_than_the_wall_goes_elsewhere():
+    """Scene seed 712888808 (view 2450 of the experiment cache's recipe) draws a world-3 item against a wall
+    shorter than the item: it used to stop the cache build with numpy's "high - low < 0"; now the item tries
+    another wall and the scene renders (world 2's scenes draw exactly as before: the check fires only where
+    the draw would have failed, and the golden test above pins them)."""
+    scene = sample_indoor_scene_v3(np.random.default_rng(712888808),
+                                   textures=["plain", "checker", "stripes", "waves", "tiles", "planks", "noise", "grid"],
+                                   furniture=["table", "chair", "shelf", "bed", "cabinet", "stairs", "wardrobe", "desk",
+                                              "counter"])
+    assert isinstance(scene, Scene)
+    cam = view_camera(31, 2450, (96, 128), (45.0, 90.0))
+    view = render_view(cam, view_seed(31, 2450), world_version=3,
+                       textures=["plain", "checker", "stripes", "waves", "tiles", "planks", "noise", "grid"],
+                       furniture=["table", "chair", "shelf", "bed", "cabinet", "stairs", "wardrobe", "desk", "counter"])
+    assert view.valid.mean() > 0.5 and np.isfinite(view.depth[view.valid]).all()

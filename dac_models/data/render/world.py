@@ -302,6 +302,9 @@ def _furnish(g: np.random.Generator, b: _Builder, hgt: float, furniture: Sequenc
                 quarter = (1, 3, 0, 2)[side]  # object -z (back) towards the wall
                 fx, fz = (foot[0], foot[1]) if quarter % 2 == 0 else (foot[1], foot[0])
                 back = foot[1] + 0.01
+                if (hi[2] - lo[2] < 2 * fz) if side < 2 else (hi[0] - lo[0] < 2 * fx):
+                    continue  # wider than this wall (world 3's wardrobes and counters in a narrow room): another
+                    # side -- only where the draw below would have failed, so every scene that rendered still does
                 if side == 0:
                     cx, cz = lo[0] + back, g.uniform(lo[2] + fz, hi[2] - fz)
                 elif side == 1:
