@@ -52,6 +52,16 @@ class EMA:
                 e.copy_(b)
 
 
+
+def _resolve_precision(precision: str, device: Any) -> str:
+    """``train.precision`` as run: ``auto`` is bf16 only where the CPU computes it natively (emulated bf16
+    trained ~12x slower on the 2-core AVX2 EPYC), fp32 elsewhere -- the predictor's rule."""
+    if precision != "auto":
+        return precision
+    from ..infer.predictor import default_precision
+
+    return default_precision(device)
+
 class Trainer:
     """Builds everything from a config and runs the loop.
 
@@ -152,13 +162,8 @@ class Trainer:
             self.scheduler = torch.optim.lr_scheduler.CosineAnnealingLR(self.optimizer, T_max=steps)
         else:
             self.scheduler = torch.optim.lr_scheduler.LambdaLR(self.optimizer, lambda _: 1.0)
-        prec = cfg.train.precision
-        if prec == "auto":  # bf16 only where the CPU computes it natively (emulated bf16 trains ~12x slower)
-            from ..infer.predictor import default_precision
-
-            prec = default_precision(self.device)
         #: the precision the run uses (``train.precision``, with ``auto`` resolved)
-        self.precision = prec
+        self.precision = prec = _resolve_precision(cfg.train.precision, self.device)
         self.amp_dtype = {"fp32": None, "bf16": torch.bfloat16, "fp16": torch.float16}[prec]
         self.scaler = torch.amp.GradScaler("cuda", enabled=(prec == "fp16"))
 
