@@ -62,6 +62,7 @@ def _resolve_precision(precision: str, device: Any) -> str:
 
     return default_precision(device)
 
+
 class Trainer:
     """Builds everything from a config and runs the loop.
 
