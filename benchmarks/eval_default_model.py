@@ -28,31 +28,29 @@ import math
 import sys
 import time
 from pathlib import Path
-from typing import Any, Dict, List
+from typing import Any, Dict, List, Tuple
 
 TRAIN_TEXTURES = ["plain", "checker", "stripes", "waves", "tiles", "planks"]
 TRAIN_FURNITURE = ["table", "chair", "shelf", "bed", "cabinet", "stairs"]
 
 
-def _example(name: str) -> Any:
+def zero_shot_cameras() -> Tuple[Any, Any, Any]:
+    """The zero-shot cameras of this benchmark and ``eval_generalisation.py``: the embedded 200 degree KB
+    fisheye at 320 px, KITTI-360's Mei at 350 px and a 256-row 360 degree ERP."""
     import camgeo
-    from camgeo.io import load_camera
+    from camgeo.examples import load_example
 
-    return load_camera(Path(camgeo.__file__).resolve().parent / "examples" / f"{name}.json")
+    kb, mei = load_example("kb_fisheye_200"), load_example("kitti360_mei")
+    return kb.scaled(320 / kb.height), mei.scaled(350 / mei.height), camgeo.Equirectangular.full(256)
 
 
 def test_sets(views: int) -> Dict[str, Any]:
     """``name -> SyntheticDataset`` of the evaluation (deterministic)."""
-    import camgeo
     from dac_models.data.datasets.synthetic import SyntheticDataset
     from dac_models.train import random_pinholes
 
     pins = random_pinholes(views, (240, 320), (50.0, 90.0), seed=4242)
-    kb = _example("kb_fisheye_200")
-    kb = kb.scaled(320 / kb.height)
-    mei = _example("kitti360_mei")
-    mei = mei.scaled(350 / mei.height)
-    erp = camgeo.Equirectangular.full(256)
+    kb, mei, erp = zero_shot_cameras()
     common = dict(length=views, kind="indoor", max_pitch=math.radians(20), max_roll=math.radians(5))
     train_world = dict(textures=TRAIN_TEXTURES, furniture=TRAIN_FURNITURE)
     return {

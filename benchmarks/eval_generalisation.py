@@ -46,6 +46,7 @@ from typing import Any, Dict, List, Optional, Sequence
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
 from bench_texture_scale import load_predictor, texture_scale_ratios  # noqa: E402
+from eval_default_model import zero_shot_cameras  # noqa: E402
 
 #: texture families of world version 3 that no v3 training config uses (the eval draws only these)
 HELDOUT_TEXTURES = ["bricks", "marble", "dots", "parquet"]
@@ -83,25 +84,13 @@ class RenderedSet:
         return [{"camera": self.cameras[i % len(self.cameras)], "seed": s} for i, s in enumerate(self.seeds)]
 
 
-def _example(name: str) -> Any:
-    import camgeo
-    from camgeo.io import load_camera
-
-    return load_camera(Path(camgeo.__file__).resolve().parent / "examples" / f"{name}.json")
-
-
 def test_sets(views: int) -> Dict[str, RenderedSet]:
     """``name -> RenderedSet`` of the benchmark (deterministic)."""
-    import camgeo
     from dac_models.train import random_pinholes
 
     pins = random_pinholes(views, (240, 320), (50.0, 90.0), seed=5151)
     street_pins = random_pinholes(views, (240, 320), (40.0, 70.0), seed=5152)
-    kb = _example("kb_fisheye_200")
-    kb = kb.scaled(320 / kb.height)
-    mei = _example("kitti360_mei")
-    mei = mei.scaled(350 / mei.height)
-    erp = camgeo.Equirectangular.full(256)
+    kb, mei, erp = zero_shot_cameras()
     indoor: Dict[str, Any] = dict(n=views, kind="indoor", max_pitch_deg=20.0, max_roll_deg=5.0,
                                   textures=HELDOUT_TEXTURES)
     street: Dict[str, Any] = dict(n=views, kind="outdoor", max_pitch_deg=10.0, max_roll_deg=5.0,
