@@ -17,7 +17,7 @@ are not read (the writer emits identity and ``P = [K | 0]``).
 from __future__ import annotations
 
 from pathlib import Path
-from typing import Any, Dict, List
+from typing import Any, Dict, List, Tuple
 
 from . import _base as base
 
@@ -56,22 +56,36 @@ def _mat(name: str, rows: int, cols: int, data: List[float]) -> List[str]:
     return [f"{name}:", f"  rows: {rows}", f"  cols: {cols}", "  data: [" + ", ".join(repr(float(v)) for v in data) + "]"]
 
 
+def ros_distortion(cam: Any) -> Tuple[str, List[float]]:
+    """``(distortion_model, D)`` of ``cam`` as ROS stores it (files and ``sensor_msgs/CameraInfo`` alike):
+    ``kannala_brandt`` -> ``equidistant``; ``pinhole`` / ``opencv`` -> ``plumb_bob`` (5 terms), or
+    ``rational_polynomial`` (8) when k4..k6 are used.
+
+    Raises:
+        ValueError: a model ROS cannot express, or OpenCV thin-prism / tilt terms.
+    """
+    p = cam.params
+    if cam.model == "kannala_brandt":
+        return "equidistant", [float(p[k]) for k in ("k1", "k2", "k3", "k4")]
+    if cam.model not in ("pinhole", "opencv"):
+        raise ValueError(f"ROS camera_info stores pinhole, opencv and kannala_brandt (equidistant) cameras, not "
+                         f"{cam.model!r}; fit one first (camgeo.fit(camera, 'kannala_brandt'))")
+    vals = [float(p.get(k, 0.0)) for k in _OPENCV]
+    if any(vals[8:]):
+        raise ValueError("ROS distortion models have no thin-prism or tilt terms (s1..s4, tau_x, tau_y); got "
+                         f"{dict(zip(_OPENCV[8:], vals[8:]))}")
+    return ("rational_polynomial", vals[:8]) if any(vals[5:8]) else ("plumb_bob", vals[:5])
+
+
 def write(cameras: base.Cameras, path: Path, options: Dict[str, Any]) -> None:
     if len(cameras) != 1:
         raise base.CameraFileError(path, f"a ROS camera_info file holds one camera, got {len(cameras)}")
     cam = next(iter(cameras.values()))
     p = cam.params
-    if cam.model == "kannala_brandt":
-        dm, d = "equidistant", [p["k1"], p["k2"], p["k3"], p["k4"]]
-    elif cam.model in ("pinhole", "opencv"):
-        vals = [p.get(k, 0.0) for k in _OPENCV]
-        if any(vals[8:]):
-            raise base.CameraFileError(path, "ROS distortion models have no thin-prism or tilt terms (s1..s4, tau_x, "
-                                        f"tau_y); got {dict(zip(_OPENCV[8:], vals[8:]))}")
-        dm, d = ("rational_polynomial", vals[:8]) if any(vals[5:8]) else ("plumb_bob", vals[:5])
-    else:
-        raise base.CameraFileError(path, f"ROS camera_info stores pinhole, opencv and kannala_brandt (equidistant) "
-                                    f"cameras, not {cam.model!r}; fit one first (camgeo.fit(camera, 'kannala_brandt'))")
+    try:
+        dm, d = ros_distortion(cam)
+    except ValueError as exc:
+        raise base.CameraFileError(path, str(exc)) from None
     fx, fy, cx, cy = p["fx"], p["fy"], p["cx"], p["cy"]
     name = str(options.get("camera_name", "camera"))
     lines = [f"image_width: {int(cam.width)}", f"image_height: {int(cam.height)}", f"camera_name: {name}"]

@@ -149,16 +149,12 @@ def camera_from_info(msg: Any) -> CameraModel:
 def info_fields(camera: CameraModel) -> Optional[Tuple[str, list]]:
     """``(distortion_model, D)`` of a camera that ROS can express (pinhole, opencv without prism /
     tilt terms, kannala_brandt), else ``None``."""
-    p = camera.params
-    if camera.model == "kannala_brandt":
-        return "equidistant", [float(p[k]) for k in ("k1", "k2", "k3", "k4")]
-    if camera.model not in ("pinhole", "opencv"):
+    from camgeo.io._ros import ros_distortion  # the ROS camera_info file writer's one mapping
+
+    try:
+        return ros_distortion(camera)
+    except ValueError:
         return None
-    names = ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6")
-    if any(float(p.get(k, 0.0)) for k in ("s1", "s2", "s3", "s4", "tau_x", "tau_y")):
-        return None
-    d = [float(p.get(k, 0.0)) for k in names]
-    return ("rational_polynomial", d) if any(d[5:]) else ("plumb_bob", d[:5])
 
 
 def header(typestore: Any, stamp: int, frame_id: str) -> Any:
