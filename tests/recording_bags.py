@@ -23,6 +23,32 @@ def frame_rgb(i: int, w: int = W, h: int = H) -> np.ndarray:
     return np.stack([r, g, b], -1).astype(np.uint8)
 
 
+def bayer_mosaic(rgb: np.ndarray, pattern: str) -> np.ndarray:
+    """The one-channel colour-filter mosaic of ``rgb`` for a 2x2 ``pattern`` such as ``"RGGB"``."""
+    out = np.zeros(rgb.shape[:2], rgb.dtype)
+    for k, c in enumerate(pattern):
+        dy, dx = divmod(k, 2)
+        out[dy::2, dx::2] = rgb[dy::2, dx::2, "RGB".index(c)]
+    return out
+
+
+def yuv_of(rgb: np.ndarray) -> np.ndarray:
+    """BT.601 studio-swing Y, U, V of ``rgb`` (float)."""
+    r, g, b = (rgb[..., i].astype(float) for i in range(3))
+    y = 16 + 0.257 * r + 0.504 * g + 0.098 * b
+    return np.stack([y, 128 - 0.148 * r - 0.291 * g + 0.439 * b, 128 + 0.439 * r - 0.368 * g - 0.071 * b], -1)
+
+
+def uyvy_of(rgb: np.ndarray) -> np.ndarray:
+    """ROS ``yuv422`` (UYVY) bytes ``(H, W, 2)`` of ``rgb``: chroma averaged over each pixel pair."""
+    yuv = yuv_of(rgb)
+    out = np.zeros(rgb.shape[:2] + (2,))
+    out[..., 1] = yuv[..., 0]
+    out[:, 0::2, 0] = (yuv[:, 0::2, 1] + yuv[:, 1::2, 1]) / 2
+    out[:, 1::2, 0] = (yuv[:, 0::2, 2] + yuv[:, 1::2, 2]) / 2
+    return np.clip(np.rint(out), 0, 255).astype(np.uint8)
+
+
 def image_msg(ts, hdr, rgb: np.ndarray, encoding: str):
     import cv2
 
@@ -31,8 +57,14 @@ def image_msg(ts, hdr, rgb: np.ndarray, encoding: str):
         ok, buf = cv2.imencode(f".{'jpg' if encoding == 'jpeg' else 'png'}", rgb[..., ::-1])
         assert ok
         return T["sensor_msgs/msg/CompressedImage"](header=hdr, format=encoding, data=buf.reshape(-1))
-    px = {"rgb8": rgb, "bgr8": rgb[..., ::-1], "mono8": rgb[..., 1], "rgba8": np.dstack([rgb, np.full(rgb.shape[:2], 9)]),
-          "mono16": rgb[..., 1].astype(np.uint16) * 257}[encoding]
+    if encoding.startswith("bayer_"):
+        px = bayer_mosaic(rgb, encoding[6:10].upper())
+    elif encoding == "yuv422":
+        px = uyvy_of(rgb)
+    else:
+        px = {"rgb8": rgb, "bgr8": rgb[..., ::-1], "mono8": rgb[..., 1],
+              "rgba8": np.dstack([rgb, np.full(rgb.shape[:2], 9)]), "mono16": rgb[..., 1].astype(np.uint16) * 257,
+              "rgb16": rgb.astype(np.uint16) * 257}[encoding]
     px = np.ascontiguousarray(px)
     h, w = rgb.shape[:2]
     data = px.astype("<u2").view(np.uint8).reshape(-1) if px.dtype == np.uint16 else px.astype(np.uint8).reshape(-1)
@@ -63,12 +95,13 @@ def info_msg(ts, hdr, ros1: bool, model: str = "plumb_bob", d: Sequence[float] =
 def write_bag(path: Path, *, kind: str = "ros2", encoding: str = "rgb8", n: int = 5, topic: str = "/cam0/image_raw",
               info_topic: Optional[str] = "/cam0/camera_info", frame_id: str = "cam0_optical", w: int = W,
               h: int = H, model: str = "plumb_bob", d: Sequence[float] = (0.01, -0.002, 0, 0, 0),
-              raw_images: Optional[Iterable[bytes]] = None, extra_topics: Sequence[str] = ()) -> Path:
+              raw_images: Optional[Iterable[bytes]] = None, extra_topics: Sequence[str] = (), first: int = 0) -> Path:
     """A recording with ``n`` images on ``topic`` (log time ``T0 + i * STEP``, header stamp
     ``+ STAMP_OFFSET``) and a CameraInfo per image on ``info_topic``.
 
     ``kind``: ``"ros1"`` (a ``.bag`` file), ``"ros2"`` (sqlite3) or ``"mcap"`` (MCAP storage).
     ``raw_images``: serialised payloads to write instead of the images (corrupt-data tests).
+    ``first``: the index of the first frame (a split recording: frames ``first ... first + n - 1``).
     """
     from rosbags.typesys import Stores, get_typestore
 
@@ -90,12 +123,12 @@ def write_bag(path: Path, *, kind: str = "ros2", encoding: str = "rgb8", n: int 
         ci = wr.add_connection(topic, img_type, typestore=ts)
         cinfo = wr.add_connection(info_topic, "sensor_msgs/msg/CameraInfo", typestore=ts) if info_topic else None
         extra = [wr.add_connection(t, "sensor_msgs/msg/Image", typestore=ts) for t in extra_topics]
-        for i in range(n):
+        for i in range(first, first + n):
             t = T0 + i * STEP
             hdr = header(ts, t + STAMP_OFFSET, frame_id, ros1)
             if cinfo is not None:
                 wr.write(cinfo, t, ser(info_msg(ts, hdr, ros1, model, d, w, h), "sensor_msgs/msg/CameraInfo"))
-            data = raws[i] if raws is not None and i < len(raws) and raws[i] is not None else \
+            data = raws[i - first] if raws is not None and i - first < len(raws) and raws[i - first] is not None else \
                 ser(image_msg(ts, hdr, frame_rgb(i, w, h), encoding), img_type)
             wr.write(ci, t + 1, data)
             for c in extra:

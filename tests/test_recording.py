@@ -50,7 +50,8 @@ def _read_all(path: Path, topic: str):
 
 @pytest.mark.parametrize("kind, encoding", [("ros1", "rgb8"), ("ros1", "bgr8"), ("ros1", "jpeg"), ("ros2", "mono8"),
                                             ("ros2", "png"), ("ros2", "rgba8"), ("mcap", "bgr8"), ("mcap", "mono16"),
-                                            ("mcap", "jpeg")])
+                                            ("mcap", "jpeg"), ("ros1", "bayer_rggb8"), ("ros2", "bayer_gbrg8"),
+                                            ("mcap", "yuv422"), ("ros2", "rgb16")])
 def test_images_decode_to_rgb_with_their_stamps(tmp_path, kind, encoding):
     path = _bag(tmp_path, kind, encoding=encoding, n=3)
     frames = list(read_recording(path, TOPIC))
@@ -60,13 +61,101 @@ def test_images_decode_to_rgb_with_their_stamps(tmp_path, kind, encoding):
         if encoding in ("mono8", "mono16"):
             want = np.repeat(want[..., 1:2], 3, axis=2)
         assert f.image.shape == (H, W, 3) and f.image.dtype == np.uint8
-        if encoding == "jpeg":  # lossy: close to the source, not equal
+        if encoding in ("jpeg", "yuv422"):  # lossy (chroma shared by two pixels): close to the source, not equal
             assert np.abs(f.image.astype(int) - want).mean() < 6
+        elif encoding.startswith("bayer"):  # demosaiced: two of three colours interpolated
+            inner = (slice(2, -2), slice(2, -2))
+            assert np.abs(f.image[inner].astype(int) - want[inner]).mean() < 6
         else:
             np.testing.assert_array_equal(f.image, want)
         assert f.stamp_ns == T0 + i * STEP + STAMP_OFFSET
         assert f.log_ns == T0 + i * STEP + 1
         assert f.frame_id == "cam0_optical"
+
+
+@pytest.mark.parametrize("pattern", ["RGGB", "BGGR", "GBRG", "GRBG"])
+@pytest.mark.parametrize("bits", [8, 16])
+def test_bayer_patterns_demosaic_to_their_colours(pattern, bits):
+    """A flat colour seen through each colour-filter layout comes back as that colour (a swapped OpenCV
+    pattern name would swap red and blue or mix green in)."""
+    from types import SimpleNamespace
+
+    from recording_bags import bayer_mosaic
+
+    from dac_models.infer._ros_msgs import IMAGE, decode_image
+
+    rgb = np.zeros((8, 10, 3), np.uint16) + np.array([200, 100, 30], np.uint16)
+    mosaic = bayer_mosaic(rgb * (257 if bits == 16 else 1), pattern)
+    data = mosaic.astype("<u2").view(np.uint8) if bits == 16 else mosaic.astype(np.uint8)
+    msg = SimpleNamespace(encoding=f"bayer_{pattern.lower()}{bits}", height=8, width=10, step=10 * bits // 8,
+                          is_bigendian=0, data=data.reshape(-1))
+    out = decode_image(msg, IMAGE)
+    assert out.shape == (8, 10, 3) and out.dtype == np.uint8
+    np.testing.assert_array_equal(out[2:-2, 2:-2], np.broadcast_to([200, 100, 30], (4, 6, 3)))
+
+
+@pytest.mark.parametrize("encoding, order", [("yuv422", "UYVY"), ("uyvy", "UYVY"), ("yuv422_yuy2", "YUYV"),
+                                             ("yuyv", "YUYV"), ("nv21", "NV21")])
+def test_yuv_encodings_follow_bt601(encoding, order):
+    """Y 150, U 110, V 180 is RGB (239, 121, 120) by the BT.601 studio-swing formula, whichever byte order."""
+    from types import SimpleNamespace
+
+    from dac_models.infer._ros_msgs import IMAGE, decode_image
+
+    h, w = 4, 6
+    Y, U, V = 150, 110, 180
+    if order == "NV21":
+        planes = np.concatenate([np.full((h, w), Y), np.tile([V, U], (h // 2, w // 2))]).astype(np.uint8)
+        data, step = planes.reshape(-1), w
+    else:
+        pair = [U, Y, V, Y] if order == "UYVY" else [Y, U, Y, V]
+        data, step = np.tile(pair, h * w // 2).astype(np.uint8), 2 * w
+    out = decode_image(SimpleNamespace(encoding=encoding, height=h, width=w, step=step, is_bigendian=0, data=data),
+                       IMAGE)
+    r = 1.164 * (Y - 16) + 1.596 * (V - 128)
+    g = 1.164 * (Y - 16) - 0.813 * (V - 128) - 0.391 * (U - 128)
+    b = 1.164 * (Y - 16) + 2.018 * (U - 128)
+    assert out.shape == (h, w, 3)
+    assert np.abs(out.astype(float) - [r, g, b]).max() <= 1.5
+
+
+def test_odd_sized_mosaics_and_short_yuv_buffers_are_named():
+    from types import SimpleNamespace
+
+    from dac_models.infer._ros_msgs import IMAGE, MessageError, decode_image
+
+    odd = SimpleNamespace(encoding="bayer_rggb8", height=5, width=6, step=6, is_bigendian=0, data=np.zeros(30, np.uint8))
+    with pytest.raises(MessageError, match="even width and height"):
+        decode_image(odd, IMAGE)
+    short = SimpleNamespace(encoding="nv21", height=4, width=6, step=6, is_bigendian=0, data=np.zeros(24, np.uint8))
+    with pytest.raises(MessageError, match="needs 36 bytes, got 24"):
+        decode_image(short, IMAGE)
+
+
+def test_split_bags_read_as_one_recording_in_log_time_order(tmp_path):
+    """Two ROS 1 bags of one drive (rosbag record --split), given in either order, are one sequence."""
+    a = write_bag(tmp_path / "drive_0.bag", kind="ros1", n=3)
+    b = write_bag(tmp_path / "drive_1.bag", kind="ros1", n=3, first=3)
+    for paths in ([a, b], [b, a]):
+        with Recording(paths) as rec:
+            assert rec.paths == paths and rec.message_count(TOPIC) == 6 and str(rec) == f"{paths[0]} (+1 more)"
+        frames = list(read_recording(paths, TOPIC))
+        assert [f.stamp_ns for f in frames] == [T0 + i * STEP + STAMP_OFFSET for i in range(6)]
+        for i, f in enumerate(frames):
+            np.testing.assert_array_equal(f.image, frame_rgb(i))
+
+
+def test_several_recordings_must_be_of_one_kind_and_each_given_once(tmp_path):
+    a = write_bag(tmp_path / "a.bag", kind="ros1", n=1)
+    b = write_bag(tmp_path / "b_ros2", kind="ros2", n=1)
+    with pytest.raises(RecordingError, match=r"ROS 1 bags \(.bag\) and ROS 2 recordings cannot be read as one"):
+        Recording([a, b])
+    with pytest.raises(RecordingError, match="more than once"):
+        Recording([a, tmp_path / "." / "a.bag"])
+    with pytest.raises(RecordingError, match="does not exist"):
+        Recording([a, tmp_path / "missing.bag"])
+    with pytest.raises(RecordingError, match="no recording given"):
+        Recording([])
 
 
 def test_recordings_are_recognised_and_topics_listed(tmp_path):
@@ -298,9 +387,9 @@ def test_unsupported_encoding_is_named(tmp_path):
     from rosbags.typesys import Stores, get_typestore
 
     ts = get_typestore(Stores.ROS2_HUMBLE)
-    msg = ts.types["sensor_msgs/msg/Image"](header=header(ts, 0, "c", False), height=2, width=2, encoding="bayer_rggb8",
-                                            is_bigendian=0, step=2, data=np.zeros(4, np.uint8))
-    with pytest.raises(msgs.MessageError, match="'bayer_rggb8' is not supported .*rgb8"):
+    msg = ts.types["sensor_msgs/msg/Image"](header=header(ts, 0, "c", False), height=2, width=2, encoding="32FC1",
+                                            is_bigendian=0, step=8, data=np.zeros(16, np.uint8))
+    with pytest.raises(msgs.MessageError, match="'32FC1' is not supported .*rgb8.*bayer_rggb8"):
         msgs.decode_image(msg, msgs.IMAGE)
     short = ts.types["sensor_msgs/msg/Image"](header=msg.header, height=2, width=2, encoding="rgb8", is_bigendian=0,
                                               step=6, data=np.zeros(7, np.uint8))

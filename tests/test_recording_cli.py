@@ -50,6 +50,22 @@ def test_predict_a_bag_with_points_every_and_a_window(tmp_path, capsys):
     assert meta["camera"]["model"] == "opencv" and meta["depth"].startswith("range along the ray, metres")
 
 
+def test_split_bags_are_predicted_as_one_sequence(tmp_path, capsys):
+    a = write_bag(tmp_path / "drive_0.bag", kind="ros1", n=2)
+    b = write_bag(tmp_path / "drive_1.bag", kind="ros1", n=2, first=2)
+    out = tmp_path / "out"
+    rc, stdout, err = _run(capsys, a, b, "--random-init", "-o", out, "--no-progress")
+    assert rc == 0, err
+    assert "wrote 4 frame(s) of /cam0/image_raw" in stdout
+    with Recording(out) as rec:
+        stamps = [msgs.stamp_ns(m.header) for _, m, _ in rec.messages("/cam0/depth")]
+    assert stamps == [T0 + i * STEP + STAMP_OFFSET for i in range(4)]
+    import yaml
+
+    info = yaml.safe_load((out / "metadata.yaml").read_text())["rosbag2_bagfile_information"]
+    assert json.loads(info["custom_data"]["dac_models"])["source"] == [str(a), str(b)]
+
+
 def test_mcap_output_and_rerun_file(tmp_path, capsys):
     pytest.importorskip("rerun")
     bag = write_bag(tmp_path / "in", kind="ros2", encoding="jpeg", n=2)
@@ -104,7 +120,7 @@ def test_errors_are_one_line(tmp_path, capsys):
     rc, _, err = _run(capsys, img, "--random-init", "-o", tmp_path / "o")
     assert rc == 2 and "--camera" in err and "required" in err
     rc, _, err = _run(capsys, bag, img, "--random-init", "-o", tmp_path / "o")
-    assert rc == 2 and "a recording is predicted on its own" in err
+    assert rc == 2 and "a recording is predicted without other inputs" in err
     with pytest.raises(SystemExit) as e:
         cli.main(["predict", str(bag), "-o", str(tmp_path / "o"), "--start", "-1"])
     assert e.value.code == 2 and "--start must be seconds >= 0" in capsys.readouterr().err

@@ -63,19 +63,26 @@ def _add_recording_args(p: Any) -> None:
 
 
 def _recording_inputs(args: argparse.Namespace) -> bool:
-    """Whether the inputs are one recording; recording flags without one are usage errors."""
+    """Whether the inputs are a recording (or several read as one: split bags); recording flags without
+    one, and recordings mixed with other inputs, are usage errors."""
     from ..infer.recording import is_recording
 
     recs = [s for s in args.images if is_recording(s)]
-    if recs and len(args.images) > 1:
-        raise UsageError(f"a recording is predicted on its own: got {len(args.images)} inputs ({', '.join(recs)} "
-                         "is a recording)")
+    if recs and len(recs) < len(args.images):
+        others = [s for s in args.images if s not in recs]
+        raise UsageError(f"a recording is predicted without other inputs: got {', '.join(recs)} and "
+                         f"{', '.join(others)}")
     if not recs:
         used = [flag for dest, flag in _RECORDING_FLAGS if getattr(args, dest, None) not in (None, False)]
         if used:
             raise UsageError(f"{' and '.join(used)} {'is' if len(used) == 1 else 'are'} for recordings (.bag, .mcap, "
                              "ROS 2 bag folders); the inputs hold none")
     return bool(recs)
+
+
+def _recording_arg(args: argparse.Namespace) -> Any:
+    """The recording input: a path, or the list of several read as one."""
+    return args.images[0] if len(args.images) == 1 else list(args.images)
 
 
 def _pick_topic(rec: Any, topic: Optional[str], notes: List[str]) -> str:
@@ -85,7 +92,7 @@ def _pick_topic(rec: Any, topic: Optional[str], notes: List[str]) -> str:
     if len(found) == 1:
         notes.append(f"image topic {found[0]} (the recording's only one)")
         return str(found[0])
-    raise UsageError(f"--image-topic is needed: {rec.path} has {len(found)} image topics "
+    raise UsageError(f"--image-topic is needed: {rec} has {len(found)} image topics "
                      f"({', '.join(found) or 'none'})")
 
 
@@ -93,7 +100,7 @@ def _checked(args: argparse.Namespace, notes: List[str]) -> Tuple[str, Any]:
     """``(image topic, camera or None)``: the recording, topic and camera file checked without a model."""
     from ..infer.recording import Recording, depth_topic, read_recording
 
-    path = args.images[0]
+    path = _recording_arg(args)
     if args.camera is not None and args.camera_info_topic is not None:
         raise UsageError("give --camera or --camera-info-topic, not both")
     with Recording(path) as rec:
@@ -101,7 +108,7 @@ def _checked(args: argparse.Namespace, notes: List[str]) -> Tuple[str, Any]:
         if args.camera is None:
             info = args.camera_info_topic or f"{depth_topic(topic).rsplit('/', 1)[0]}/camera_info"
             if args.camera_info_topic is None and info not in rec.camera_info_topics():
-                raise CLIError(f"no camera for {topic}: {path} has no {info}; pass --camera-info-topic TOPIC "
+                raise CLIError(f"no camera for {topic}: {rec} has no {info}; pass --camera-info-topic TOPIC "
                                f"(CameraInfo topics: {', '.join(rec.camera_info_topics()) or 'none'}) or --camera FILE")
             rec.first_camera_info(info)  # a CameraInfo topic with a message, or its one-line error
             return topic, None
@@ -155,7 +162,7 @@ def _cmd_recording(args: argparse.Namespace, angles: Callable[[argparse.Namespac
         print(f"dac predict: {note}")
     try:
         summary = predict_recording(
-            load, args.images[0], out, image_topic=topic, camera_info_topic=args.camera_info_topic, camera=camera,
+            load, _recording_arg(args), out, image_topic=topic, camera_info_topic=args.camera_info_topic, camera=camera,
             out_format=args.out_format or "ros2", points=args.points, points_stride=args.points_stride or 1,
             every=args.every or 1, start=args.start, end=args.end, pitch=pitch, roll=roll,
             temporal=not args.per_frame, batch_size=args.batch_size,

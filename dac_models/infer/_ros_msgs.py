@@ -28,6 +28,16 @@ ENCODINGS: Dict[str, Tuple[int, int, str]] = {
     "rgba8": (4, 1, "rgb"), "bgra8": (4, 1, "bgr"), "8UC4": (4, 1, "bgr"),
     "mono8": (1, 1, "mono"), "8UC1": (1, 1, "mono"),
     "mono16": (1, 2, "mono16"), "16UC1": (1, 2, "mono16"),
+    "rgb16": (3, 2, "rgb"), "bgr16": (3, 2, "bgr"), "16UC3": (3, 2, "bgr"),
+    "rgba16": (4, 2, "rgb"), "bgra16": (4, 2, "bgr"),
+    # colour-filter mosaics, demosaiced by OpenCV (its Bayer names count from the second row and column)
+    "bayer_rggb8": (1, 1, "bayer_BG"), "bayer_bggr8": (1, 1, "bayer_RG"),
+    "bayer_gbrg8": (1, 1, "bayer_GR"), "bayer_grbg8": (1, 1, "bayer_GB"),
+    "bayer_rggb16": (1, 2, "bayer_BG"), "bayer_bggr16": (1, 2, "bayer_RG"),
+    "bayer_gbrg16": (1, 2, "bayer_GR"), "bayer_grbg16": (1, 2, "bayer_GB"),
+    # 4:2:2 YUV, two bytes a pixel (ROS's "yuv422" is UYVY), and 4:2:0 NV21 (a w x 3h/2 plane)
+    "yuv422": (2, 1, "yuv_UYVY"), "uyvy": (2, 1, "yuv_UYVY"), "yuv422_yuy2": (2, 1, "yuv_YUY2"),
+    "yuyv": (2, 1, "yuv_YUY2"), "nv21": (1, 1, "yuv_NV21"),
 }
 
 #: CameraInfo distortion models read: name -> (camgeo model, coefficient names)
@@ -58,7 +68,8 @@ def _field(msg: Any, name: str) -> Any:
 def decode_image(msg: Any, msgtype: str) -> np.ndarray:
     """RGB ``(H, W, 3)`` uint8 of a ``sensor_msgs/Image`` or ``sensor_msgs/CompressedImage``.
 
-    Raw encodings: :data:`ENCODINGS` (16-bit mono is shifted to 8 bits; alpha dropped).
+    Raw encodings: :data:`ENCODINGS` (16-bit channels are shifted to 8 bits; alpha dropped; Bayer
+    mosaics demosaiced and YUV converted by OpenCV, BT.601 as ``cv_bridge`` does).
     Compressed: whatever OpenCV decodes (jpeg, png, ...); ``compressedDepth`` is refused.
 
     Raises:
@@ -72,21 +83,37 @@ def decode_image(msg: Any, msgtype: str) -> np.ndarray:
                            "sensor_msgs/CompressedImage jpeg/png)")
     ch, nb, kind = ENCODINGS[enc]
     h, w, step = int(msg.height), int(msg.width), int(msg.step)
+    if kind.startswith(("yuv", "bayer")) and (w % 2 or h % 2):
+        raise MessageError(f"image {w}x{h} {enc}: a {kind.split('_')[0]} image needs an even width and height")
+    rows_in = h * 3 // 2 if kind == "yuv_NV21" else h  # NV21: the luma rows, then the interleaved V/U rows
     data = np.asarray(msg.data, dtype=np.uint8).reshape(-1)
     row = w * ch * nb
-    if h <= 0 or w <= 0 or step < row or data.size < (h - 1) * step + row:
-        raise MessageError(f"image {w}x{h} {enc} with step {step} needs {(h - 1) * step + row} bytes, got {data.size}")
-    if data.size < h * step:  # a last row without its padding
-        data = np.concatenate([data, np.zeros(h * step - data.size, np.uint8)])
-    rows = data[:h * step].reshape(h, step)[:, :row]
+    if h <= 0 or w <= 0 or step < row or data.size < (rows_in - 1) * step + row:
+        raise MessageError(f"image {w}x{h} {enc} with step {step} needs {(rows_in - 1) * step + row} bytes, "
+                           f"got {data.size}")
+    if data.size < rows_in * step:  # a last row without its padding
+        data = np.concatenate([data, np.zeros(rows_in * step - data.size, np.uint8)])
+    rows = data[:rows_in * step].reshape(rows_in, step)[:, :row]
+    px = rows.copy().view(">u2" if int(msg.is_bigendian) else "<u2") if nb == 2 else rows
+    px = px.reshape(rows_in, w, ch)
+    if kind.startswith(("bayer", "yuv")):
+        return _convert_cv2(px if ch == 2 else px[..., 0], kind)
     if nb == 2:
-        mono = rows.copy().view(">u2" if int(msg.is_bigendian) else "<u2").reshape(h, w)
-        return np.repeat((mono >> 8).astype(np.uint8)[..., None], 3, axis=2)
-    px = rows.reshape(h, w, ch)
-    if kind == "mono":
+        px = (px >> 8).astype(np.uint8)
+    if kind.startswith("mono"):
         return np.repeat(px, 3, axis=2)
     rgb = px[..., :3] if kind == "rgb" else px[..., 2::-1]
     return np.ascontiguousarray(rgb)
+
+
+def _convert_cv2(px: np.ndarray, kind: str) -> np.ndarray:
+    """RGB uint8 of a Bayer mosaic (8 or 16 bits) or a YUV image, by ``cv2.cvtColor``."""
+    import cv2
+
+    family, name = kind.split("_")
+    code = getattr(cv2, f"COLOR_Bayer{name}2RGB" if family == "bayer" else f"COLOR_YUV2RGB_{name}")
+    rgb = cv2.cvtColor(np.ascontiguousarray(px), code)
+    return np.ascontiguousarray((rgb >> 8).astype(np.uint8) if rgb.dtype == np.uint16 else rgb)
 
 
 def _decode_compressed(msg: Any) -> np.ndarray:

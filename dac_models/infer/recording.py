@@ -4,7 +4,7 @@ Read with ``rosbags`` (pure Python, no ROS install; the ``[robotics]`` extra).
 
 * :class:`Recording` opens a recording and lists its topics; :meth:`Recording.frames` /
   :func:`read_recording` stream the images of one topic (``sensor_msgs/Image`` rgb8, bgr8,
-  rgba8, bgra8, mono8, mono16 and ``sensor_msgs/CompressedImage`` jpeg / png) as RGB uint8
+  rgba8, bgra8, mono8, 16-bit, Bayer, YUV 4:2:2 / NV21 and ``sensor_msgs/CompressedImage`` jpeg / png) as RGB uint8
   :class:`RecordedFrame` s with their header stamp and frame_id.
 * :func:`predict_recording` runs a :class:`~dac_models.infer.DepthAnyCamera` over them and
   writes a new ROS 2 bag (or an MCAP-storage bag, or a folder of files): per frame a
@@ -27,7 +27,7 @@ import dataclasses
 import shutil
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Deque, Dict, Iterator, List, Optional, Tuple, Union
+from typing import TYPE_CHECKING, Any, Callable, Deque, Dict, Iterator, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
@@ -104,19 +104,44 @@ def depth_from_message(msg: Any) -> np.ndarray:
     return msgs.depth_from_message(msg)
 
 
-def _unreadable(path: Path, exc: BaseException) -> RecordingError:
+def _unreadable(paths: Sequence[Path], exc: BaseException) -> RecordingError:
     text = " ".join(str(exc).split()) or type(exc).__name__
-    return RecordingError(f"recording {str(path)!r} cannot be read ({type(exc).__name__}: {text[:300]}): a corrupt "
-                          "or truncated file?")
+    which = f"recording {str(paths[0])!r}" if len(paths) == 1 else f"one of the recordings {[str(p) for p in paths]}"
+    return RecordingError(f"{which} cannot be read ({type(exc).__name__}: {text[:300]}): a corrupt or truncated file?")
+
+
+def _recording_paths(path: Union[str, Path, Sequence[Union[str, Path]]]) -> List[Path]:
+    """The recordings to read as one: each exists and is a recording, no one twice, all ROS 1 or none."""
+    paths = [Path(path)] if isinstance(path, (str, Path)) else [Path(p) for p in path]
+    if not paths:
+        raise RecordingError("no recording given")
+    for p in paths:
+        if not p.exists():
+            raise RecordingError(f"recording {str(p)!r} does not exist")
+        if not is_recording(p):
+            raise RecordingError(f"{str(p)!r} is not a recording (a .bag, .mcap or .db3 file, or a ROS 2 bag "
+                                 "folder with metadata.yaml)")
+    seen = [p.resolve() for p in paths]
+    twice = sorted({str(p) for p, r in zip(paths, seen) if seen.count(r) > 1})
+    if twice:
+        raise RecordingError(f"recording given more than once: {', '.join(twice)}")
+    ros1 = [p.suffix.lower() == ".bag" for p in paths]
+    if any(ros1) and not all(ros1):
+        raise RecordingError("ROS 1 bags (.bag) and ROS 2 recordings cannot be read as one: got "
+                             f"{', '.join(str(p) for p in paths)}")
+    return paths
 
 
 class Recording:
-    """A ROS 1 bag, ROS 2 bag folder (or its ``.db3`` / ``.mcap`` file) or MCAP file, open for reading.
+    """A ROS 1 bag, ROS 2 bag folder (or its ``.db3`` / ``.mcap`` file) or MCAP file, open for reading;
+    or several of one kind read as one (the pieces of a split ``rosbag record --split``, or bags recorded
+    one after another), their messages merged in log-time order.
 
     Use as a context manager (``with Recording(path) as rec:``) or call :meth:`close`.
 
     Attributes:
-        path: the recording.
+        path: the recording (the first one of several).
+        paths: every recording read.
         topics: ``{topic: message type}`` (``sensor_msgs/msg/Image`` spelling for ROS 1 too).
         start_ns: log time of the first message (nanoseconds); ``end_ns`` after the last.
 
@@ -125,7 +150,7 @@ class Recording:
             (corrupt, truncated, no type definitions).
     """
 
-    def __init__(self, path: Union[str, Path]) -> None:
+    def __init__(self, path: Union[str, Path, Sequence[Union[str, Path]]]) -> None:
         try:
             from rosbags.highlevel import AnyReader
             from rosbags.typesys import Stores, get_typestore
@@ -133,19 +158,18 @@ class Recording:
             raise ModuleNotFoundError(f"recordings are read with rosbags, which is not installed ({exc}); install it "
                                       "with: pip install 'camgeo-dac[robotics]'", name=exc.name) from None
 
-        self.path = Path(path)
-        if not self.path.exists():
-            raise RecordingError(f"recording {str(self.path)!r} does not exist")
-        if not is_recording(self.path):
-            raise RecordingError(f"{str(self.path)!r} is not a recording (a .bag, .mcap or .db3 file, or a ROS 2 bag "
-                                 "folder with metadata.yaml)")
+        self.paths = _recording_paths(path)
+        self.path = self.paths[0]
         try:
-            self._reader: Optional[Any] = AnyReader([self.path], default_typestore=get_typestore(Stores.ROS2_HUMBLE))
+            self._reader: Optional[Any] = AnyReader(self.paths, default_typestore=get_typestore(Stores.ROS2_HUMBLE))
             self._reader.open()
             self.topics: Dict[str, str] = {c.topic: c.msgtype for c in self._reader.connections}
             self.start_ns, self.end_ns = int(self._reader.start_time), int(self._reader.end_time)
         except Exception as exc:  # noqa: BLE001 - every reader failure is a corrupt file to the user
-            raise _unreadable(self.path, exc) from None
+            raise _unreadable(self.paths, exc) from None
+
+    def __str__(self) -> str:
+        return str(self.path) if len(self.paths) == 1 else f"{self.path} (+{len(self.paths) - 1} more)"
 
     def __enter__(self) -> Recording:
         return self
@@ -188,7 +212,7 @@ class Recording:
             return topic
         found = ", ".join(self.image_topics()) or "none"
         what = f"is a {self.topics[topic]} topic, not images" if topic in self.topics else "is not in the recording"
-        raise RecordingError(f"{self.path}: image topic {topic!r} {what}; its image topics: {found}")
+        raise RecordingError(f"{self}: image topic {topic!r} {what}; its image topics: {found}")
 
     def messages(self, topic: str, start_ns: Optional[int] = None, end_ns: Optional[int] = None
                  ) -> Iterator[Tuple[int, Any, str]]:
@@ -199,7 +223,7 @@ class Recording:
         """
         conns = self._conns(topic)
         if not conns:
-            raise RecordingError(f"{self.path}: no topic {topic!r}; topics: {', '.join(sorted(self.topics)) or 'none'}")
+            raise RecordingError(f"{self}: no topic {topic!r}; topics: {', '.join(sorted(self.topics)) or 'none'}")
         reader = self._open_reader()
         it = reader.messages(connections=conns, start=start_ns, stop=end_ns)
         while True:
@@ -209,7 +233,7 @@ class Recording:
             except StopIteration:
                 return
             except Exception as exc:  # noqa: BLE001 - the reader's many failure types, one message
-                raise _unreadable(self.path, exc) from None
+                raise _unreadable(self.paths, exc) from None
             yield int(t), msg, conn.msgtype
 
     def window(self, start: Optional[float] = None, end: Optional[float] = None) -> Tuple[Optional[int], Optional[int]]:
@@ -234,7 +258,7 @@ class Recording:
             try:
                 image = msgs.decode_image(msg, mtype)
             except msgs.MessageError as exc:
-                raise RecordingError(f"{self.path}: {image_topic} message {i} (stamp "
+                raise RecordingError(f"{self}: {image_topic} message {i} (stamp "
                                      f"{_stamp_text(msgs.stamp_ns(msg.header))}): {exc}") from None
             yield RecordedFrame(i, msgs.stamp_ns(msg.header), t, str(msg.header.frame_id), image)
 
@@ -246,11 +270,11 @@ class Recording:
         """
         if self.topics.get(topic) != msgs.CAMERA_INFO:
             found = ", ".join(self.camera_info_topics()) or "none"
-            raise RecordingError(f"{self.path}: {topic!r} is not a sensor_msgs/CameraInfo topic; its CameraInfo "
+            raise RecordingError(f"{self}: {topic!r} is not a sensor_msgs/CameraInfo topic; its CameraInfo "
                                  f"topics: {found}")
         for _, msg, _ in self.messages(topic):
             return msg
-        raise RecordingError(f"{self.path}: CameraInfo topic {topic!r} has no messages")
+        raise RecordingError(f"{self}: CameraInfo topic {topic!r} has no messages")
 
 
 def _stamp_text(ns: int) -> str:
@@ -263,13 +287,14 @@ def _positive_int(value: Any, name: str) -> int:
     return int(value)
 
 
-def read_recording(path: Union[str, Path], image_topic: str, *, every: int = 1, start: Optional[float] = None,
+def read_recording(path: Union[str, Path, Sequence[Union[str, Path]]], image_topic: str, *, every: int = 1, start: Optional[float] = None,
                    end: Optional[float] = None) -> Iterator[RecordedFrame]:
     """Stream the images of one topic of a recording as :class:`RecordedFrame` s.
 
     Args:
         path: a ROS 1 ``.bag``, a ROS 2 bag folder (sqlite3 or MCAP storage) or its storage file,
-            or an ``.mcap`` file.
+            or an ``.mcap`` file; or a list of several of one kind, read as one recording (see
+            :class:`Recording`).
         image_topic: a ``sensor_msgs/Image`` or ``sensor_msgs/CompressedImage`` topic.
         every: keep every ``every``-th message of the window (the 1st, ``every + 1``-th, ...).
         start: seconds after the recording's start (log time of its first message) to begin at.
@@ -312,7 +337,7 @@ def _resolve_camera(rec: Recording, image_topic: str, camera_info_topic: Optiona
             guess = f"{namespace(image_topic)}/camera_info"
             if rec.topics.get(guess) != msgs.CAMERA_INFO:
                 found = ", ".join(rec.camera_info_topics()) or "none"
-                raise RecordingError(f"{rec.path}: no camera for {image_topic}: the recording has no {guess}; pass a "
+                raise RecordingError(f"{rec}: no camera for {image_topic}: the recording has no {guess}; pass a "
                                      f"camera_info topic (CameraInfo topics: {found}) or a camera file")
             topic = guess
             log(f"camera from {topic} (the image topic's namespace)")
@@ -320,7 +345,7 @@ def _resolve_camera(rec: Recording, image_topic: str, camera_info_topic: Optiona
         try:
             cam = msgs.camera_from_info(info_msg)
         except msgs.MessageError as exc:
-            raise RecordingError(f"{rec.path}: {topic}: {exc}") from None
+            raise RecordingError(f"{rec}: {topic}: {exc}") from None
         source = topic
     try:
         fitted, scale = camera_for_size(cam, *size)
@@ -363,7 +388,7 @@ class _Images:
 
 def predict_recording(
     predictor: Any,
-    path: Union[str, Path],
+    path: Union[str, Path, Sequence[Union[str, Path]]],
     output: Union[str, Path],
     *,
     image_topic: str,
@@ -445,12 +470,12 @@ def predict_recording(
         if first is None:
             window = "" if start is None and end is None else f" between {start or 0:g} s and " \
                                                               f"{'the end' if end is None else f'{end:g} s'}"
-            raise RecordingError(f"{rec.path}: no {image_topic} messages{window}")
+            raise RecordingError(f"{rec}: no {image_topic} messages{window}")
         cam = _resolve_camera(rec, image_topic, camera_info_topic, camera, (first.image.shape[1],
                                                                             first.image.shape[0]), note)
         total = None if start is not None or end is not None else -(-rec.message_count(image_topic) // every)
         images = _Images(first, frames, total)
-        info = {"source": str(rec.path), "image_topic": image_topic, "camera": cam.camera.to_dict(),
+        info = {"source": str(rec.path) if len(rec.paths) == 1 else [str(p) for p in rec.paths], "image_topic": image_topic, "camera": cam.camera.to_dict(),
                 "camera_source": cam.source, "depth": "range along the ray, metres, 0 = no depth",
                 **(meta or {})}
         writer = open_output(out, out_format, image_topic, points=points, points_stride=points_stride, meta=info,
