@@ -10,7 +10,8 @@ NYU views (``dac_models.data.render``; a message says so):
   CPU default ``sampler="cv2"``: median / 99th percentile relative range difference, valid masks equal;
 * speed on the first photo's camera at the default resolution (``"train"``), warm (median of
   ``--repeats`` calls after one warm-up): PyTorch fp32 (both samplers), PyTorch bf16 autocast,
-  onnxruntime fp32, OpenVINO fp32 and bf16, onnxruntime int8 (dynamic and static QDQ quantisation of
+  onnxruntime fp32, OpenVINO fp32 and bf16 (the graph's precomputed bilinear taps, the default, and the
+  same graph with ONNX ``GridSample``: ``export_onnx(sampling="grid_sample")``), onnxruntime int8 (dynamic and static QDQ quantisation of
   Conv / MatMul, static calibrated on the photos) and OpenVINO on the static int8 file, each with its
   accuracy against PyTorch fp32.
 
@@ -174,7 +175,7 @@ def _torch_rows(src: Any, cam: Any, image: np.ndarray, repeats: int,
 def _graph_rows(ref: Any, cam: Any, image: np.ndarray, calib: List[np.ndarray], tmp: Path, repeats: int,
                 threads: int, fp32_only: bool = False) -> List[Dict[str, Any]]:
     """onnxruntime / OpenVINO fp32, OpenVINO bf16, int8 rows (one runtime alive at a time)."""
-    from dac_models.export import OnnxPredictor, OpenVinoPredictor
+    from dac_models.export import OnnxPredictor, OpenVinoPredictor, export_onnx
     from dac_models.infer import DepthAnyCamera
 
     base = ref.predict(image, cam)
@@ -209,6 +210,13 @@ def _graph_rows(ref: Any, cam: Any, image: np.ndarray, calib: List[np.ndarray], 
     except ImportError:
         has_ov = False
         print("bench_export: openvino not installed: no OpenVINO rows")
+    # the same graph with ONNX GridSample instead of the precomputed taps (export_onnx(sampling=...))
+    grid = export_onnx(ref, cam, tmp / "grid_sample.onnx", sampling="grid_sample")
+    rows.append(measure("onnxruntime fp32, sampling='grid_sample'", lambda: OnnxPredictor(grid, threads=threads),
+                        lambda r: r.predict(image), onnx_mb=round(grid.stat().st_size / 2**20, 1)))
+    if has_ov:
+        rows.append(measure("OpenVINO fp32, sampling='grid_sample'", lambda: OpenVinoPredictor(grid, threads=threads),
+                            lambda r: r.predict(image)))
     for prec in (("fp32",) if fp32_only else ("fp32", "bf16")) if has_ov else ():
         rows.append(measure(f"OpenVINO {prec} (runtime='openvino')", predictor(runtime="openvino", precision=prec),
                             lambda r: r.predict(image, cam)))

@@ -153,7 +153,31 @@ def test_maps_plus_weights_limit_and_bad_arguments(tmp_path):
         dac_models.export_onnx(net, PINHOLE, tmp_path / "x.onnx", opset=15)
     with pytest.raises(ValueError, match="exporter"):
         dac_models.export_onnx(net, PINHOLE, tmp_path / "x.onnx", exporter="tf")
+    with pytest.raises(ValueError, match="sampling"):
+        dac_models.export_onnx(net, PINHOLE, tmp_path / "x.onnx", sampling="bicubic")
     assert not (tmp_path / "x.onnx").exists()
+
+
+def test_bilinear_taps_are_grid_sample():
+    """The precomputed taps give grid_sample's values (zeros padding, align_corners=False): inside, across
+    the border half-pixel, far outside (the plans' invalid entries) and exactly on the last pixel."""
+    from dac_models.export.graph import _sample_taps, bilinear_taps
+
+    g = torch.Generator().manual_seed(0)
+    for H, W, h, w in ((7, 9, 5, 6), (40, 61, 33, 21)):
+        x = torch.rand((1, 3, H, W), generator=g)
+        grid = torch.rand((1, h, w, 2), generator=g) * 2.4 - 1.2
+        grid[0, 0, 0] = torch.tensor([1e6, -1e6])
+        grid[0, 1, 1] = torch.tensor([1 - 1 / W, 1 - 1 / H])  # the centre of the last pixel
+        grid[0, 2, 2] = torch.tensor([-1 - 0.5 / W, 0.0])      # a quarter pixel outside the left edge
+        ref = torch.nn.functional.grid_sample(x, grid, mode="bilinear", padding_mode="zeros", align_corners=False)
+        index, weight = bilinear_taps(grid, (H, W))
+        assert index.dtype == torch.int32 and index.shape == (4 * h * w,) and weight.shape == (4, h * w)
+        assert int(index.min()) >= 0 and int(index.max()) < H * W
+        out = _sample_taps(x, index.long(), weight, (h, w))
+        torch.testing.assert_close(out, ref, rtol=0, atol=2e-6)
+        assert float(out[0, :, 0, 0].abs().max()) == 0.0
+        torch.testing.assert_close(out[0, :, 1, 1], x[0, :, -1, -1], rtol=0, atol=1e-6)
 
 
 class _SignedDepth(torch.nn.Module):
@@ -170,12 +194,14 @@ class _SignedDepth(torch.nn.Module):
         return {"depth": self.w * (3.0 * lon + 0.5 + 0.1 * lat) + 0.01 * image.mean(1, keepdim=True)}
 
 
-@pytest.mark.parametrize("resample", ["bilinear", "nearest"])
-def test_non_positive_depths_and_resampling_match_the_predictor(resample, tmp_path):
+@pytest.mark.parametrize("resample, sampling", [("bilinear", "gather"), ("nearest", "gather"),
+                                                ("bilinear", "grid_sample")])
+def test_non_positive_depths_and_resampling_match_the_predictor(resample, sampling, tmp_path):
     kb = camgeo.load_camera(EXAMPLES / "kb_fisheye_200.json")
     cam = kb.scaled(64 / kb.width)
     dac = DepthAnyCamera(_SignedDepth(), device="cpu", precision="fp32", sampler="torch", resample=resample)
-    path = dac_models.export_onnx(dac, cam, tmp_path / "kb.onnx", pitch=0.3, roll=-0.1)
+    path = dac_models.export_onnx(dac, cam, tmp_path / "kb.onnx", pitch=0.3, roll=-0.1, sampling=sampling)
+    assert read_metadata(path)["sampling"] == sampling
     img = _image((cam.height, cam.width))
     with pytest.warns(RuntimeWarning, match="non-positive"):
         ref = dac.predict(img, cam, pitch=0.3, roll=-0.1)

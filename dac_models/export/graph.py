@@ -8,14 +8,21 @@ Nothing here derives geometry.
 
 Steps, for a uint8 ``(H, W, 3)`` RGB image:
 
-1. ``x = image / 255`` as float32, CHW; ``grid_sample`` through the forward grid (bilinear, zeros
-   outside, ``align_corners=False``; invalid entries of the plan's grids lie far outside the image).
+1. ``x = image / 255`` as float32, CHW; bilinear sampling through the forward grid (zeros outside,
+   ``align_corners=False``; invalid entries of the plan's grids lie far outside the image).
 2. ``(x - mean) / std`` times ``erp_valid``; the network on it with the patch's longitude / latitude
    and ``mask=erp_valid``.
 3. ``support = erp_support & isfinite(d) & (d > 0)``; ``erp = d * scale`` on ``support``, else 0.
-4. One ``grid_sample`` of ``[erp, support]`` through the back grid gives numerator and weight;
+4. One bilinear sampling of ``[erp, support]`` through the back grid gives numerator and weight;
    ``valid = base_valid & support[nearest] & (weight > 0)`` (bilinear; ``nearest``: without the weight
    and ``range = erp[nearest]``); ``range = num / weight`` on ``valid``, else 0; ``z = range * z_factor``.
+
+How the two bilinear samplings are written (``sampling``): ``"gather"`` (the default) turns each fixed
+grid into its four taps once, at export -- flat source indices and bilinear weights, the weights of
+taps outside the source 0, exactly ``grid_sample``'s zero padding -- and the graph does a ``Gather``,
+a multiply and a sum per call (:func:`bilinear_taps`; ``benchmarks/bench_export.py --sampling`` measures
+it against the other); ``"grid_sample"`` keeps ONNX ``GridSample`` (opset 16), whose CPU kernel in
+onnxruntime recomputes the weights on every call.  Both give ``grid_sample``'s values to float rounding.
 """
 
 from __future__ import annotations
@@ -27,7 +34,10 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-__all__ = ["FixedCameraGraph", "NetworkGraph", "plan_constants"]
+__all__ = ["FixedCameraGraph", "NetworkGraph", "SAMPLINGS", "bilinear_taps", "plan_constants"]
+
+#: how :class:`FixedCameraGraph` writes its two bilinear samplings (see the module notes).
+SAMPLINGS = ("gather", "grid_sample")
 
 
 def _depth_of(out: Any) -> torch.Tensor:
@@ -69,6 +79,49 @@ def plan_constants(plan: Any) -> Dict[str, torch.Tensor]:
     }
 
 
+def bilinear_taps(grid: torch.Tensor, source_hw: Tuple[int, int]) -> Tuple[torch.Tensor, torch.Tensor]:
+    """The four taps of ``grid_sample(bilinear, zeros, align_corners=False)`` through a fixed grid.
+
+    Args:
+        grid: ``(1, h, w, 2)`` float32 normalised ``(x, y)`` sampling positions (``grid_sample``'s).
+        source_hw: ``(H, W)`` of the sampled image.
+
+    Returns:
+        ``(index, weight)``: ``index`` ``(4 * h * w,)`` int32 flat source pixels (tap-major: all
+        north-west taps, then north-east, south-west, south-east), ``weight`` ``(4, h * w)`` float32;
+        a tap outside the source (or of a non-finite position) has weight 0 and index 0.  The sampled
+        value of pixel ``i`` is ``sum_k weight[k, i] * source.flat[index[k * h * w + i]]``.
+    """
+    H, W = (int(v) for v in source_hw)
+    g = grid.reshape(-1, 2).to(torch.float32)
+    finite = torch.isfinite(g).all(dim=1)
+    g = torch.where(finite[:, None], g, torch.full_like(g, -4.0))
+    # grid_sample's unnormalisation and weights, in the same float32 operations
+    ix = ((g[:, 0] + 1) * W - 1) / 2
+    iy = ((g[:, 1] + 1) * H - 1) / 2
+    x0, y0 = torch.floor(ix), torch.floor(iy)
+    x1, y1 = x0 + 1, y0 + 1
+    taps = ((x0, y0, (x1 - ix) * (y1 - iy)), (x1, y0, (ix - x0) * (y1 - iy)),
+            (x0, y1, (x1 - ix) * (iy - y0)), (x1, y1, (ix - x0) * (iy - y0)))
+    index, weight = [], []
+    for x, y, wt in taps:
+        inside = (x >= 0) & (x <= W - 1) & (y >= 0) & (y <= H - 1) & finite
+        xi = torch.where(inside, x, torch.zeros_like(x)).to(torch.int64)  # exact: no float products
+        yi = torch.where(inside, y, torch.zeros_like(y)).to(torch.int64)
+        index.append(yi * W + xi)
+        weight.append(torch.where(inside, wt, torch.zeros_like(wt)))
+    if H * W >= 2**31:
+        raise ValueError(f"source {W}x{H} is too large for int32 tap indices")
+    return torch.cat(index).to(torch.int32), torch.stack(weight)
+
+
+def _sample_taps(x: torch.Tensor, index: torch.Tensor, weight: torch.Tensor, out_hw: Tuple[int, int]) -> torch.Tensor:
+    """``(1, C, h, w)`` bilinear samples of ``x`` ``(1, C, H, W)`` through :func:`bilinear_taps`."""
+    c = x.shape[1]
+    taken = torch.index_select(x.reshape(c, -1), 1, index).reshape(c, 4, -1)
+    return (taken * weight).sum(dim=1).reshape(1, c, out_hw[0], out_hw[1])
+
+
 class FixedCameraGraph(nn.Module):
     """The whole predictor for one camera: uint8 image in, metric range / z / validity out.
 
@@ -82,6 +135,7 @@ class FixedCameraGraph(nn.Module):
         erp_outputs: also return the patch-side ``erp_range`` ``(h, w)`` float32 (metres, 0 off the
             support) and ``erp_support`` ``(h, w)`` bool (what
             :class:`~dac_models.infer.DepthPrediction` holds as ``erp_range`` / ``erp_support``).
+        sampling: ``"gather"`` or ``"grid_sample"`` (:data:`SAMPLINGS`, the module notes).
 
     ``forward(image)``: ``image`` uint8 ``(H, W, 3)`` RGB; returns ``(range, z, valid, z_valid)``:
     ``(H, W)`` float32 metres (0 where invalid), float32 z-depth, bool, bool (``valid`` and the ray
@@ -99,10 +153,14 @@ class FixedCameraGraph(nn.Module):
     mean: torch.Tensor
     std: torch.Tensor
 
-    def __init__(self, model: nn.Module, plan: Any, mean: Any, std: Any, erp_outputs: bool = False) -> None:
+    def __init__(self, model: nn.Module, plan: Any, mean: Any, std: Any, erp_outputs: bool = False,
+                 sampling: str = "gather") -> None:
         super().__init__()
+        if sampling not in SAMPLINGS:
+            raise ValueError(f"sampling must be one of {SAMPLINGS}, got {sampling!r}")
         self.model = model
         self.erp_outputs = bool(erp_outputs)
+        self.sampling = sampling
         self.nearest_mode = plan.resample == "nearest"
         self.scale = float(plan.scale)
         for name, t in plan_constants(plan).items():
@@ -110,12 +168,28 @@ class FixedCameraGraph(nn.Module):
             self.register_buffer("support_mask" if name == "erp_support" else name, t, persistent=False)
         self.register_buffer("mean", torch.tensor(np.asarray(mean, np.float32).reshape(1, 3, 1, 1)), persistent=False)
         self.register_buffer("std", torch.tensor(np.asarray(std, np.float32).reshape(1, 3, 1, 1)), persistent=False)
+        self.patch_hw = (plan.patch.height, plan.patch.width)
+        self.image_hw = (plan.camera.height, plan.camera.width)
+        if sampling == "gather":
+            for name, grid, src in (("fwd", self.fwd_grid, self.image_hw), ("back", self.back_grid, self.patch_hw)):
+                index, weight = bilinear_taps(grid, src)
+                self.register_buffer(f"{name}_index", index, persistent=False)
+                self.register_buffer(f"{name}_weight", weight, persistent=False)
+            del self.fwd_grid, self.back_grid  # not graph constants with taps
+
+    def _bilinear(self, x: torch.Tensor, which: str) -> torch.Tensor:
+        """The forward (``"fwd"``) or back (``"back"``) bilinear sampling of ``x`` ``(1, C, H, W)``."""
+        out_hw = self.patch_hw if which == "fwd" else self.image_hw
+        if self.sampling == "gather":
+            return _sample_taps(x, getattr(self, f"{which}_index"), getattr(self, f"{which}_weight"), out_hw)
+        return F.grid_sample(x, getattr(self, f"{which}_grid"), mode="bilinear", padding_mode="zeros",
+                             align_corners=False)
 
     def network_input(self, image: torch.Tensor) -> torch.Tensor:
         """``(1, 3, h, w)`` normalised, masked patch of a uint8 ``(H, W, 3)`` image (the predictor's
         ``image_array`` -> ``warp_image`` -> normalisation)."""
         x = (image.to(torch.float32) / 255.0).permute(2, 0, 1)[None]
-        erp = F.grid_sample(x, self.fwd_grid, mode="bilinear", padding_mode="zeros", align_corners=False)
+        erp = self._bilinear(x, "fwd")
         return ((erp - self.mean) / self.std) * self.erp_valid.to(torch.float32)
 
     def forward(self, image: torch.Tensor) -> Tuple[torch.Tensor, ...]:
@@ -130,7 +204,7 @@ class FixedCameraGraph(nn.Module):
             rng = erp.reshape(-1)[self.nearest.reshape(-1).to(torch.int64)].reshape(self.nearest.shape)
         else:
             both = torch.stack([erp, support.to(torch.float32)])[None]
-            sampled = F.grid_sample(both, self.back_grid, mode="bilinear", padding_mode="zeros", align_corners=False)
+            sampled = self._bilinear(both, "back")
             num, den = sampled[0, 0], sampled[0, 1]
             valid = valid & (den > 0)
             rng = num / torch.where(valid, den, torch.ones_like(den))

@@ -35,22 +35,27 @@ EXPORTERS = ("auto", "torchscript", "dynamo")
 #: a single ONNX protobuf file holds at most 2 GiB.
 MAX_GRAPH_BYTES = 2**31
 
-# bytes per image pixel / per patch pixel of the graph's constants (graph.plan_constants)
-_IMAGE_BYTES_PER_PX = 8 + 1 + 4 + 4   # back grid (2 x f32), base_valid, nearest (i32), z_factor
-_PATCH_BYTES_PER_PX = 8 + 1 + 1 + 8   # forward grid, erp_valid, erp_support, lonlat (2 x f32)
+# bytes per image pixel / per patch pixel of the graph's constants (graph.plan_constants), besides the
+# sampling maps: base_valid, nearest (i32), z_factor / erp_valid, erp_support, lonlat (2 x f32)
+_IMAGE_BYTES_PER_PX = 1 + 4 + 4
+_PATCH_BYTES_PER_PX = 1 + 1 + 8
+# bytes per sampled pixel of a sampling map: a grid (2 x f32) or four taps (int32 index + f32 weight)
+_MAP_BYTES_PER_PX = {"grid_sample": 8, "gather": 4 * (4 + 4)}
 
 
-def estimate_constant_bytes(image_hw: Any, patch_hw: Any = (0, 0)) -> int:
+def estimate_constant_bytes(image_hw: Any, patch_hw: Any = (0, 0), sampling: str = "gather") -> int:
     """Bytes of the sampling maps and masks a fixed-camera graph holds for these sizes (weights excluded).
 
     Args:
         image_hw: ``(H, W)`` of the camera.
         patch_hw: ``(h, w)`` of the forward ERP patch (``(0, 0)``: the image side alone, known
             before any plan is built).
+        sampling: how the graph samples (:data:`~dac_models.export.graph.SAMPLINGS`).
     """
     H, W = (int(v) for v in image_hw)
     h, w = (int(v) for v in patch_hw)
-    return H * W * _IMAGE_BYTES_PER_PX + h * w * _PATCH_BYTES_PER_PX
+    per_map = _MAP_BYTES_PER_PX[sampling]
+    return H * W * (_IMAGE_BYTES_PER_PX + per_map) + h * w * (_PATCH_BYTES_PER_PX + per_map)
 
 
 def _gib(n: int) -> str:
@@ -120,7 +125,7 @@ def _io_doc(network_only: bool, image_hw: Any, patch_hw: Any, erp_outputs: bool 
 
 
 def _metadata(pred: Any, plan: Any, network_only: bool, opset: int, exporter: str,
-              erp_outputs: bool = False) -> Dict[str, str]:
+              erp_outputs: bool = False, sampling: str = "gather") -> Dict[str, str]:
     import torch
 
     import dac_models
@@ -147,6 +152,7 @@ def _metadata(pred: Any, plan: Any, network_only: bool, opset: int, exporter: st
         "config": cfg.to_dict(),
         "min_patch": pred.min_patch,
         "resample": plan.resample,
+        "sampling": None if network_only else sampling,
         "inputs": io["inputs"], "outputs": io["outputs"],
         "version": dac_models.__version__, "torch": torch.__version__, "opset": opset, "exporter": exporter,
     }
@@ -187,7 +193,11 @@ def _run_exporter(module: Any, args: Any, path: Path, names: Any, opset: int, ex
     return exporter
 
 
-def _check_args(opset: Any, exporter: Any, max_bytes: Any) -> None:
+def _check_args(opset: Any, exporter: Any, max_bytes: Any, sampling: Any) -> None:
+    from .graph import SAMPLINGS
+
+    if sampling not in SAMPLINGS:
+        raise ValueError(f"sampling must be one of {SAMPLINGS}, got {sampling!r}")
     if isinstance(opset, bool) or not isinstance(opset, int) or opset < 16:
         raise ValueError(f"opset must be an integer >= 16 (grid_sample needs opset 16), got {opset!r}")
     if exporter not in EXPORTERS:
@@ -211,6 +221,7 @@ def export_onnx(
     exporter: str = "auto",
     max_bytes: int = MAX_GRAPH_BYTES,
     erp_outputs: bool = True,
+    sampling: str = "gather",
 ) -> Path:
     """Export the predictor for one camera as one ONNX graph (or, ``network_only``, the bare network).
 
@@ -242,6 +253,8 @@ def export_onnx(
         erp_outputs: also output the patch-side ``erp_range`` and ``erp_support`` (default; what
             ``DepthAnyCamera(runtime="onnx")`` needs for a full
             :class:`~dac_models.infer.DepthPrediction`); ``False``: the four image-side outputs only.
+        sampling: ``"gather"`` (default: the fixed grids as precomputed bilinear taps) or
+            ``"grid_sample"`` (ONNX ``GridSample``); see :mod:`dac_models.export.graph`.
 
     Returns:
         The path written, with the metadata described in the module notes.
@@ -255,15 +268,16 @@ def export_onnx(
     from ..infer.images import as_camera
     from .graph import FixedCameraGraph, NetworkGraph
 
-    _check_args(opset, exporter, max_bytes)
+    _check_args(opset, exporter, max_bytes, sampling)
     cam = as_camera(camera)
     if not network_only:
-        _check_size("the image-side sampling maps", estimate_constant_bytes((cam.height, cam.width)), max_bytes, cam)
+        _check_size("the image-side sampling maps", estimate_constant_bytes((cam.height, cam.width), sampling=sampling),
+                    max_bytes, cam)
     pred = _predictor(predictor_or_weights, resolution, resample)
     plan = pred.plan(cam, pitch=pitch, roll=roll, mask=mask)
     patch_hw = (plan.patch.height, plan.patch.width)
     weights = sum(int(p.numel() * p.element_size()) for p in pred.model.state_dict().values())
-    maps = 0 if network_only else estimate_constant_bytes((cam.height, cam.width), patch_hw)
+    maps = 0 if network_only else estimate_constant_bytes((cam.height, cam.width), patch_hw, sampling)
     _check_size("the sampling maps and the weights", maps + weights, max_bytes, cam)
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -274,11 +288,11 @@ def export_onnx(
         names: Any = (["image", "lonlat", "mask"], ["depth"])
     else:
         module = FixedCameraGraph(pred.model, plan, pred.config.image_mean, pred.config.image_std,
-                                  erp_outputs=erp_outputs).eval()
+                                  erp_outputs=erp_outputs, sampling=sampling).eval()
         args = (torch.zeros((cam.height, cam.width, 3), dtype=torch.uint8),)
         names = (["image"], ["range", "z", "valid", "z_valid"] + (["erp_range", "erp_support"] if erp_outputs else []))
     used = _run_exporter(module, args, out, names, opset, exporter)
     erp_outputs = bool(erp_outputs) and not network_only
     doc = json.dumps(_io_doc(network_only, (cam.height, cam.width), patch_hw, erp_outputs))
-    _write_metadata(out, _metadata(pred, plan, network_only, opset, used, erp_outputs), doc)
+    _write_metadata(out, _metadata(pred, plan, network_only, opset, used, erp_outputs, sampling), doc)
     return out
