@@ -168,6 +168,18 @@ class Lookup(Generic[T]):
         return f"Lookup({self.kind!r}, {len(self._entries)} entries)"
 
 
+def exports_by_module(groups: Mapping[str, Sequence[str]]) -> Dict[str, str]:
+    """The ``{name: module}`` table of :func:`lazy_exports` from ``{module: names}`` (a facade's
+    exports grouped by the module that defines them); a name listed under two modules is an error."""
+    table: Dict[str, str] = {}
+    for module, names in groups.items():
+        for name in names:
+            if name in table:
+                raise ValueError(f"{name!r} is exported from both {table[name]!r} and {module!r}")
+            table[name] = module
+    return table
+
+
 def lazy_exports(package: str, exports: Mapping[str, str],
                  submodules: Sequence[str] = ()) -> Tuple[Callable[[str], Any], Callable[[], List[str]]]:
     """``(__getattr__, __dir__)`` of a facade package: each name of ``exports`` (name -> the module

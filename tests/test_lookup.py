@@ -112,3 +112,11 @@ def test_camera_registry_short_names_resolve_but_are_not_listed():
     ds = camgeo.camera_from_dict({"model": "ds", "width": 64, "height": 48,
                                   "params": dict(fx=30, fy=30, cx=31.5, cy=23.5, xi=-0.1, alpha=0.6)})
     assert ds.to_dict()["model"] == "double_sphere"
+
+
+def test_exports_by_module_builds_the_facade_table_and_refuses_a_name_twice() -> None:
+    from camgeo._lookup import exports_by_module
+
+    assert exports_by_module({"a": ("x", "y"), ".b": ("z",)}) == {"x": "a", "y": "a", "z": ".b"}
+    with pytest.raises(ValueError, match=r"'x' is exported from both 'a' and 'b'"):
+        exports_by_module({"a": ("x",), "b": ("y", "x")})

@@ -7,17 +7,13 @@
 
 from __future__ import annotations
 
-from camgeo._lookup import lazy_exports
+from camgeo._lookup import exports_by_module, lazy_exports
 
-_LAZY = {
-    "export_onnx": "onnx_export",
-    "estimate_constant_bytes": "onnx_export",
-    "OnnxPredictor": "runtime",
-    "OnnxPrediction": "runtime",
-    "OpenVinoPredictor": "runtime",
-    "GraphRuntime": "graph_runtime",
-    "read_metadata": "runtime",
-}
+_LAZY = exports_by_module({
+    "onnx_export": ("export_onnx", "estimate_constant_bytes"),
+    "runtime": ("OnnxPredictor", "OnnxPrediction", "OpenVinoPredictor", "read_metadata"),
+    "graph_runtime": ("GraphRuntime",),
+})
 
 __all__ = sorted(_LAZY)
 

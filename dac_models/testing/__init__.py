@@ -12,16 +12,13 @@ leaves one out with a stated reason; the returned :class:`CheckReport` lists wha
 
 from __future__ import annotations
 
-from camgeo._lookup import lazy_exports
+from camgeo._lookup import exports_by_module, lazy_exports
 
-_EXPORTS = {
-    "check_backbone": "backbone",
-    "check_head": "head",
-    "BACKBONE_PROPERTIES": "backbone",
-    "HEAD_PROPERTIES": "head",
-    "CheckReport": "_core",
-    "DEFAULT_SIZES": "_core",
-}
+_EXPORTS = exports_by_module({
+    "backbone": ("check_backbone", "BACKBONE_PROPERTIES"),
+    "head": ("check_head", "HEAD_PROPERTIES"),
+    "_core": ("CheckReport", "DEFAULT_SIZES"),
+})
 
 __all__ = sorted(_EXPORTS)
 

@@ -10,25 +10,17 @@ and they import it when called.
 
 from __future__ import annotations
 
-from camgeo._lookup import lazy_exports
+from camgeo._lookup import exports_by_module, lazy_exports
 
-_EXPORTS = {
-    "DemoApp": "app",
-    "DemoResult": "app",
-    "WebInputError": "inputs",
-    "MAX_PIXELS": "inputs",
-    "read_photo": "inputs",
-    "camera_choices": "inputs",
-    "preset_camera": "inputs",
-    "camera_from_file": "inputs",
-    "estimate_camera": "inputs",
-    "write_glb_points": "outputs",
-    "write_downloads": "outputs",
-    "TempStore": "store",
-    "build_ui": "ui",
-    "serve": "server",
-    "host_warning": "server",
-}
+_EXPORTS = exports_by_module({
+    "app": ("DemoApp", "DemoResult"),
+    "inputs": ("WebInputError", "MAX_PIXELS", "read_photo", "camera_choices", "preset_camera", "camera_from_file",
+               "estimate_camera"),
+    "outputs": ("write_glb_points", "write_downloads"),
+    "store": ("TempStore",),
+    "ui": ("build_ui",),
+    "server": ("serve", "host_warning"),
+})
 
 __all__ = list(_EXPORTS)
 

@@ -19,24 +19,8 @@ import numpy as np
 from camgeo.cameras.base import CameraModel
 
 from ..sample import Sample, rotation_from_yaw_pitch_roll
-from .scene import (
-    _SKY,
-    BRICKS,
-    CHECKER,
-    DOTS,
-    GRID,
-    MARBLE,
-    NOISE,
-    PARQUET,
-    PLANKS,
-    STRIPES,
-    TILES,
-    WAVES,
-    Scene,
-    _intersect,
-    _to_local,
-    _to_world,
-)
+from . import scene as pattern  # the pattern ids: pattern.CHECKER, ...
+from .scene import _SKY, Scene, _intersect, _to_local, _to_world
 
 __all__ = ["Pose", "RenderResult", "render"]
 
@@ -109,21 +93,21 @@ def _albedo(scene: Scene, q: np.ndarray, sid: np.ndarray, nax: Optional[np.ndarr
     p = pat[sid]
     s = scale[sid][:, None]
     val = np.zeros(sid.shape, dtype=np.float32)
-    sel = np.flatnonzero(p == CHECKER)
+    sel = np.flatnonzero(p == pattern.CHECKER)
     if sel.size:
         cells = np.floor(q[sel] / s[sel]).astype(np.int64).sum(axis=1)
         val[sel] = (cells & 1).astype(np.float32)
-    sel = np.flatnonzero(p == STRIPES)
+    sel = np.flatnonzero(p == pattern.STRIPES)
     if sel.size:
         coord = q[sel, axis[sid[sel]]] / s[sel, 0]
         val[sel] = (np.floor(coord).astype(np.int64) & 1).astype(np.float32)
-    sel = np.flatnonzero(p == WAVES)
+    sel = np.flatnonzero(p == pattern.WAVES)
     if sel.size:
         k = (2 * math.pi) * scene.waves.T.astype(np.float32)
         ph = np.sin((q[sel] / s[sel]) @ k + scene.wave_phase.astype(np.float32))
         val[sel] = 0.5 + ph.sum(axis=1) / 6.0
     _albedo_structured(p, q, sid, s[:, 0], axis, val)
-    if nax is not None and np.any(p >= NOISE):
+    if nax is not None and np.any(p >= pattern.NOISE):
         _albedo_v3(p, q, nax, s[:, 0], val)
     base = ca[sid]
     return base + (cb[sid] - base) * val[:, None]
@@ -142,7 +126,7 @@ def _albedo_structured(p: np.ndarray, q: np.ndarray, sid: np.ndarray, s: np.ndar
                        val: np.ndarray) -> None:
     """Bricks, tiles and planks: cells with mortar / grout / seams and per-cell tone (in place)."""
     with np.errstate(over="ignore"):
-        sel = np.flatnonzero(p == BRICKS)
+        sel = np.flatnonzero(p == pattern.BRICKS)
         if sel.size:  # running bond: courses of height s/3 along ``axis``, bricks of length s
             a = axis[sid[sel]].astype(np.int64)
             qs = q[sel] / s[sel, None]
@@ -153,13 +137,13 @@ def _albedo_structured(p: np.ndarray, q: np.ndarray, sid: np.ndarray, s: np.ndar
             mortar = (fr_c < 0.12) | (fr_a < 0.04)
             cells = np.stack([np.floor(course_f), np.floor(along)], axis=1).astype(np.int64)
             val[sel] = np.where(mortar, 1.0, 0.25 * _hash01(cells))
-        sel = np.flatnonzero(p == TILES)
+        sel = np.flatnonzero(p == pattern.TILES)
         if sel.size:  # square tiles of side s with grout lines
             qs = q[sel] / s[sel, None]
             fr = qs - np.floor(qs)
             grout = (np.minimum(fr, 1 - fr) < 0.03).sum(axis=1) >= 2  # the normal axis is constant 0
             val[sel] = np.where(grout, 1.0, 0.2 * _hash01(np.floor(qs).astype(np.int64)))
-        sel = np.flatnonzero(p == PLANKS)
+        sel = np.flatnonzero(p == pattern.PLANKS)
         if sel.size:  # boards of width s across ``axis``, each with its own tone and grain
             a = axis[sid[sel]].astype(np.int64)
             qs = q[sel] / s[sel, None]
@@ -200,28 +184,28 @@ def _value_noise(u: np.ndarray, v: np.ndarray, salt: int) -> np.ndarray:
 def _albedo_v3(p: np.ndarray, q: np.ndarray, nax: np.ndarray, s: np.ndarray, val: np.ndarray) -> None:
     """The world-version-3 families (noise, dots, grid, marble, parquet), in place; 2-D in the surface."""
     with np.errstate(over="ignore"):
-        sel = np.flatnonzero(p == NOISE)
+        sel = np.flatnonzero(p == pattern.NOISE)
         if sel.size:  # two octaves of value noise, period s
             u, v = _uv(q[sel], nax[sel], s[sel])
             val[sel] = 0.65 * _value_noise(u, v, 1) + 0.35 * _value_noise(2.7 * u + 0.3, 2.7 * v, 2)
-        sel = np.flatnonzero(p == DOTS)
+        sel = np.flatnonzero(p == pattern.DOTS)
         if sel.size:  # a dot of radius 0.2-0.35 s (per cell) in every cell of side s
             u, v = _uv(q[sel], nax[sel], s[sel])
             cu, cv = np.floor(u), np.floor(v)
             r = 0.2 + 0.15 * _hash01(np.stack([cu, cv], axis=1).astype(np.int64))
             val[sel] = (np.hypot(u - cu - 0.5, v - cv - 0.5) < r).astype(np.float32)
-        sel = np.flatnonzero(p == GRID)
+        sel = np.flatnonzero(p == pattern.GRID)
         if sel.size:  # lines every s (5 % wide) and fainter lines every s / 4
             u, v = _uv(q[sel], nax[sel], s[sel])
             major = np.minimum(_edge(u), _edge(v)) < 0.025
             minor = np.minimum(_edge(4 * u), _edge(4 * v)) < 0.05
             val[sel] = np.where(major, 1.0, np.where(minor, 0.4, 0.0)).astype(np.float32)
-        sel = np.flatnonzero(p == MARBLE)
+        sel = np.flatnonzero(p == pattern.MARBLE)
         if sel.size:  # veins: a sine of period s bent by noise
             u, v = _uv(q[sel], nax[sel], s[sel])
             turb = _value_noise(1.5 * u, 1.5 * v, 3) + 0.5 * _value_noise(3.1 * u, 3.1 * v, 4)
             val[sel] = (np.abs(np.sin(math.pi * (u + 0.6 * v + 2.5 * turb))) ** 6).astype(np.float32)
-        sel = np.flatnonzero(p == PARQUET)
+        sel = np.flatnonzero(p == pattern.PARQUET)
         if sel.size:  # squares of side s, alternately three boards along u and along v
             u, v = _uv(q[sel], nax[sel], s[sel])
             cu, cv = np.floor(u), np.floor(v)
