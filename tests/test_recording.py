@@ -220,6 +220,39 @@ def test_predict_round_trips_stamps_frame_ids_camera_info_and_depth(tmp_path, da
         assert (depth[~ref.valid] == 0).all() and (depth[ref.valid] > 0).all()
 
 
+def test_a_camera_change_midway_starts_a_new_sequence_with_its_own_camera(tmp_path, dac):
+    """A drive recorded in two bags whose second was taken after a recalibration to a fisheye model at
+    another resolution: every frame is predicted with the camera it was taken with, the CameraInfo
+    written beside each depth frame is that camera's, and the summary says where it changed."""
+    a = write_bag(tmp_path / "a.bag", kind="ros1", n=2)
+    b = write_bag(tmp_path / "b.bag", kind="ros1", n=2, first=2, w=80, h=60, model="equidistant",
+                  d=(0.01, 0.001, 0, 0))
+    notes = []
+    s = predict_recording(dac, [a, b], tmp_path / "out", image_topic=TOPIC, log=notes.append)
+    assert s["frames"] == 4 and s["camera"]["model"] == "opencv"
+    (change,) = s["camera_changes"]
+    assert change["frame"] == 2 and change["stamp_ns"] == T0 + 2 * STEP + STAMP_OFFSET
+    assert change["camera"]["model"] == "kannala_brandt" and change["camera"]["width"] == 80
+    assert any("the camera changed at frame 2" in n for n in notes)
+    infos = [m for _, m in _read_all(tmp_path / "out", "/cam0/camera_info")]
+    depths = [msgs.depth_from_message(m) for _, m in _read_all(tmp_path / "out", "/cam0/depth")]
+    assert [m.distortion_model for m in infos] == ["plumb_bob", "plumb_bob", "equidistant", "equidistant"]
+    assert [d.shape for d in depths] == [(H, W), (H, W), (60, 80), (60, 80)]
+    assert all((d > 0).any() for d in depths)
+
+
+def test_the_latest_camera_info_before_each_image_is_its_camera(tmp_path):
+    """Within one bag: Recording.frames(camera_info_topic=...) pairs each image with the CameraInfo
+    logged last before it (written here 1 ns before each image)."""
+    path = _bag(tmp_path, "ros2", n=3)
+    with Recording(path) as rec:
+        frames = list(rec.frames(TOPIC, camera_info_topic="/cam0/camera_info"))
+        plain = list(rec.frames(TOPIC))
+    assert [f.index for f in frames] == [0, 1, 2]
+    assert [msgs.stamp_ns(f.camera_info.header) for f in frames] == [f.stamp_ns for f in frames]
+    assert all(f.camera_info is None for f in plain)
+
+
 def test_points_are_rays_times_range_with_packed_rgb(tmp_path, dac):
     path = _bag(tmp_path, "ros2", n=2)
     out = tmp_path / "out"

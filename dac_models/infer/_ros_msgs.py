@@ -129,6 +129,12 @@ def _decode_compressed(msg: Any) -> np.ndarray:
     return np.ascontiguousarray(bgr[..., ::-1])
 
 
+def info_key(msg: Any) -> Tuple[Any, ...]:
+    """What identifies a CameraInfo's camera: size, distortion model, D, K, R and P (not the header)."""
+    arrays = tuple(tuple(float(v) for v in np.asarray(_field(msg, n), float).reshape(-1)) for n in "dkrp")
+    return (int(msg.width), int(msg.height), str(msg.distortion_model)) + arrays
+
+
 def camera_from_info(msg: Any) -> CameraModel:
     """The camgeo camera of a ``sensor_msgs/CameraInfo``: ``plumb_bob`` / ``rational_polynomial`` ->
     ``opencv`` (``pinhole`` when every coefficient is 0), ``equidistant`` -> ``kannala_brandt``.

@@ -27,15 +27,13 @@ import dataclasses
 import shutil
 import time
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Callable, Deque, Dict, Iterator, List, Optional, Sequence, Tuple, Union
+from typing import Any, Callable, Deque, Dict, Iterator, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
 
 from . import _ros_msgs as msgs
+from ._recording_camera import CameraTrack, FrameCamera, camera_runs, info_topic_for
 from ._ros_out import OUT_FORMATS, namespace, open_output
-
-if TYPE_CHECKING:
-    from camgeo.cameras.base import CameraModel
 
 __all__ = ["RECORDING_SUFFIXES", "RecordingError", "RecordingInterrupted", "RecordedFrame", "Recording",
            "is_recording", "read_recording", "predict_recording", "depth_topic", "depth_from_message"]
@@ -72,6 +70,9 @@ class RecordedFrame:
         log_ns: the time the message was logged in the recording, nanoseconds.
         frame_id: the header's frame_id.
         image: RGB ``(H, W, 3)`` uint8.
+        camera_info: the latest ``sensor_msgs/CameraInfo`` message logged at or before the image on
+            the ``camera_info_topic`` that :meth:`Recording.frames` was given (``None`` without one, or
+            before its first message in the window).
     """
 
     index: int
@@ -79,6 +80,7 @@ class RecordedFrame:
     log_ns: int
     frame_id: str
     image: np.ndarray
+    camera_info: Any = None
 
 
 def is_recording(path: Union[str, Path]) -> bool:
@@ -214,16 +216,21 @@ class Recording:
         what = f"is a {self.topics[topic]} topic, not images" if topic in self.topics else "is not in the recording"
         raise RecordingError(f"{self}: image topic {topic!r} {what}; its image topics: {found}")
 
-    def messages(self, topic: str, start_ns: Optional[int] = None, end_ns: Optional[int] = None
+    def messages(self, topic: Union[str, Sequence[str]], start_ns: Optional[int] = None, end_ns: Optional[int] = None
                  ) -> Iterator[Tuple[int, Any, str]]:
-        """``(log_ns, message, type)`` of ``topic`` in log-time order, in ``[start_ns, end_ns)``.
+        """``(log_ns, message, type)`` of ``topic`` (or of several topics, merged) in log-time order,
+        in ``[start_ns, end_ns)``.
 
         Raises:
-            RecordingError: a message cannot be read or deserialised (corrupt or truncated data).
+            RecordingError: no such topic, or a message cannot be read or deserialised (corrupt or
+                truncated data).
         """
-        conns = self._conns(topic)
-        if not conns:
-            raise RecordingError(f"{self}: no topic {topic!r}; topics: {', '.join(sorted(self.topics)) or 'none'}")
+        conns = []
+        for name in [topic] if isinstance(topic, str) else topic:
+            found = self._conns(name)
+            if not found:
+                raise RecordingError(f"{self}: no topic {name!r}; topics: {', '.join(sorted(self.topics)) or 'none'}")
+            conns += found
         reader = self._open_reader()
         it = reader.messages(connections=conns, start=start_ns, stop=end_ns)
         while True:
@@ -247,12 +254,19 @@ class Recording:
                 None if end is None else self.start_ns + int(round(end * 1e9)))
 
     def frames(self, image_topic: str, *, every: int = 1, start: Optional[float] = None,
-               end: Optional[float] = None) -> Iterator[RecordedFrame]:
-        """The images of ``image_topic``, one at a time (see :func:`read_recording`)."""
+               end: Optional[float] = None, camera_info_topic: Optional[str] = None) -> Iterator[RecordedFrame]:
+        """The images of ``image_topic``, one at a time (see :func:`read_recording`); with
+        ``camera_info_topic``, each with the latest CameraInfo before it (:attr:`RecordedFrame.camera_info`)."""
         self.check_image_topic(image_topic)
         every = _positive_int(every, "every")
         lo, hi = self.window(start, end)
-        for i, (t, msg, mtype) in enumerate(self.messages(image_topic, lo, hi)):
+        topics = [image_topic] if camera_info_topic is None else [image_topic, camera_info_topic]
+        info, i = None, -1
+        for t, msg, mtype in self.messages(topics, lo, hi):
+            if mtype == msgs.CAMERA_INFO:
+                info = msg
+                continue
+            i += 1
             if i % every:
                 continue
             try:
@@ -260,7 +274,7 @@ class Recording:
             except msgs.MessageError as exc:
                 raise RecordingError(f"{self}: {image_topic} message {i} (stamp "
                                      f"{_stamp_text(msgs.stamp_ns(msg.header))}): {exc}") from None
-            yield RecordedFrame(i, msgs.stamp_ns(msg.header), t, str(msg.header.frame_id), image)
+            yield RecordedFrame(i, msgs.stamp_ns(msg.header), t, str(msg.header.frame_id), image, info)
 
     def first_camera_info(self, topic: str) -> Any:
         """The first ``sensor_msgs/CameraInfo`` message of ``topic``.
@@ -311,66 +325,12 @@ def read_recording(path: Union[str, Path, Sequence[Union[str, Path]]], image_top
         yield from rec.frames(image_topic, every=every, start=start, end=end)
 
 
-@dataclasses.dataclass
-class _Camera:
-    """The camera of a run and the CameraInfo written with each depth frame (``info(typestore, header)``)."""
-
-    camera: CameraModel
-    source: str
-    info: Optional[Callable[[Any, Any], Any]]
-
-
-def _resolve_camera(rec: Recording, image_topic: str, camera_info_topic: Optional[str], camera: Any,
-                    size: Tuple[int, int], log: Callable[[str], None]) -> _Camera:
-    """The camera from ``camera`` (a camgeo camera, dict or file) or a CameraInfo topic (given, else
-    ``<ns>/camera_info`` when the recording has it), fitted to the ``size`` of the images."""
-    from .images import as_camera, camera_for_size
-
-    if camera is not None and camera_info_topic is not None:
-        raise ValueError("pass a camera or a camera_info_topic, not both")
-    info_msg = None
-    if camera is not None:
-        cam, source = as_camera(camera), "camera file" if isinstance(camera, (str, Path)) else "camera"
-    else:
-        topic = camera_info_topic
-        if topic is None:
-            guess = f"{namespace(image_topic)}/camera_info"
-            if rec.topics.get(guess) != msgs.CAMERA_INFO:
-                found = ", ".join(rec.camera_info_topics()) or "none"
-                raise RecordingError(f"{rec}: no camera for {image_topic}: the recording has no {guess}; pass a "
-                                     f"camera_info topic (CameraInfo topics: {found}) or a camera file")
-            topic = guess
-            log(f"camera from {topic} (the image topic's namespace)")
-        info_msg = rec.first_camera_info(topic)
-        try:
-            cam = msgs.camera_from_info(info_msg)
-        except msgs.MessageError as exc:
-            raise RecordingError(f"{rec}: {topic}: {exc}") from None
-        source = topic
-    try:
-        fitted, scale = camera_for_size(cam, *size)
-    except ValueError as exc:
-        raise RecordingError(f"{image_topic}: {exc}") from None
-    if scale is not None:
-        log(f"{image_topic} images are {size[0]}x{size[1]}, the camera {cam.width}x{cam.height}: taken as resized "
-            f"(scaled by {scale:.4g})")
-        info_msg = None
-    if info_msg is not None:
-        msg = info_msg
-        return _Camera(fitted, source, lambda ts, hdr: msgs.restamped_info(ts, msg, hdr))
-    if msgs.info_fields(fitted) is None:
-        log(f"the {fitted.model} camera has no ROS CameraInfo model: no camera_info is written (the camera is in "
-            "the output's metadata)")
-        return _Camera(fitted, source, None)
-    return _Camera(fitted, source, lambda ts, hdr: msgs.info_message(ts, fitted, hdr))
-
-
 class _Images:
     """The images :func:`~dac_models.infer.video.predict_video` reads; each frame's record is queued in
     ``pending`` until its prediction comes back (at most a batch: the frames are read on demand)."""
 
-    def __init__(self, first: RecordedFrame, rest: Iterator[RecordedFrame], total: Optional[int]) -> None:
-        self.first, self.rest, self.total = first, rest, total
+    def __init__(self, frames: Iterator[RecordedFrame], total: Optional[int]) -> None:
+        self.frames, self.total = frames, total
         self.pending: Deque[RecordedFrame] = collections.deque()
 
     def __len__(self) -> int:
@@ -379,9 +339,7 @@ class _Images:
         return self.total
 
     def __iter__(self) -> Iterator[np.ndarray]:
-        self.pending.append(self.first)
-        yield self.first.image
-        for f in self.rest:
+        for f in self.frames:
             self.pending.append(f)
             yield f.image
 
@@ -446,8 +404,10 @@ def predict_recording(
         meta: extra entries for the output's metadata (bag ``custom_data["dac_models"]``, ``meta.json``).
 
     Returns:
-        A summary: ``output``, ``format``, ``frames``, ``topics``, ``camera``, ``camera_source``,
-        ``seconds``, ``frames_per_second``.
+        A summary: ``output``, ``format``, ``frames``, ``topics``, ``camera`` (the first frame's),
+        ``camera_source``, ``camera_changes`` (``{"frame", "stamp_ns", "camera"}`` where the camera
+        changed: a new CameraInfo calibration or image size; each run of one camera is its own
+        sequence), ``camera_info_written``, ``seconds``, ``frames_per_second``.
 
     Raises:
         RecordingError: unreadable recording, missing topic, no camera, an undecodable image;
@@ -471,10 +431,13 @@ def predict_recording(
             window = "" if start is None and end is None else f" between {start or 0:g} s and " \
                                                               f"{'the end' if end is None else f'{end:g} s'}"
             raise RecordingError(f"{rec}: no {image_topic} messages{window}")
-        cam = _resolve_camera(rec, image_topic, camera_info_topic, camera, (first.image.shape[1],
-                                                                            first.image.shape[0]), note)
+        track = CameraTrack(rec, image_topic, info_topic_for(rec, image_topic, camera_info_topic, camera, note), camera,
+                            note)
+        if track.info_topic is not None:  # read the images with the CameraInfo messages between them
+            frames = rec.frames(image_topic, every=every, start=start, end=end, camera_info_topic=track.info_topic)
+            first = next(frames)
+        cam = track.camera(first)
         total = None if start is not None or end is not None else -(-rec.message_count(image_topic) // every)
-        images = _Images(first, frames, total)
         info = {"source": str(rec.path) if len(rec.paths) == 1 else [str(p) for p in rec.paths], "image_topic": image_topic, "camera": cam.camera.to_dict(),
                 "camera_source": cam.source, "depth": "range along the ray, metres, 0 = no depth",
                 **(meta or {})}
@@ -488,29 +451,39 @@ def predict_recording(
                 shutil.rmtree(out, ignore_errors=True)
                 raise
         t0 = time.perf_counter()
-        _run(predictor, images, cam, writer, out, dict(pitch=pitch, roll=roll, temporal=temporal,
-                                                       batch_size=batch_size, progress=progress), on_frame)
+        changes = _run(predictor, camera_runs(first, frames, track), total, writer, out,
+                       dict(pitch=pitch, roll=roll, temporal=temporal, batch_size=batch_size, progress=progress),
+                       on_frame, note)
         seconds = time.perf_counter() - t0
     return {"output": str(out), "format": out_format, "frames": writer.count,
             "topics": dict(getattr(writer, "topics", {})), "camera": cam.camera.to_dict(),
-            "camera_source": cam.source, "camera_info_written": writer.info_written, "seconds": seconds,
-            "frames_per_second": writer.count / seconds if seconds > 0 else None}
+            "camera_source": cam.source, "camera_changes": changes, "camera_info_written": writer.info_written,
+            "seconds": seconds, "frames_per_second": writer.count / seconds if seconds > 0 else None}
 
 
-def _run(predictor: Any, images: _Images, cam: _Camera, writer: Any, out: Path, kw: Dict[str, Any],
-         on_frame: Optional[Callable[[Any, RecordedFrame], None]]) -> None:
-    """Predict and write every frame; the writer is closed whatever happens (see :func:`predict_recording`)."""
+def _run(predictor: Any, runs: Iterator[Tuple[FrameCamera, Iterator[RecordedFrame]]], total: Optional[int],
+         writer: Any, out: Path, kw: Dict[str, Any], on_frame: Optional[Callable[[Any, RecordedFrame], None]],
+         note: Callable[[str], None]) -> List[Dict[str, Any]]:
+    """Predict and write every frame, one sequence per run of one camera; the writer is closed whatever
+    happens (see :func:`predict_recording`).  Returns the camera changes after the first run."""
     from .video import FrameSource, predict_video
 
+    changes: List[Dict[str, Any]] = []
     try:
-        preds = predict_video(predictor, FrameSource(images), cam.camera, kw["pitch"], kw["roll"],
-                              batch_size=kw["batch_size"], progress=kw["progress"], prefetch_frames=0,
-                              temporal=kw["temporal"])
-        for pred in preds:
-            frame = images.pending.popleft()
-            writer.write(pred, frame, cam.info)
-            if on_frame is not None:
-                on_frame(pred, frame)
+        for k, (cam, frames) in enumerate(runs):
+            images = _Images(frames, total if k == 0 else None)
+            preds = predict_video(predictor, FrameSource(images), cam.camera, kw["pitch"], kw["roll"],
+                                  batch_size=kw["batch_size"], progress=kw["progress"], prefetch_frames=0,
+                                  temporal=kw["temporal"])
+            for i, pred in enumerate(preds):
+                frame = images.pending.popleft()
+                if k and not i:
+                    changes.append({"frame": frame.index, "stamp_ns": frame.stamp_ns, "camera": cam.camera.to_dict()})
+                    note(f"the camera changed at frame {frame.index} (stamp {_stamp_text(frame.stamp_ns)}): "
+                         f"{cam.camera.model} {cam.camera.width}x{cam.camera.height}; a new sequence starts there")
+                writer.write(pred, frame, cam.info)
+                if on_frame is not None:
+                    on_frame(pred, frame)
     except KeyboardInterrupt:
         writer.close()
         raise RecordingInterrupted(out, writer.count) from None
@@ -525,3 +498,4 @@ def _run(predictor: Any, images: _Images, cam: _Camera, writer: Any, out: Path, 
         raise RecordingError(f"{text}; {kept}") from exc
     finally:
         writer.close()
+    return changes
