@@ -270,6 +270,11 @@ def test_nyu_layout_and_eigen_crop(tmp_path):
     expect = 2.5 * math.sqrt(((u - cx) / fx) ** 2 + ((v - cy) / fy) ** 2 + 1)
     assert r.depth[v, u] == pytest.approx(expect, rel=1e-6)
     assert "eval_mask" not in NYUv2Dataset(tmp_path, crop=None)[0].meta
+    for bad in (0, -1000.0, float("nan"), float("inf")):  # a scale that would turn every depth into 0 / inf / nan
+        with pytest.raises(ValueError, match="depth_scale must be finite and > 0"):
+            NYUv2Dataset(tmp_path, depth_scale=bad)
+    with pytest.raises(ValueError, match="crop must be 'eigen' or None, got 'garg'"):
+        NYUv2Dataset(tmp_path, crop="garg")
 
 
 # ------------------------------------------------------------------ KITTI

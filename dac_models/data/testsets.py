@@ -164,12 +164,23 @@ def crop_mask(height: int, width: int, crop: Optional[str]) -> Optional[np.ndarr
 class _TestSet(DatasetAdapter):
     """Shared constructor: root, optional split file, cap override."""
 
-    def _init_common(self, root: Any, depth_cap: Optional[float], strict: bool = False) -> None:
+    def _init_common(self, root: Any, depth_cap: Optional[float], strict: bool = False, *,
+                     depth_scale: Optional[float] = None, crop: Optional[str] = None,
+                     crops: Tuple[Optional[str], ...] = (None,)) -> None:
+        """The checks every test set shares: root, cap, and (where the set has them) the PNG
+        ``depth_scale`` and the ``crop``, one of ``crops``."""
         self.root = require_dir(root, f"{type(self).__name__} root")
         self.strict = bool(strict)
         self.cap = float(depth_cap) if depth_cap is not None else float(self.depth_cap)
         if not (math.isfinite(self.cap) and self.cap > 0):
             raise ValueError(f"depth_cap must be finite and > 0, got {depth_cap}")
+        if depth_scale is not None:
+            if not (math.isfinite(float(depth_scale)) and depth_scale > 0):
+                raise ValueError(f"depth_scale must be finite and > 0, got {depth_scale}")
+            self.depth_scale = float(depth_scale)
+        if crop not in crops:
+            raise ValueError(f"crop must be {' or '.join(repr(c) for c in crops)}, got {crop!r}")
+        self.crop = crop
 
     def _records(self, split: Optional[Any], discover: Any) -> List[Tuple[Path, Path]]:
         if split is not None:
@@ -301,10 +312,7 @@ class ScanNetPPDataset(_TestSet):
 
     def __init__(self, root: Any, split: Optional[Any] = None, depth_scale: float = 1000.0,
                  depth_cap: Optional[float] = None, strict: bool = False) -> None:
-        self._init_common(root, depth_cap, strict)
-        if not depth_scale > 0:
-            raise ValueError(f"depth_scale must be > 0, got {depth_scale}")
-        self.depth_scale = float(depth_scale)
+        self._init_common(root, depth_cap, strict, depth_scale=depth_scale)
         self.records = self._records(split, self._discover)
         self._scenes: Dict[Path, Tuple[Any, Dict[str, np.ndarray]]] = {}
 
@@ -394,13 +402,10 @@ class KITTI360Dataset(_TestSet):
     def __init__(self, root: Any, split: Optional[Any] = None, cameras: Optional[Mapping[str, Any]] = None,
                  depth_scale: float = 256.0, depth_kind: str = "range", depth_cap: Optional[float] = None,
                  strict: bool = False) -> None:
-        self._init_common(root, depth_cap, strict)
+        self._init_common(root, depth_cap, strict, depth_scale=depth_scale)
         if depth_kind not in ("range", "z"):
             raise ValueError(f"depth_kind must be 'range' or 'z', got {depth_kind!r}")
-        if not depth_scale > 0:
-            raise ValueError(f"depth_scale must be > 0, got {depth_scale}")
         self.depth_kind_ = depth_kind
-        self.depth_scale = float(depth_scale)
         self.cameras = dict(cameras or {})
         self.records = self._records(split, self._discover)
 
@@ -450,11 +455,7 @@ class NYUv2Dataset(_TestSet):
 
     def __init__(self, root: Any, split: Optional[Any] = None, crop: Optional[str] = "eigen",
                  depth_scale: float = 1000.0, depth_cap: Optional[float] = None, strict: bool = False) -> None:
-        self._init_common(root, depth_cap, strict)
-        if crop not in ("eigen", None):
-            raise ValueError(f"crop must be 'eigen' or None, got {crop!r}")
-        self.crop = crop
-        self.depth_scale = float(depth_scale)
+        self._init_common(root, depth_cap, strict, depth_scale=depth_scale, crop=crop, crops=("eigen", None))
         self.records = self._records(split, self._discover)
 
     def _discover(self) -> List[Tuple[Path, Path]]:
@@ -522,11 +523,8 @@ class KITTIDataset(_TestSet):
 
     def __init__(self, root: Any, split: Optional[Any] = None, crop: Optional[str] = "garg",
                  depth_scale: float = 256.0, depth_cap: Optional[float] = None, strict: bool = False) -> None:
-        self._init_common(root, depth_cap, strict)
-        if crop not in ("garg", "eigen", None):
-            raise ValueError(f"crop must be 'garg', 'eigen' or None, got {crop!r}")
-        self.crop = crop
-        self.depth_scale = float(depth_scale)
+        self._init_common(root, depth_cap, strict, depth_scale=depth_scale, crop=crop,
+                          crops=("garg", "eigen", None))
         self.records = self._records(split, self._discover)
 
     def _discover(self) -> List[Tuple[Path, Path]]:
