@@ -41,7 +41,7 @@ import math
 import sys
 import time
 from pathlib import Path
-from typing import Any, Dict, List, Optional, Sequence
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 sys.path.insert(0, str(Path(__file__).resolve().parent))
 
@@ -135,16 +135,9 @@ def _verdict(name: str, d1: float, rel: float) -> str:
     return f"≥ {t[0]:.2f} / ≤ {t[1]:.2f} ({'met' if ok else 'not met'})"
 
 
-def summarise(paths: Sequence[str], reference: str = "dac") -> str:
-    """Mean and spread over seeds of several ``--json`` results, and which differences exceed 2x the spread.
-
-    A result's method is its weights folder name without a trailing ``_s<seed>`` (``runs/exp_w3/dac_s1`` ->
-    ``dac``).  The spread is the sample standard deviation over seeds; a difference to ``reference``
-    counts when ``|mean - mean_ref| > 2 * max(std, std_ref)``.
-    """
+def _groups(paths: Sequence[str]) -> Dict[str, Dict[str, Dict[str, List[float]]]]:
+    """``{method: {set: {metric: [value per seed]}}}`` of several ``--json`` results."""
     import re
-
-    import numpy as np
 
     groups: Dict[str, Dict[str, Dict[str, List[float]]]] = {}
     for p in paths:
@@ -157,19 +150,67 @@ def summarise(paths: Sequence[str], reference: str = "dac") -> str:
         if res.get("texture_scale"):
             for k, v in res["texture_scale"]["median"].items():
                 sets.setdefault("texture_scale", {}).setdefault(f"x{k}", []).append(float(v))
+    return groups
+
+
+def _mean_std(vals: Sequence[float]) -> Tuple[float, float]:
+    import numpy as np
+
+    return float(np.mean(vals)), float(np.std(vals, ddof=1)) if len(vals) > 1 else float("nan")
+
+
+def _exceeds(vals: Sequence[float], ref: Sequence[float]) -> Tuple[float, Optional[bool]]:
+    """``(mean - mean_ref, |difference| > 2 * the larger spread)``; ``None`` for the second when neither
+    side has two seeds (no spread to compare with)."""
+    import math
+
+    (mean, std), (rmean, rstd) = _mean_std(vals), _mean_std(ref)
+    spreads = [v for v in (std, rstd) if not math.isnan(v)]
+    return mean - rmean, (abs(mean - rmean) > 2 * max(spreads)) if spreads else None
+
+
+def summarise_wide(paths: Sequence[str], reference: str = "dac") -> str:
+    """One row per method: ``mean ± std`` over seeds of every set's δ1 and AbsRel (and the texture-scale
+    ratios); ``*`` marks a difference to ``reference`` larger than twice the larger of the two spreads."""
+    groups = _groups(paths)
+    cols = [(name, k) for name, metrics in groups.get(reference, next(iter(groups.values()))).items() for k in metrics]
+    head = " | ".join(f"{n} {'δ1' if k == 'd1' else 'AbsRel' if k == 'abs_rel' else k}" for n, k in cols)
+    lines = [f"| method | seeds | {head} |", "|---|---:|" + "---:|" * len(cols)]
+    for method, sets in groups.items():
+        cells = []
+        for name, k in cols:
+            vals = sets.get(name, {}).get(k)
+            if not vals:
+                cells.append("–")
+                continue
+            mean, std = _mean_std(vals)
+            ref = groups.get(reference, {}).get(name, {}).get(k)
+            mark = "*" if ref and method != reference and _exceeds(vals, ref)[1] else ""
+            cells.append(f"{mean:.3f} ± {std:.3f}{mark}")
+        seeds = max(len(v) for m in sets.values() for v in m.values())
+        lines.append(f"| {method} | {seeds} | " + " | ".join(cells) + " |")
+    return "\n".join(lines)
+
+
+def summarise(paths: Sequence[str], reference: str = "dac") -> str:
+    """Mean and spread over seeds of several ``--json`` results, and which differences exceed 2x the spread.
+
+    A result's method is its weights folder name without a trailing ``_s<seed>`` (``runs/exp_w3/dac_s1`` ->
+    ``dac``).  The spread is the sample standard deviation over seeds; a difference to ``reference``
+    counts when ``|mean - mean_ref| > 2 * max(std, std_ref)``.
+    """
+    groups = _groups(paths)
     lines = ["| method | set | metric | seeds | mean | std | vs " + reference + " | > 2x spread |",
              "|---|---|---|---:|---:|---:|---:|---|"]
     for method, sets in groups.items():
         for name, metrics in sets.items():
             for k, vals in metrics.items():
-                mean, std = float(np.mean(vals)), float(np.std(vals, ddof=1)) if len(vals) > 1 else float("nan")
+                mean, std = _mean_std(vals)
                 ref = groups.get(reference, {}).get(name, {}).get(k)
                 diff, sig = "", ""
                 if ref and method != reference:
-                    rstd = float(np.std(ref, ddof=1)) if len(ref) > 1 else float("nan")
-                    d = mean - float(np.mean(ref))
-                    diff = f"{d:+.3f}"
-                    sig = "yes" if abs(d) > 2 * np.nanmax([std, rstd, 0.0]) else "no"
+                    d, big = _exceeds(vals, ref)
+                    diff, sig = f"{d:+.3f}", "n/a (one seed)" if big is None else "yes" if big else "no"
                 lines.append(f"| {method} | {name} | {k} | {len(vals)} | {mean:.3f} | {std:.3f} | {diff} | {sig} |")
     return "\n".join(lines)
 
@@ -191,7 +232,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                     help="no evaluation: mean / spread over seeds of earlier --json results (the experiment's table)")
     args = ap.parse_args(argv)
     if args.summarise:
-        print(summarise(args.summarise))
+        print(summarise_wide(args.summarise) + "\n\n" + summarise(args.summarise))
         return 0
     from dac_models.evaluate import evaluate
 
