@@ -82,13 +82,13 @@ def test_predict_with_the_authors_sample_json_writes_every_download(app, tmp_pat
     rng = np.load(res.files["range_npy"])
     assert rng.shape == (240, 320) and rng.dtype == np.float32
     pred = res.prediction
-    np.testing.assert_array_equal(rng, np.where(pred.valid, pred.range, 0))
-    assert np.all(rng[pred.valid] > 0) and np.all(np.isfinite(rng))
+    np.testing.assert_array_equal(rng, np.where(pred.valid, pred.range, np.nan))  # NaN = no depth, as dac predict
+    assert np.all(rng[pred.valid] > 0) and np.array_equal(np.isfinite(rng), pred.valid)
     png = cv2.imread(res.files["depth_png"], cv2.IMREAD_UNCHANGED)
     assert png.dtype == np.uint16 and png.shape == (240, 320)
     np.testing.assert_allclose(png[pred.valid] / 1000.0, rng[pred.valid], atol=5e-4 + 1e-6)
     meta = json.loads(Path(res.files["meta"]).read_text())
-    assert meta["range_npy"]["invalid"] == "0 = no depth" and meta["untrained"] is True
+    assert meta["range_npy"]["invalid"] == "NaN = no depth" and meta["untrained"] is True
     assert meta["camera"]["model"] == "pinhole" and meta["image"] == "room.png"
     assert math.isclose(meta["pitch_deg"], 5.0, abs_tol=1e-9)
     from camgeo import load_ply
@@ -112,7 +112,7 @@ def test_the_point_cloud_is_a_valid_glb_of_the_valid_points(app, tmp_path):
     pred = res.prediction
     assert 0 < pred.valid.sum() < pred.valid.size  # Mei's corners (xi = 2.2) have no ray: no depth
     rng = np.load(res.files["range_npy"])
-    assert np.all(rng[~pred.valid] == 0) and np.all(rng[pred.valid] > 0)  # 0 = no depth, as documented
+    assert np.all(np.isnan(rng[~pred.valid])) and np.all(rng[pred.valid] > 0)  # NaN = no depth, as documented
     count = doc["accessors"][0]["count"]
     assert count == int(pred.valid.sum())  # 280 x 280 < VIEW_POINTS: every valid pixel
     pos = np.frombuffer(data[28 + n_json:28 + n_json + 12 * count], np.float32).reshape(-1, 3)

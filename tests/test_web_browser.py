@@ -193,7 +193,8 @@ def test_predict_download_error_and_ctrl_c_in_a_real_browser(server, tmp_path):
             npy = tmp_path / "downloaded_range.npy"
             info.value.save_as(npy)
             rng = np.load(npy)
-            assert rng.shape == (h, w) and rng.dtype == np.float32 and np.all(rng >= 0) and np.any(rng > 0)
+            assert rng.shape == (h, w) and rng.dtype == np.float32 and np.all(rng[np.isfinite(rng)] > 0)
+            assert np.isfinite(rng).any()
             if shot:
                 page.wait_for_timeout(3000)  # the point cloud's viewer draws
                 out = ROOT / "docs/images/web_demo.png" if shot == "1" else Path(shot)

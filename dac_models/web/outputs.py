@@ -4,7 +4,8 @@ the point cloud as a binary glTF (``.glb``), and the files of one prediction.
 Downloads of one prediction (``STEM`` is the photo's name without its extension)::
 
     STEM_range.npy    float32 (H, W), the photo's size: range (distance along each pixel's ray) in metres,
-                      0 where there is no depth (no valid ray, or outside the predicted patch)
+                      NaN where there is no depth (no valid ray, or outside the predicted patch), as the
+                      .npy files of ``dac predict``
     STEM_depth.png    16-bit PNG: round(range * 1000), millimetres of range, 0 = no depth
     STEM.ply          coloured points in the camera frame (x right, y down, z forward; metres), every
                       s-th pixel of every s-th row so that at most PLY_POINTS points are written
@@ -171,7 +172,7 @@ def write_downloads(pred: Any, image: np.ndarray, out_dir: Path, name: str,
         ("range_npy", "_range.npy"), ("depth_png", "_depth.png"), ("ply", ".ply"), ("meta", "_meta.json"),
         ("glb", "_cloud.glb"))}
     rng = np.where(pred.valid, pred.range, np.float32(0)).astype(np.float32)
-    np.save(files["range_npy"], rng)
+    np.save(files["range_npy"], np.where(pred.valid, rng, np.float32(np.nan)))
     q, over = quantize_depth(rng, pred.valid, PNG_SCALE)
     write_png16(files["depth_png"], q)
     h, w = rng.shape
@@ -183,7 +184,7 @@ def write_downloads(pred: Any, image: np.ndarray, out_dir: Path, name: str,
     n_view = write_glb_points(files["glb"], pred.points[sv][ok], image[sv][ok])
     meta = {
         "range_npy": {"file": Path(files["range_npy"]).name, "dtype": "float32", "shape": [h, w],
-                      "units": "metres of range (distance along the pixel's ray)", "invalid": "0 = no depth"},
+                      "units": "metres of range (distance along the pixel's ray)", "invalid": "NaN = no depth"},
         "depth_png": {"file": Path(files["depth_png"]).name, "kind": "range", "units_per_metre": PNG_SCALE,
                       "decode": f"range_m = png / {PNG_SCALE:g}; 0 = no depth", "saturated_pixels": over},
         "ply": {"file": Path(files["ply"]).name, "stride": s_ply, "frame": "camera: x right, y down, z forward; m"},
