@@ -22,7 +22,7 @@ import torch
 import torch.nn.functional as F
 from torch import nn
 
-from .backbones.base import check_backbone
+from .backbones.base import backbone_feature_info
 from .config import DACConfig
 
 
@@ -76,7 +76,7 @@ class DACModel(nn.Module):
         self.config = config
         if pixel_encoder is None:
             pixel_encoder = create_backbone_from(config.backbone, **config.backbone_kwargs)
-        info = check_backbone(pixel_encoder)
+        info = backbone_feature_info(pixel_encoder)
         if head is None:
             factory = get_registry().get("head", config.head).obj
             head = factory(list(info.channels), list(info.strides), **config.head_kwargs)

@@ -212,3 +212,17 @@ def test_pretrained_true_finds_torch_hub_checkpoint(no_network, tmp_path, monkey
     target.parent.mkdir(parents=True)
     target.write_bytes(b"weights")
     assert resolve_pretrained_file("some_model", True) == str(target)
+
+
+def test_feature_info_reader_and_its_deprecated_name():
+    """backbones.check_backbone was renamed backbone_feature_info (the plugin contract checks are
+    dac_models.testing.check_backbone); the old name still works, with a DeprecationWarning."""
+    from dac_models.backbones import FeatureInfo, TinyCNN, backbone_feature_info, check_backbone
+
+    net = TinyCNN()
+    info = backbone_feature_info(net)
+    assert isinstance(info, FeatureInfo) and info == net.feature_info
+    with pytest.warns(DeprecationWarning, match="backbone_feature_info"):
+        assert check_backbone(net) == info
+    with pytest.raises(TypeError, match="no feature_info"):
+        backbone_feature_info(torch.nn.Linear(2, 2))

@@ -6,10 +6,11 @@ small CNN for tests.  timm is imported only when a timm backbone is built.
 
 from typing import Any
 
-from .base import Backbone, FeatureInfo, check_backbone, feature_size
+from .base import Backbone, FeatureInfo, backbone_feature_info, feature_size
+from .base import check_backbone as check_backbone  # deprecated name of backbone_feature_info
 from .tiny import TinyCNN
 
-__all__ = ["Backbone", "FeatureInfo", "TinyCNN", "TimmBackbone", "check_backbone", "feature_size",
+__all__ = ["Backbone", "FeatureInfo", "TinyCNN", "TimmBackbone", "backbone_feature_info", "feature_size",
            "WeightsNotFoundError", "resolve_pretrained_file"]
 
 

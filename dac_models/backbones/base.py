@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import warnings
 from dataclasses import dataclass
 from typing import List, Sequence, Tuple
 
@@ -64,8 +65,12 @@ class Backbone(nn.Module):
         return out
 
 
-def check_backbone(module: nn.Module) -> FeatureInfo:
-    """Validate that ``module`` has a usable ``feature_info`` and return it as :class:`FeatureInfo`."""
+def backbone_feature_info(module: nn.Module) -> FeatureInfo:
+    """Validate that ``module`` has a usable ``feature_info`` and return it as :class:`FeatureInfo`.
+
+    (The full contract of a backbone plugin -- feature maps at any size, autocast, export, ... -- is
+    checked by :func:`dac_models.testing.check_backbone`.)
+    """
     info = getattr(module, "feature_info", None)
     if isinstance(info, FeatureInfo):
         return info
@@ -80,6 +85,14 @@ def check_backbone(module: nn.Module) -> FeatureInfo:
             f"backbone {type(module).__name__} has no feature_info with channels and strides"
         )
     return FeatureInfo(tuple(int(c) for c in ch), tuple(int(s) for s in st))
+
+
+def check_backbone(module: nn.Module) -> FeatureInfo:
+    """Deprecated name of :func:`backbone_feature_info` (it clashed with :func:`dac_models.testing.check_backbone`)."""
+    warnings.warn("dac_models.backbones.check_backbone is now backbone_feature_info (it only reads feature_info); "
+                  "a backbone plugin's contract is checked by dac_models.testing.check_backbone",
+                  DeprecationWarning, stacklevel=2)
+    return backbone_feature_info(module)
 
 
 def _as_tuple(seq: Sequence[int]) -> Tuple[int, ...]:
