@@ -188,8 +188,13 @@ class FixedCameraGraph(nn.Module):
     def network_input(self, image: torch.Tensor) -> torch.Tensor:
         """``(1, 3, h, w)`` normalised, masked patch of a uint8 ``(H, W, 3)`` image (the predictor's
         ``image_array`` -> ``warp_image`` -> normalisation)."""
-        x = (image.to(torch.float32) / 255.0).permute(2, 0, 1)[None]
-        erp = self._bilinear(x, "fwd")
+        if self.sampling == "gather":  # gather the taps from the HWC bytes: no full-size float copy of the image
+            taps = torch.index_select(image.reshape(-1, 3), 0, self.fwd_index).to(torch.float32)
+            rgb = (taps.reshape(4, -1, 3) * self.fwd_weight[..., None]).sum(dim=0) / 255.0
+            erp = rgb.transpose(0, 1).reshape(1, 3, self.patch_hw[0], self.patch_hw[1])
+        else:
+            x = (image.to(torch.float32) / 255.0).permute(2, 0, 1)[None]
+            erp = self._bilinear(x, "fwd")
         return ((erp - self.mean) / self.std) * self.erp_valid.to(torch.float32)
 
     def forward(self, image: torch.Tensor) -> Tuple[torch.Tensor, ...]:
