@@ -41,15 +41,26 @@ def read(path: Path, options: Dict[str, Any]) -> base.Cameras:
     d = base.vector(path, doc.get("distortion_coefficients"), "distortion_coefficients", _MODELS[dm])
     w = base.image_side(path, base.get(path, doc, "image_width", "<top level>", "integer"), "image_width")
     h = base.image_side(path, base.get(path, doc, "image_height", "<top level>", "integer"), "image_height")
-    if dm == "equidistant":
-        model = "kannala_brandt"
-        p.update(zip(("k1", "k2", "k3", "k4"), d))
-    elif any(d):
-        model = "opencv"
-        p.update(zip(_OPENCV, d))
-    else:
-        model = "pinhole"
+    model, dist = ros_model(dm, d)
+    p.update(dist)
     return {"camera": base.build(path, model, w, h, p, "camera_matrix")}
+
+
+#: the ROS distortion models and how many coefficients each may have (``sensor_msgs/distortion_models.h``)
+ROS_MODELS = _MODELS
+
+
+def ros_model(distortion_model: str, coefficients: Any) -> Tuple[str, Dict[str, float]]:
+    """camgeo's model and distortion parameters for a ROS ``distortion_model`` and its ``D``:
+    ``equidistant`` -> ``kannala_brandt`` (k1..k4); ``plumb_bob`` / ``rational_polynomial`` ->
+    ``opencv``, or ``pinhole`` when every coefficient is 0.  The one mapping behind the camera_info
+    file reader and the recordings' CameraInfo messages (:func:`ros_distortion` is its inverse)."""
+    d = [float(v) for v in coefficients]
+    if distortion_model == "equidistant":
+        return "kannala_brandt", dict(zip(("k1", "k2", "k3", "k4"), d))
+    if any(d):
+        return "opencv", dict(zip(_OPENCV, d))
+    return "pinhole", {}
 
 
 def _mat(name: str, rows: int, cols: int, data: List[float]) -> List[str]:

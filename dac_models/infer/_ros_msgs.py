@@ -40,12 +40,7 @@ ENCODINGS: Dict[str, Tuple[int, int, str]] = {
     "yuyv": (2, 1, "yuv_YUY2"), "nv21": (1, 1, "yuv_NV21"),
 }
 
-#: CameraInfo distortion models read: name -> (camgeo model, coefficient names)
-_DISTORTION = {
-    "plumb_bob": ("opencv", ("k1", "k2", "p1", "p2", "k3")),
-    "rational_polynomial": ("opencv", ("k1", "k2", "p1", "p2", "k3", "k4", "k5", "k6")),
-    "equidistant": ("kannala_brandt", ("k1", "k2", "k3", "k4")),
-}
+#: other spellings of the CameraInfo distortion models seen in the wild
 _ALIASES = {"fisheye": "equidistant", "kannala_brandt": "equidistant", "": "plumb_bob", "none": "plumb_bob"}
 
 
@@ -160,19 +155,19 @@ def camera_from_info(msg: Any) -> CameraModel:
     roi = getattr(msg, "roi", None)
     if bx > 1 or by > 1 or (roi is not None and (int(roi.width) or int(roi.height))):
         raise MessageError("CameraInfo with binning or a region of interest is not supported: pass --camera")
+    from camgeo.io._ros import ROS_MODELS, ros_model  # the camera_info file reader's one mapping
+
     name = str(msg.distortion_model)
     dm = _ALIASES.get(name.lower(), name)
-    if dm not in _DISTORTION:
+    if dm not in ROS_MODELS:
         raise MessageError(f"CameraInfo distortion_model {name!r} is not supported (supported: "
-                           f"{', '.join(_DISTORTION)})")
-    model, names = _DISTORTION[dm]
+                           f"{', '.join(ROS_MODELS)})")
+    n = max(ROS_MODELS[dm])
     D = [float(v) for v in np.asarray(_field(msg, "d"), dtype=np.float64).reshape(-1)]
-    if len(D) > len(names) and any(D[len(names):]):
-        raise MessageError(f"CameraInfo {dm} has {len(D)} coefficients, {len(names)} expected: {D}")
-    params: Dict[str, float] = {"fx": K[0], "fy": K[4], "cx": K[2], "cy": K[5]}
-    params.update(zip(names, D))
-    if model == "opencv" and not any(D):
-        model, params = "pinhole", {k: params[k] for k in ("fx", "fy", "cx", "cy")}
+    if len(D) > n and any(D[n:]):
+        raise MessageError(f"CameraInfo {dm} has {len(D)} coefficients, {n} expected: {D}")
+    model, dist = ros_model(dm, D[:n])
+    params: Dict[str, float] = {"fx": K[0], "fy": K[4], "cx": K[2], "cy": K[5], **dist}
     try:
         return camgeo.camera_from_dict({"model": model, "width": w, "height": h, "params": params})
     except (TypeError, ValueError) as exc:
