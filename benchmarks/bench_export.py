@@ -10,8 +10,8 @@ NYU views (``dac_models.data.render``; a message says so):
   CPU default ``sampler="cv2"``: median / 99th percentile relative range difference, valid masks equal;
 * speed on the first photo's camera at the default resolution (``"train"``), warm (median of
   ``--repeats`` calls after one warm-up): PyTorch fp32 (both samplers), PyTorch bf16 autocast,
-  onnxruntime fp32, OpenVINO fp32 and bf16 (the graph's precomputed bilinear taps, the default, and the
-  same graph with ONNX ``GridSample``: ``export_onnx(sampling="grid_sample")``), onnxruntime int8 (dynamic and static QDQ quantisation of
+  onnxruntime fp32, OpenVINO fp32 and bf16 (the graph with ONNX ``GridSample``, the default, and the
+  same graph with precomputed bilinear taps: ``export_onnx(sampling="gather")``), onnxruntime int8 (dynamic and static QDQ quantisation of
   Conv / MatMul, static calibrated on the photos) and OpenVINO on the static int8 file, each with its
   accuracy against PyTorch fp32.
 
@@ -23,7 +23,8 @@ NYU views (``dac_models.data.render``; a message says so):
 ``dac_resnet101`` (any name but ``default``) is built with seeded random weights (the released ones are
 a download): its speed is the released model's, its parity a property of the graph, not of trained
 weights.  Runtimes are timed one at a time and released before the next (an idle onnxruntime
-session's threads spin and would steal the cores from the next one).
+session's threads spin and would steal the cores from the next one); ``bench_export_speed.py`` times each
+runtime alone in its own process, the numbers to quote for speed.
 """
 
 from __future__ import annotations
@@ -210,12 +211,12 @@ def _graph_rows(ref: Any, cam: Any, image: np.ndarray, calib: List[np.ndarray], 
     except ImportError:
         has_ov = False
         print("bench_export: openvino not installed: no OpenVINO rows")
-    # the same graph with ONNX GridSample instead of the precomputed taps (export_onnx(sampling=...))
-    grid = export_onnx(ref, cam, tmp / "grid_sample.onnx", sampling="grid_sample")
-    rows.append(measure("onnxruntime fp32, sampling='grid_sample'", lambda: OnnxPredictor(grid, threads=threads),
-                        lambda r: r.predict(image), onnx_mb=round(grid.stat().st_size / 2**20, 1)))
+    # the same graph with precomputed bilinear taps instead of ONNX GridSample (export_onnx(sampling=...))
+    taps = export_onnx(ref, cam, tmp / "gather.onnx", sampling="gather")
+    rows.append(measure("onnxruntime fp32, sampling='gather'", lambda: OnnxPredictor(taps, threads=threads),
+                        lambda r: r.predict(image), onnx_mb=round(taps.stat().st_size / 2**20, 1)))
     if has_ov:
-        rows.append(measure("OpenVINO fp32, sampling='grid_sample'", lambda: OpenVinoPredictor(grid, threads=threads),
+        rows.append(measure("OpenVINO fp32, sampling='gather'", lambda: OpenVinoPredictor(taps, threads=threads),
                             lambda r: r.predict(image)))
     for prec in (("fp32",) if fp32_only else ("fp32", "bf16")) if has_ov else ():
         rows.append(measure(f"OpenVINO {prec} (runtime='openvino')", predictor(runtime="openvino", precision=prec),

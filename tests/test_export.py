@@ -138,8 +138,11 @@ def test_huge_camera_refused_before_any_plan(monkeypatch, tmp_path):
 
     monkeypatch.setattr(onnx_export, "_predictor", boom)
     cam = camgeo.Pinhole(width=16000, height=12000, fx=8000, fy=8000, cx=7999.5, cy=5999.5)
-    with pytest.raises(ValueError, match=r"16000x12000.*GiB.*2.00 GiB"):
+    with pytest.raises(ValueError, match=r"16000x12000.*GiB.*2.00 GiB") as err:
         dac_models.export_onnx("default", cam, tmp_path / "x.onnx")
+    assert "sampling=" not in str(err.value)  # the default is already the smaller graph
+    with pytest.raises(ValueError, match=r"16000x12000.*sampling='grid_sample' \(17 instead of 41"):
+        dac_models.export_onnx("default", cam, tmp_path / "x.onnx", sampling="gather")
     assert not (tmp_path / "x.onnx").exists()
 
 
@@ -149,8 +152,10 @@ def test_maps_plus_weights_limit_and_bad_arguments(tmp_path):
     weights = sum(p.numel() * p.element_size() for p in net.state_dict().values())
     with pytest.raises(ValueError, match="sampling maps and the weights"):
         dac_models.export_onnx(net, PINHOLE, tmp_path / "x.onnx", max_bytes=weights)
-    with pytest.raises(ValueError, match="opset"):
+    with pytest.raises(ValueError, match="opset 15: sampling='grid_sample' needs opset >= 16.*'gather'"):
         dac_models.export_onnx(net, PINHOLE, tmp_path / "x.onnx", opset=15)
+    with pytest.raises(ValueError, match="opset must be an integer >= 11"):
+        dac_models.export_onnx(net, PINHOLE, tmp_path / "x.onnx", opset=10, sampling="gather")
     with pytest.raises(ValueError, match="exporter"):
         dac_models.export_onnx(net, PINHOLE, tmp_path / "x.onnx", exporter="tf")
     with pytest.raises(ValueError, match="sampling"):
@@ -194,8 +199,8 @@ class _SignedDepth(torch.nn.Module):
         return {"depth": self.w * (3.0 * lon + 0.5 + 0.1 * lat) + 0.01 * image.mean(1, keepdim=True)}
 
 
-@pytest.mark.parametrize("resample, sampling", [("bilinear", "gather"), ("nearest", "gather"),
-                                                ("bilinear", "grid_sample")])
+@pytest.mark.parametrize("resample, sampling", [("bilinear", "grid_sample"), ("nearest", "grid_sample"),
+                                                ("bilinear", "gather")])
 def test_non_positive_depths_and_resampling_match_the_predictor(resample, sampling, tmp_path):
     kb = camgeo.load_camera(EXAMPLES / "kb_fisheye_200.json")
     cam = kb.scaled(64 / kb.width)
@@ -208,6 +213,26 @@ def test_non_positive_depths_and_resampling_match_the_predictor(resample, sampli
     assert 0.2 < ref.valid.mean() < 0.8
     _assert_parity(OnnxPredictor(path).predict(img), ref)
     assert read_metadata(path)["view"]["pitch"] == pytest.approx(0.3)
+
+
+def test_gather_graph_has_no_grid_sample_and_exports_at_opset_11(tmp_path):
+    """sampling='gather': the same predictor without the GridSample op (runtimes and compilers without it)."""
+    import onnx
+
+    torch.manual_seed(0)
+    dac = DepthAnyCamera(dac_models.create_model("dac_tiny").eval(), device="cpu", precision="fp32", sampler="torch")
+    path = dac_models.export_onnx(dac, PINHOLE, tmp_path / "g11.onnx", opset=11, sampling="gather")
+    proto = onnx.load(str(path))
+    assert max(o.version for o in proto.opset_import if o.domain in ("", "ai.onnx")) == 11
+    ops = {n.op_type for n in proto.graph.node}
+    assert "GridSample" not in ops and "Gather" in ops
+    meta = read_metadata(path)
+    assert meta["sampling"] == "gather" and meta["opset"] == 11
+    img = _image(seed=2)
+    _assert_parity(OnnxPredictor(path).predict(img), dac.predict(img, PINHOLE))
+    default = dac_models.export_onnx(dac, PINHOLE, tmp_path / "g.onnx")
+    assert read_metadata(default)["sampling"] == "grid_sample"
+    assert "GridSample" in {n.op_type for n in onnx.load(str(default)).graph.node}
 
 
 def test_network_only_graph(tmp_path):
@@ -280,7 +305,14 @@ def test_cli_export_onnx(tmp_path, capsys):
     weights = save_model(dac_models.create_model("dac_tiny"), tmp_path / "tiny.safetensors")
     assert cli.main(["export", "--format", "onnx", "--weights", str(weights), "--camera", str(cam), "-o", str(out),
                      "--opset", "17", "--pitch-deg", "10"]) == 0
-    assert "wrote" in capsys.readouterr().out
+    assert "sampling grid_sample" in capsys.readouterr().out
+    assert cli.main(["export", "--format", "onnx", "--weights", str(weights), "--camera", str(cam),
+                     "-o", str(tmp_path / "g13.onnx"), "--opset", "13", "--sampling", "gather"]) == 0
+    assert "opset 13, sampling gather" in capsys.readouterr().out
+    assert read_metadata(tmp_path / "g13.onnx")["sampling"] == "gather"
+    assert cli.main(["export", "--format", "onnx", "--weights", str(weights), "--camera", str(cam),
+                     "-o", str(tmp_path / "g13.onnx"), "--opset", "13"]) == 2  # GridSample needs 16
+    assert "--opset 13 needs --sampling gather" in capsys.readouterr().err
     meta = read_metadata(out)
     assert meta["weights"]["hashed"] == "file"
     assert meta["weights"]["sha256"] == hashlib.sha256(weights.read_bytes()).hexdigest()

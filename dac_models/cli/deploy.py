@@ -25,7 +25,13 @@ def add_onnx_arguments(p: argparse.ArgumentParser) -> None:
                    help="--format onnx: the camera of every image the graph will take (its size is the input's)")
     p.add_argument("--resolution", type=resolution_arg, default="train", metavar="RULE",
                    help="--format onnx: test resolution (train, paper, area, canonical, or a ratio in (0, 1])")
-    p.add_argument("--opset", type=int, default=18, help="--format onnx: ONNX opset, >= 16 (default 18)")
+    p.add_argument("--opset", type=int, default=18,
+                   help="--format onnx: ONNX opset (default 18): >= 16 with --sampling grid_sample, >= 11 with "
+                        "--sampling gather or --network-only")
+    p.add_argument("--sampling", choices=("grid_sample", "gather"), default="grid_sample",
+                   help="--format onnx: how the graph samples the fixed camera maps: grid_sample (default, ONNX "
+                        "GridSample) or gather (precomputed bilinear taps, no GridSample op: for runtimes and "
+                        "accelerator compilers without it; 2.4x the map bytes)")
     p.add_argument("--network-only", action="store_true",
                    help="--format onnx: the network alone on its ERP input (inputs image, lonlat, mask; output "
                         "depth at the canonical scale); the shapes and normalisation are in the file's metadata")
@@ -50,18 +56,21 @@ def export_onnx_command(args: argparse.Namespace) -> int:
         raise UsageError(f"give the model once: CHECKPOINT {args.checkpoint!r} or --weights {args.weights!r}")
     if args.ema:
         raise UsageError("--ema applies to --format safetensors")
+    if args.opset < 16 and args.sampling == "grid_sample" and not args.network_only:
+        raise UsageError(f"--opset {args.opset} needs --sampling gather (or --network-only): ONNX GridSample, "
+                         "the default sampling, is opset 16")
     out = Path(args.output)
     check_writable(out, "-o", parents=True)
     camera, _ = load_camera(args.camera)
     source: Any = args.checkpoint or args.weights or "default"
     path = export_onnx(source, camera, out, resolution=args.resolution, opset=args.opset,
                        pitch=math.radians(args.pitch_deg), roll=math.radians(args.roll_deg),
-                       network_only=args.network_only, exporter=args.exporter)
+                       network_only=args.network_only, exporter=args.exporter, sampling=args.sampling)
     meta = read_metadata(path)
     h, w = meta["resolution"]["patch_hw"]
     what = "the network alone" if args.network_only else "the whole predictor"
     print(f"dac export: wrote {path} ({path.stat().st_size / 2**20:.1f} MiB): {what} for the "
           f"{camera.width}x{camera.height} {camera.model} camera, ERP patch {h}x{w}, weights "
           f"{meta['weights']['name']} (sha256 {meta['weights']['sha256'][:12]}), exporter {meta['exporter']}, "
-          f"opset {meta['opset']}")
+          f"opset {meta['opset']}" + ("" if args.network_only else f", sampling {meta['sampling']}"))
     return 0

@@ -17,12 +17,14 @@ Steps, for a uint8 ``(H, W, 3)`` RGB image:
    ``valid = base_valid & support[nearest] & (weight > 0)`` (bilinear; ``nearest``: without the weight
    and ``range = erp[nearest]``); ``range = num / weight`` on ``valid``, else 0; ``z = range * z_factor``.
 
-How the two bilinear samplings are written (``sampling``): ``"gather"`` (the default) turns each fixed
-grid into its four taps once, at export -- flat source indices and bilinear weights, the weights of
-taps outside the source 0, exactly ``grid_sample``'s zero padding -- and the graph does a ``Gather``,
-a multiply and a sum per call (:func:`bilinear_taps`; ``benchmarks/bench_export.py --sampling`` measures
-it against the other); ``"grid_sample"`` keeps ONNX ``GridSample`` (opset 16), whose CPU kernel in
-onnxruntime recomputes the weights on every call.  Both give ``grid_sample``'s values to float rounding.
+How the two bilinear samplings are written (``sampling``): ``"grid_sample"`` (the default) is ONNX
+``GridSample`` (opset 16) with the grids as constants.  ``"gather"`` turns each fixed grid into its
+four taps once, at export -- flat source indices and bilinear weights, the weights of taps outside the
+source 0, exactly ``grid_sample``'s zero padding -- and the graph does a ``Gather``, a multiply and a
+sum per call (:func:`bilinear_taps`): no ``GridSample`` op, so it exports at opset 11 and runs on
+runtimes and accelerator compilers without that op, for 2.4x the constant bytes and (measured with
+onnxruntime and OpenVINO on the CPU, ``benchmarks/bench_export_speed.py``) no gain in speed.  Both give
+``grid_sample``'s values to float rounding.
 """
 
 from __future__ import annotations
@@ -37,7 +39,7 @@ from torch import nn
 __all__ = ["FixedCameraGraph", "NetworkGraph", "SAMPLINGS", "bilinear_taps", "plan_constants"]
 
 #: how :class:`FixedCameraGraph` writes its two bilinear samplings (see the module notes).
-SAMPLINGS = ("gather", "grid_sample")
+SAMPLINGS = ("grid_sample", "gather")
 
 
 def _depth_of(out: Any) -> torch.Tensor:
@@ -135,7 +137,7 @@ class FixedCameraGraph(nn.Module):
         erp_outputs: also return the patch-side ``erp_range`` ``(h, w)`` float32 (metres, 0 off the
             support) and ``erp_support`` ``(h, w)`` bool (what
             :class:`~dac_models.infer.DepthPrediction` holds as ``erp_range`` / ``erp_support``).
-        sampling: ``"gather"`` or ``"grid_sample"`` (:data:`SAMPLINGS`, the module notes).
+        sampling: ``"grid_sample"`` or ``"gather"`` (:data:`SAMPLINGS`, the module notes).
 
     ``forward(image)``: ``image`` uint8 ``(H, W, 3)`` RGB; returns ``(range, z, valid, z_valid)``:
     ``(H, W)`` float32 metres (0 where invalid), float32 z-depth, bool, bool (``valid`` and the ray
@@ -154,7 +156,7 @@ class FixedCameraGraph(nn.Module):
     std: torch.Tensor
 
     def __init__(self, model: nn.Module, plan: Any, mean: Any, std: Any, erp_outputs: bool = False,
-                 sampling: str = "gather") -> None:
+                 sampling: str = "grid_sample") -> None:
         super().__init__()
         if sampling not in SAMPLINGS:
             raise ValueError(f"sampling must be one of {SAMPLINGS}, got {sampling!r}")
@@ -189,8 +191,10 @@ class FixedCameraGraph(nn.Module):
         """``(1, 3, h, w)`` normalised, masked patch of a uint8 ``(H, W, 3)`` image (the predictor's
         ``image_array`` -> ``warp_image`` -> normalisation)."""
         if self.sampling == "gather":  # gather the taps from the HWC bytes: no full-size float copy of the image
-            taps = torch.index_select(image.reshape(-1, 3), 0, self.fwd_index).to(torch.float32)
-            rgb = (taps.reshape(4, -1, 3) * self.fwd_weight[..., None]).sum(dim=0) / 255.0
+            index: torch.Tensor = getattr(self, "fwd_index")
+            weight: torch.Tensor = getattr(self, "fwd_weight")
+            taps = torch.index_select(image.reshape(-1, 3), 0, index).to(torch.float32)
+            rgb = (taps.reshape(4, -1, 3) * weight[..., None]).sum(dim=0) / 255.0
             erp = rgb.transpose(0, 1).reshape(1, 3, self.patch_hw[0], self.patch_hw[1])
         else:
             x = (image.to(torch.float32) / 255.0).permute(2, 0, 1)[None]

@@ -182,6 +182,7 @@ class GraphRuntime:
                  "roll": _angle_key(plan.roll), "mask": mask_digest(plan.mask), "resample": plan.resample,
                  "resolution": _rule(predictor.resolution), "min_patch": predictor.min_patch,
                  "config": predictor.config.to_dict(), "opset": self.opset, "exporter": self.exporter,
+                 "sampling": "grid_sample",
                  "dac_models": dac_models.__version__, "torch": torch.__version__}
         digest = hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:24]
         path = self.graph_dir / f"{plan.camera.model}_{plan.camera.width}x{plan.camera.height}_{digest}.onnx"
@@ -191,7 +192,7 @@ class GraphRuntime:
         try:
             export_onnx(predictor, plan.camera, tmp, pitch=plan.pitch, roll=plan.roll, mask=plan.mask,
                         resample=plan.resample, resolution=predictor.resolution, opset=self.opset,
-                        exporter=self.exporter)
+                        exporter=self.exporter, sampling="grid_sample")
             os.replace(tmp, path)
         finally:
             tmp.unlink(missing_ok=True)

@@ -9,7 +9,8 @@ Metadata (``metadata_props``, JSON values; :func:`~dac_models.export.runtime.rea
 (the forward ERP patch dict), ``dac.view`` (pitch, roll in radians), ``dac.resolution`` (rule,
 forward / canonical ERP height, metric ``scale``, patch sizes), ``dac.normalisation`` (mean, std),
 ``dac.weights`` (name, source, sha256 and what was hashed), ``dac.resample``, ``dac.inputs`` /
-``dac.outputs`` (names, shapes, dtypes), ``dac.version``, ``dac.torch``, ``dac.opset``, ``dac.exporter``.
+``dac.outputs`` (names, shapes, dtypes), ``dac.version``, ``dac.torch``, ``dac.opset``, ``dac.exporter``,
+``dac.sampling`` (how the graph samples: ``"grid_sample"`` or ``"gather"``).
 """
 
 from __future__ import annotations
@@ -24,7 +25,7 @@ from typing import Any, Dict, Optional
 
 from ..weights.checkpoint import sha256_file
 
-__all__ = ["export_onnx", "EXPORTERS", "MAX_GRAPH_BYTES", "estimate_constant_bytes", "weights_identity"]
+__all__ = ["export_onnx", "EXPORTERS", "MAX_GRAPH_BYTES", "MIN_OPSET", "estimate_constant_bytes", "weights_identity"]
 
 #: the exporters :func:`export_onnx` can use: ``"torchscript"`` (``torch.onnx.export(dynamo=False)``,
 #: tracing: 3x faster to export than dynamo here, exact), ``"dynamo"`` (``torch.export``; it also
@@ -34,6 +35,8 @@ EXPORTERS = ("auto", "torchscript", "dynamo")
 
 #: a single ONNX protobuf file holds at most 2 GiB.
 MAX_GRAPH_BYTES = 2**31
+#: the lowest ONNX opset exported (``sampling="gather"`` / ``network_only``; ``"grid_sample"`` needs 16)
+MIN_OPSET = 11
 
 # bytes per image pixel / per patch pixel of the graph's constants (graph.plan_constants), besides the
 # sampling maps: base_valid, nearest (i32), z_factor / erp_valid, erp_support, lonlat (2 x f32)
@@ -43,7 +46,7 @@ _PATCH_BYTES_PER_PX = 1 + 1 + 8
 _MAP_BYTES_PER_PX = {"grid_sample": 8, "gather": 4 * (4 + 4)}
 
 
-def estimate_constant_bytes(image_hw: Any, patch_hw: Any = (0, 0), sampling: str = "gather") -> int:
+def estimate_constant_bytes(image_hw: Any, patch_hw: Any = (0, 0), sampling: str = "grid_sample") -> int:
     """Bytes of the sampling maps and masks a fixed-camera graph holds for these sizes (weights excluded).
 
     Args:
@@ -62,12 +65,14 @@ def _gib(n: int) -> str:
     return f"{n / 2**30:.2f} GiB"
 
 
-def _check_size(what: str, n: int, limit: int, camera: Any) -> None:
+def _check_size(what: str, n: int, limit: int, camera: Any, sampling: str) -> None:
     if n > limit:
+        smaller = (", sampling='grid_sample' (17 instead of 41 bytes per image pixel)"
+                   if sampling == "gather" else "")
         raise ValueError(
             f"camera {camera.width}x{camera.height}: {what} would take {_gib(n)}, more than the {_gib(limit)} one "
             "ONNX file can hold; export a smaller camera (dac_models.infer.camera_for_size(camera, w, h) for the "
-            "image resized) or the network alone (network_only=True)")
+            f"image resized){smaller} or the network alone (network_only=True)")
 
 
 def _predictor(source: Any, resolution: Any, resample: Optional[str]) -> Any:
@@ -125,7 +130,7 @@ def _io_doc(network_only: bool, image_hw: Any, patch_hw: Any, erp_outputs: bool 
 
 
 def _metadata(pred: Any, plan: Any, network_only: bool, opset: int, exporter: str,
-              erp_outputs: bool = False, sampling: str = "gather") -> Dict[str, str]:
+              erp_outputs: bool = False, sampling: str = "grid_sample") -> Dict[str, str]:
     import torch
 
     import dac_models
@@ -193,13 +198,16 @@ def _run_exporter(module: Any, args: Any, path: Path, names: Any, opset: int, ex
     return exporter
 
 
-def _check_args(opset: Any, exporter: Any, max_bytes: Any, sampling: Any) -> None:
+def _check_args(opset: Any, exporter: Any, max_bytes: Any, sampling: Any, network_only: bool) -> None:
     from .graph import SAMPLINGS
 
     if sampling not in SAMPLINGS:
         raise ValueError(f"sampling must be one of {SAMPLINGS}, got {sampling!r}")
-    if isinstance(opset, bool) or not isinstance(opset, int) or opset < 16:
-        raise ValueError(f"opset must be an integer >= 16 (grid_sample needs opset 16), got {opset!r}")
+    if isinstance(opset, bool) or not isinstance(opset, int) or opset < MIN_OPSET:
+        raise ValueError(f"opset must be an integer >= {MIN_OPSET}, got {opset!r}")
+    if opset < 16 and sampling == "grid_sample" and not network_only:
+        raise ValueError(f"opset {opset}: sampling='grid_sample' needs opset >= 16 (ONNX GridSample); "
+                         "sampling='gather' exports the same graph without GridSample from opset 11")
     if exporter not in EXPORTERS:
         raise ValueError(f"exporter must be one of {EXPORTERS}, got {exporter!r}")
     if isinstance(max_bytes, bool) or not isinstance(max_bytes, int) or max_bytes <= 0:
@@ -221,7 +229,7 @@ def export_onnx(
     exporter: str = "auto",
     max_bytes: int = MAX_GRAPH_BYTES,
     erp_outputs: bool = True,
-    sampling: str = "gather",
+    sampling: str = "grid_sample",
 ) -> Path:
     """Export the predictor for one camera as one ONNX graph (or, ``network_only``, the bare network).
 
@@ -241,7 +249,8 @@ def export_onnx(
         path: the ``.onnx`` file to write.
         resolution: test-resolution rule (:func:`~dac_models.infer.forward_ratio`); default the
             predictor's (``"train"`` for weights).
-        opset: ONNX opset, >= 16 (``GridSample``).
+        opset: ONNX opset: >= 16 (``GridSample``) with ``sampling="grid_sample"``; >= 11 with
+            ``"gather"`` or ``network_only`` (a network with deformable attention needs 16 anyway).
         pitch: camera pitch up, radians.
         roll: camera roll, radians.
         mask: optional boolean ``(H, W)`` mask of usable pixels (baked in).
@@ -253,8 +262,9 @@ def export_onnx(
         erp_outputs: also output the patch-side ``erp_range`` and ``erp_support`` (default; what
             ``DepthAnyCamera(runtime="onnx")`` needs for a full
             :class:`~dac_models.infer.DepthPrediction`); ``False``: the four image-side outputs only.
-        sampling: ``"gather"`` (default: the fixed grids as precomputed bilinear taps) or
-            ``"grid_sample"`` (ONNX ``GridSample``); see :mod:`dac_models.export.graph`.
+        sampling: ``"grid_sample"`` (default: ONNX ``GridSample`` through the fixed grids) or
+            ``"gather"`` (the grids as precomputed bilinear taps: no ``GridSample`` op, for runtimes
+            without it; 41 instead of 17 bytes per image pixel); see :mod:`dac_models.export.graph`.
 
     Returns:
         The path written, with the metadata described in the module notes.
@@ -268,17 +278,17 @@ def export_onnx(
     from ..infer.images import as_camera
     from .graph import FixedCameraGraph, NetworkGraph
 
-    _check_args(opset, exporter, max_bytes, sampling)
+    _check_args(opset, exporter, max_bytes, sampling, network_only)
     cam = as_camera(camera)
     if not network_only:
         _check_size("the image-side sampling maps", estimate_constant_bytes((cam.height, cam.width), sampling=sampling),
-                    max_bytes, cam)
+                    max_bytes, cam, sampling)
     pred = _predictor(predictor_or_weights, resolution, resample)
     plan = pred.plan(cam, pitch=pitch, roll=roll, mask=mask)
     patch_hw = (plan.patch.height, plan.patch.width)
     weights = sum(int(p.numel() * p.element_size()) for p in pred.model.state_dict().values())
     maps = 0 if network_only else estimate_constant_bytes((cam.height, cam.width), patch_hw, sampling)
-    _check_size("the sampling maps and the weights", maps + weights, max_bytes, cam)
+    _check_size("the sampling maps and the weights", maps + weights, max_bytes, cam, sampling)
     out = Path(path)
     out.parent.mkdir(parents=True, exist_ok=True)
     if network_only:
@@ -291,7 +301,14 @@ def export_onnx(
                                   erp_outputs=erp_outputs, sampling=sampling).eval()
         args = (torch.zeros((cam.height, cam.width, 3), dtype=torch.uint8),)
         names = (["image"], ["range", "z", "valid", "z_valid"] + (["erp_range", "erp_support"] if erp_outputs else []))
-    used = _run_exporter(module, args, out, names, opset, exporter)
+    try:
+        used = _run_exporter(module, args, out, names, opset, exporter)
+    except Exception as exc:
+        if opset >= 16:
+            raise
+        raise ValueError(f"opset {opset}: the network could not be exported below opset 16 ({type(exc).__name__}: "
+                         f"{str(exc)[:200]}); networks with deformable attention (grid_sample inside) need "
+                         "opset >= 16") from exc
     erp_outputs = bool(erp_outputs) and not network_only
     doc = json.dumps(_io_doc(network_only, (cam.height, cam.width), patch_hw, erp_outputs))
     _write_metadata(out, _metadata(pred, plan, network_only, opset, used, erp_outputs, sampling), doc)
