@@ -4,7 +4,12 @@ Usage:  python docs/scripts/plot_learning_curve.py RUN_DIR [RUN_DIR2 ...] [-o do
 
 Reads ``RUN_DIR/train.csv`` and ``RUN_DIR/val.csv`` (written by ``dac train``).  Several runs
 are stages of one training (each continues the previous one's weights): their steps are
-concatenated and a dashed line marks where each later stage starts.
+concatenated and a dashed line marks where each later stage starts.  With ``--overlay`` they are
+separate runs (seeds, rows of an experiment) drawn on the same axes, one colour per method (the
+folder name without ``_s<seed>``), the train loss smoothed.
+
+    python docs/scripts/plot_learning_curve.py --overlay docs/data/learning_curves/exp_w3/*_s? \
+        -o docs/images/learning_curves_exp_w3.png
 """
 
 from __future__ import annotations
@@ -12,7 +17,7 @@ from __future__ import annotations
 import argparse
 import csv
 from pathlib import Path
-from typing import Dict, List
+from typing import Dict, List, Optional
 
 
 def _read(path: Path) -> Dict[str, List[float]]:
@@ -34,7 +39,10 @@ def main(argv=None) -> int:
     ap.add_argument("runs", type=Path, nargs="+")
     ap.add_argument("-o", "--output", type=Path, default=Path("docs/images/learning_curve_default.png"))
     ap.add_argument("--title", default=None)
+    ap.add_argument("--overlay", action="store_true", help="separate runs on the same axes (not stages)")
     args = ap.parse_args(argv)
+    if args.overlay:
+        return _overlay(args.runs, args.output, args.title)
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
@@ -86,6 +94,44 @@ def main(argv=None) -> int:
     args.output.parent.mkdir(parents=True, exist_ok=True)
     fig.savefig(str(args.output), dpi=90)
     print(args.output)
+    return 0
+
+
+def _smooth(values: List[float], k: int = 10) -> List[float]:
+    return [sum(values[max(0, i - k + 1):i + 1]) / len(values[max(0, i - k + 1):i + 1]) for i in range(len(values))]
+
+
+def _overlay(runs: List[Path], output: Path, title: Optional[str] = None) -> int:
+    import re
+
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
+    fig = Figure(figsize=(12, 3.6))
+    FigureCanvasAgg(fig)
+    ax1, ax2, ax3 = fig.subplots(1, 3)
+    colours: Dict[str, str] = {}
+    for run in sorted(runs):
+        t, v = _read(run / "train.csv"), _read(run / "val.csv")
+        if not t.get("step"):
+            raise SystemExit(f"error: no training rows in {run / 'train.csv'}")
+        method = re.sub(r"_s\d+$", "", run.name)
+        first = method not in colours
+        c = colours.setdefault(method, f"C{len(colours)}")
+        ax1.plot(t["step"], _smooth(t["loss"]), color=c, lw=1.2, label=method if first else None)
+        if v.get("step"):
+            ax2.plot(v["step"], v.get("d1") or v["delta1"], "o-", color=c, ms=3, lw=1, label=method if first else None)
+            ax3.plot(v["step"], v["abs_rel"], "s-", color=c, ms=3, lw=1)
+    for ax, name in ((ax1, "train loss (SILog x10, 10-point mean)"), (ax2, "val δ1 ↑"), (ax3, "val AbsRel ↓")):
+        ax.set_xlabel("step")
+        ax.set_title(name, fontsize=9)
+        ax.grid(alpha=0.3)
+    ax1.legend(fontsize=7)
+    fig.suptitle(title or f"{len(runs)} runs, one line each (colour = method)", fontsize=10)
+    fig.tight_layout()
+    output.parent.mkdir(parents=True, exist_ok=True)
+    fig.savefig(str(output), dpi=90)
+    print(output)
     return 0
 
 
