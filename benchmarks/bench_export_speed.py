@@ -28,7 +28,6 @@ import statistics
 import subprocess
 import sys
 import tempfile
-import time
 from pathlib import Path
 from typing import Any, Callable, Dict, List
 
@@ -69,6 +68,7 @@ def prepare(models: List[str], work: Path) -> str:
 
 def child(mode: str, threads: int, model: str, repeats: int, work: Path) -> Dict[str, Any]:
     """One cell, in this process: build the predictor, warm up, time ``repeats`` calls."""
+    sys.path.insert(0, str(HERE))
     img = np.load(work / "image.npy")
     fn: Callable[[], Any]
     if mode.startswith("torch"):
@@ -78,7 +78,6 @@ def child(mode: str, threads: int, model: str, repeats: int, work: Path) -> Dict
         from dac_models.infer import DepthAnyCamera
 
         torch.set_num_threads(threads)
-        sys.path.insert(0, str(HERE))
         from bench_export import _source
 
         cam = camgeo.camera_from_dict(json.loads((work / "camera.json").read_text()))
@@ -94,13 +93,9 @@ def child(mode: str, threads: int, model: str, repeats: int, work: Path) -> Dict
         cls = OnnxPredictor if runtime == "onnxruntime" else OpenVinoPredictor
         run = cls(work / f"{model}_{sampling}.onnx", threads=threads)
         fn = lambda: run.predict(img)  # noqa: E731
-    fn()
-    times = []
-    for _ in range(repeats):
-        t = time.perf_counter()
-        fn()
-        times.append(time.perf_counter() - t)
-    return {"ms": statistics.median(times) * 1e3, "load": os.getloadavg()[0]}
+    from bench_export import _timed  # warm-up, then the median of ``repeats`` calls
+
+    return {"ms": _timed(fn, repeats) * 1e3, "load": os.getloadavg()[0]}
 
 
 def table(cells: List[Dict[str, Any]], model: str, threads: int) -> str:
