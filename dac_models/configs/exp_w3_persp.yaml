@@ -2,7 +2,7 @@
 # the same data, backbone and steps; the image letterboxed into a 100x140 input, labels at the
 # canonical focal (519 px at 500x700 scaled to 103.8 px), planar iDisc head.
 #   for s in 0 1 2; do dac train --config exp_w3_persp --set seed=$s --out-dir runs/exp_w3/persp_s$s; done
-#   python benchmarks/eval_generalisation.py --weights runs/exp_w3/persp_s0 --ema --perspective ...
+#   python benchmarks/eval_generalisation.py --weights runs/exp_w3/persp_s0 --perspective ...  (no EMA in these rows)
 base: exp_w3_dac
 name: exp_w3_persp
 model:
