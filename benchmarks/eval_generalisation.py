@@ -186,7 +186,7 @@ def summarise_wide(paths: Sequence[str], reference: str = "dac") -> str:
             mean, std = _mean_std(vals)
             ref = groups.get(reference, {}).get(name, {}).get(k)
             mark = "*" if ref and method != reference and _exceeds(vals, ref)[1] else ""
-            cells.append(f"{mean:.3f} ± {std:.3f}{mark}")
+            cells.append(f"{mean:.3f}{mark}" if len(vals) < 2 else f"{mean:.3f} ± {std:.3f}{mark}")  # one seed: no spread
         seeds = max(len(v) for m in sets.values() for v in m.values())
         lines.append(f"| {method} | {seeds} | " + " | ".join(cells) + " |")
     return "\n".join(lines)

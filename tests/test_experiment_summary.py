@@ -46,4 +46,6 @@ def test_seeds_are_grouped_and_only_differences_beyond_twice_the_spread_count(be
 def test_one_seed_has_no_spread_to_judge_by(bench, tmp_path):
     paths = [_result(tmp_path, "dac_s0", 0.5, 0.4), _result(tmp_path, "persp_s0", 0.6, 0.1)]
     assert "| persp | kb200 | d1 | 1 | 0.100 | nan | -0.300 | n/a (one seed) |" in bench.summarise(paths)
-    assert "*" not in bench.summarise_wide(paths)
+    wide = bench.summarise_wide(paths)
+    assert "*" not in wide and "nan" not in wide  # one seed: the mean alone, no "± nan"
+    assert "| persp | 1 | 0.600 | 0.300 | 0.100 | 0.400 |" in wide
