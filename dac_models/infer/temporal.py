@@ -116,7 +116,7 @@ class ScaleStabilizer:
     Call :meth:`update` once per frame, in order; :meth:`reset` starts a new shot.
     """
 
-    def __init__(self, *, adapt: float = 0.05, max_points: int = 200, min_points: int = 12,
+    def __init__(self, *, adapt: float = 0.2, max_points: int = 200, min_points: int = 12,
                  max_step: float = 0.3, cut_fraction: float = 0.2) -> None:
         self.adapt = _check_number(adapt, "adapt", 1e-6, 1.0)
         if isinstance(max_points, bool) or not isinstance(max_points, int) or max_points < 4:
