@@ -29,7 +29,7 @@ onnxruntime and OpenVINO on the CPU, ``benchmarks/bench_export_speed.py``) no ga
 
 from __future__ import annotations
 
-from typing import Any, Dict, Mapping, Tuple
+from typing import Any, Dict, Mapping, Tuple, cast
 
 import numpy as np
 import torch
@@ -191,8 +191,8 @@ class FixedCameraGraph(nn.Module):
         """``(1, 3, h, w)`` normalised, masked patch of a uint8 ``(H, W, 3)`` image (the predictor's
         ``image_array`` -> ``warp_image`` -> normalisation)."""
         if self.sampling == "gather":  # gather the taps from the HWC bytes: no full-size float copy of the image
-            index: torch.Tensor = getattr(self, "fwd_index")
-            weight: torch.Tensor = getattr(self, "fwd_weight")
+            index = cast(torch.Tensor, self.fwd_index)  # a buffer: nn.Module types it Tensor | Module
+            weight = cast(torch.Tensor, self.fwd_weight)
             taps = torch.index_select(image.reshape(-1, 3), 0, index).to(torch.float32)
             rgb = (taps.reshape(4, -1, 3) * weight[..., None]).sum(dim=0) / 255.0
             erp = rgb.transpose(0, 1).reshape(1, 3, self.patch_hw[0], self.patch_hw[1])
