@@ -33,9 +33,7 @@ class FrameCamera:
 
 
 def _error(text: str) -> Exception:
-    from .recording import RecordingError
-
-    return RecordingError(text)
+    return msgs.RecordingError(text)
 
 
 def info_topic_for(rec: Recording, image_topic: str, camera_info_topic: Optional[str], camera: Any,

@@ -44,6 +44,13 @@ ENCODINGS: Dict[str, Tuple[int, int, str]] = {
 _ALIASES = {"fisheye": "equidistant", "kannala_brandt": "equidistant", "": "plumb_bob", "none": "plumb_bob"}
 
 
+class RecordingError(ValueError):
+    """A recording that cannot be read as asked (missing topic, no camera, corrupt or truncated file).
+
+    Defined here, the bottom of the recordings' modules, so that every one of them can raise it;
+    :mod:`dac_models.infer.recording` exports it."""
+
+
 class MessageError(ValueError):
     """A message that cannot be read (an unsupported encoding, a short buffer, an uncalibrated camera)."""
 

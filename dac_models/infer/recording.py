@@ -33,6 +33,7 @@ import numpy as np
 
 from . import _ros_msgs as msgs
 from ._recording_camera import CameraTrack, FrameCamera, camera_runs, info_topic_for
+from ._ros_msgs import RecordingError
 from ._ros_out import OUT_FORMATS, namespace, open_output
 
 __all__ = ["RECORDING_SUFFIXES", "RecordingError", "RecordingInterrupted", "RecordedFrame", "Recording",
@@ -40,10 +41,6 @@ __all__ = ["RECORDING_SUFFIXES", "RecordingError", "RecordingInterrupted", "Reco
 
 #: file suffixes read as recordings (a folder with ``metadata.yaml`` is a ROS 2 bag too)
 RECORDING_SUFFIXES = (".bag", ".mcap", ".db3")
-
-
-class RecordingError(ValueError):
-    """A recording that cannot be read as asked (missing topic, no camera, corrupt or truncated file)."""
 
 
 class RecordingInterrupted(KeyboardInterrupt):
