@@ -41,8 +41,8 @@ class BackboneSubject(Subject):
     kind = "backbone"
 
     def feature_info(self) -> FeatureInfo:
-        """``feature_info`` as the DAC model reads it (:func:`dac_models.backbones.check_backbone`)."""
-        from ..backbones.base import check_backbone as read_feature_info
+        """``feature_info`` as the DAC model reads it (:func:`dac_models.backbones.backbone_feature_info`)."""
+        from ..backbones.base import backbone_feature_info as read_feature_info
 
         try:
             return read_feature_info(self.module)
