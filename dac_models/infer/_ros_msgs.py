@@ -115,7 +115,9 @@ def _convert_cv2(px: np.ndarray, kind: str) -> np.ndarray:
     family, name = kind.split("_")
     code = getattr(cv2, f"COLOR_Bayer{name}2RGB" if family == "bayer" else f"COLOR_YUV2RGB_{name}")
     rgb = cv2.cvtColor(np.ascontiguousarray(px), code)
-    return np.ascontiguousarray((rgb >> 8).astype(np.uint8) if rgb.dtype == np.uint16 else rgb)
+    if rgb.dtype == np.uint16:  # 16-bit mosaics: the top byte
+        rgb = (np.asarray(rgb, dtype=np.uint16) >> 8).astype(np.uint8)
+    return np.ascontiguousarray(rgb)
 
 
 def _decode_compressed(msg: Any) -> np.ndarray:
