@@ -207,10 +207,13 @@ class FixedCameraGraph(nn.Module):
         d = _depth_of(out)[0, 0]
         support = self.support_mask & torch.isfinite(d) & (d > 0)
         erp = torch.where(support, d * self.scale, torch.zeros_like(d))
-        flat_support = support.reshape(-1)[self.nearest.reshape(-1).to(torch.int64)].reshape(self.nearest.shape)
+        # torch.gather (ONNX GatherElements): onnxruntime's Gather copies one element per index, 2.3 of ~40 ms
+        # per call for the 512x512 default on one thread; GatherElements takes 0.3 ms
+        nearest = self.nearest.reshape(-1).to(torch.int64)
+        flat_support = torch.gather(support.reshape(-1), 0, nearest).reshape(self.nearest.shape)
         valid = self.base_valid & flat_support
         if self.nearest_mode:
-            rng = erp.reshape(-1)[self.nearest.reshape(-1).to(torch.int64)].reshape(self.nearest.shape)
+            rng = torch.gather(erp.reshape(-1), 0, nearest).reshape(self.nearest.shape)
         else:
             both = torch.stack([erp, support.to(torch.float32)])[None]
             sampled = self._bilinear(both, "back")
