@@ -32,10 +32,6 @@ class FrameCamera:
     info: Optional[Callable[[Any, Any], Any]]
 
 
-def _error(text: str) -> Exception:
-    return msgs.RecordingError(text)
-
-
 def info_topic_for(rec: Recording, image_topic: str, camera_info_topic: Optional[str], camera: Any,
                    log: Callable[[str], None]) -> Optional[str]:
     """The CameraInfo topic the camera comes from (``None`` with a camera file): the given one, else
@@ -49,8 +45,8 @@ def info_topic_for(rec: Recording, image_topic: str, camera_info_topic: Optional
     guess = f"{namespace(image_topic)}/camera_info"
     if rec.topics.get(guess) != msgs.CAMERA_INFO:
         found = ", ".join(rec.camera_info_topics()) or "none"
-        raise _error(f"{rec}: no camera for {image_topic}: the recording has no {guess}; pass a "
-                     f"camera_info topic (CameraInfo topics: {found}) or a camera file")
+        raise msgs.RecordingError(f"{rec}: no camera for {image_topic}: the recording has no {guess}; pass a "
+                                  f"camera_info topic (CameraInfo topics: {found}) or a camera file")
     log(f"camera from {guess} (the image topic's namespace)")
     return guess
 
@@ -106,12 +102,12 @@ class CameraTrack:
             try:
                 cam = msgs.camera_from_info(info_msg)
             except msgs.MessageError as exc:
-                raise _error(f"{self.info_topic}: {exc}") from None
+                raise msgs.RecordingError(f"{self.info_topic}: {exc}") from None
         size = (frame.image.shape[1], frame.image.shape[0])
         try:
             fitted, scale = camera_for_size(cam, *size)
         except ValueError as exc:
-            raise _error(f"{self.image_topic}: {exc}") from None
+            raise msgs.RecordingError(f"{self.image_topic}: {exc}") from None
         if scale is not None:
             self.log(f"{self.image_topic} images are {size[0]}x{size[1]}, the camera {cam.width}x{cam.height}: taken "
                      f"as resized (scaled by {scale:.4g})")
