@@ -17,7 +17,8 @@ Sets (``dac_models.evaluate.evaluate``: pooled over pixels, gravity given, 0.01 
 * ``outdoor_mei``: the KITTI-360 Mei fisheye in the street, zero-shot;
 * ``outdoor_erp360``: a 360 deg street panorama 512x256, zero-shot;
 * ``texture_scale``: ``bench_texture_scale`` on the ``pinhole`` views (median ratio of the
-  predicted depth with every texture period x0.5 and x2 to x1).
+  predicted depth with every texture period x0.5 and x2 to x1);
+* ``outdoor_texture_scale``: the same on the ``outdoor_pinhole`` street views.
 
 Indoor poses: pitch +-20 deg, roll +-5 deg; street poses: pitch +-10 deg, roll +-5 deg.
 Targets (issue 29): pinhole delta1 >= 0.80 and AbsRel <= 0.15; every zero-shot camera
@@ -31,6 +32,8 @@ Usage::
         --sets pinhole kb200 mei_kitti360 erp360 texture_scale --json eval_indoor.json
     python benchmarks/eval_generalisation.py --weights runs/exp_w3/persp_s0 --perspective \\
         --sets pinhole kb200 erp360 texture_scale
+    python benchmarks/eval_generalisation.py --weights outdoor --cache street_w3 \
+        --sets outdoor_pinhole outdoor_mei outdoor_erp360 outdoor_texture_scale
 """
 
 from __future__ import annotations
@@ -220,7 +223,7 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
     ap.add_argument("--weights", default="default", help="'default', a .safetensors file or a training run folder")
     ap.add_argument("--ema", action="store_true", help="with a run folder: its EMA weights")
     ap.add_argument("--views", type=int, default=32)
-    ap.add_argument("--sets", nargs="+", default=None, choices=[*TARGETS, "texture_scale"])
+    ap.add_argument("--sets", nargs="+", default=None, choices=[*TARGETS, "texture_scale", "outdoor_texture_scale"])
     ap.add_argument("--cache", nargs="+", default=None, metavar="NAME[:VIEWS]",
                     help="training view caches whose scene seeds the test seeds must avoid")
     ap.add_argument("--threads", type=int, default=2)
@@ -256,24 +259,29 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
                      "seconds": time.perf_counter() - t0})
         print(f"{name}: d1 {m['d1']:.3f} abs_rel {m['abs_rel']:.3f} ({rows[-1]['seconds']:.0f} s)", file=sys.stderr,
               flush=True)
-    ratio = None
-    if "texture_scale" in wanted:
-        ratio = texture_scale_ratios(dac, sets["pinhole"].specs(), (0.5, 2.0), world_version=3,
-                                     max_pitch_deg=20.0, max_roll_deg=5.0, textures=HELDOUT_TEXTURES)
-        ratio.pop("kept")
+    ratios: Dict[str, Any] = {}
+    for key, base in (("texture_scale", "pinhole"), ("outdoor_texture_scale", "outdoor_pinhole")):
+        if key in wanted:
+            ds = sets[base]
+            ratios[key] = texture_scale_ratios(dac, ds.specs(), (0.5, 2.0), kind=ds.kind, world_version=3,
+                                               max_pitch_deg=math.degrees(ds.pitch), max_roll_deg=math.degrees(ds.roll),
+                                               textures=HELDOUT_TEXTURES)
+            ratios[key].pop("kept")
     print("| test set | camera | views | δ1 ↑ | AbsRel ↓ | RMSE [m] ↓ | SILog ↓ | target δ1 / AbsRel |")
     print("|---|---|---:|---:|---:|---:|---:|---|")
     for r in rows:
         print(f"| {r['set']} | {r['camera']} | {r['views']} | {r['d1']:.3f} | {r['abs_rel']:.3f} | "
               f"{r['rmse']:.3f} | {r['silog']:.2f} | {_verdict(r['set'], r['d1'], r['abs_rel'])} |")
-    if ratio is not None:
+    for key, ratio in ratios.items():
         med = ratio["median"]
         ok = all(0.9 <= v <= 1.1 for v in med.values())
-        print(f"| texture_scale (pinhole views) | Pinhole | {args.views} | x0.5: {med['0.5']:.3f} | "
-              f"x2: {med['2']:.3f} | | | [0.9, 1.1] ({'met' if ok else 'not met'}) |")
+        print(f"| {key} ({'street ' if key.startswith('outdoor') else ''}pinhole views) | Pinhole | {args.views} | "
+              f"x0.5: {med['0.5']:.3f} | x2: {med['2']:.3f} | | | [0.9, 1.1] ({'met' if ok else 'not met'}) |")
     if args.json:
         Path(args.json).write_text(json.dumps({"weights": args.weights, "views": args.views, "rows": rows,
-                                               "texture_scale": ratio}, indent=1) + "\n", encoding="utf-8")
+                                               "texture_scale": ratios.get("texture_scale"), **{
+                                                   k: v for k, v in ratios.items() if k != "texture_scale"}},
+                                              indent=1) + "\n", encoding="utf-8")
     return 0
 
 

@@ -8,7 +8,9 @@ shipped default model (or ``--weights``/``--random-init``), and the demo writes
 * ``metrics.json`` -- per camera: delta1, AbsRel, RMSE, ... (:func:`dac_models.metrics.compute_metrics`
   in the input image, ground truth below the scene's depth cap), camera, patch, scale factor;
 
-and prints the metrics table.  Python use: :func:`demo_cameras`, :func:`run_demo_views`.
+and prints the metrics table.  ``dac demo --outdoor``: street scenes (world version 3) seen by a
+pinhole, KITTI-360's Mei fisheye and a 360 ERP, predicted by the shipped outdoor model
+``dac_outdoor_synthetic``.  Python use: :func:`demo_cameras`, :func:`run_demo_views`.
 
 ``dac demo --image IMG --camera CAM [--depth GT]`` runs the same on the user's own image
 instead (:func:`run_on_image`): the prediction, and -- with ground truth -- the metrics.
@@ -20,7 +22,7 @@ import json
 import math
 import sys
 from pathlib import Path
-from typing import TYPE_CHECKING, Any, Dict, List, Tuple
+from typing import TYPE_CHECKING, Any, Dict, List, Optional, Tuple
 
 import numpy as np
 
@@ -34,36 +36,51 @@ SIZES: Dict[str, Tuple[int, int]] = {"small": (48, 48), "medium": (240, 256), "l
 TABLE = ("d1", "abs_rel", "rmse", "silog")
 
 
-def demo_cameras(size: str = "medium") -> List[Tuple[str, CameraModel]]:
-    """The demo cameras: ``[(label, camera), ...]`` -- pinhole 70 deg, KB 200 deg fisheye, 360 ERP.
+def demo_cameras(size: str = "medium", kind: str = "indoor") -> List[Tuple[str, CameraModel]]:
+    """The demo cameras: ``[(label, camera), ...]``.
+
+    Indoors: pinhole 70 deg across, KB 200 deg fisheye, 360 ERP.  Outdoors (what the outdoor
+    model is trained and tested on): pinhole 55 deg high, KITTI-360's Mei fisheye, 360 ERP.
 
     Args:
         size: ``"small"``, ``"medium"`` or ``"large"`` (see :data:`SIZES`).
+        kind: ``"indoor"`` or ``"outdoor"``.
     """
     import camgeo
     from camgeo.examples import load_example
 
     if size not in SIZES:
         raise ValueError(f"size must be one of {sorted(SIZES)}, got {size!r}")
+    if kind not in ("indoor", "outdoor"):
+        raise ValueError(f"kind must be 'indoor' or 'outdoor', got {kind!r}")
     h, erp_h = SIZES[size]
     w = h * 4 // 3
-    f = (w / 2) / math.tan(math.radians(70) / 2)
+    if kind == "outdoor":  # a vertical FoV inside the street training range (40-70 deg)
+        f = (h / 2) / math.tan(math.radians(55) / 2)
+    else:  # 70 deg across
+        f = (w / 2) / math.tan(math.radians(70) / 2)
     pin = camgeo.Pinhole(width=w, height=h, fx=f, fy=f, cx=(w - 1) / 2, cy=(h - 1) / 2)
+    erp = ("360 ERP", camgeo.Equirectangular.full(erp_h))
+    if kind == "outdoor":
+        mei = load_example("kitti360_mei")
+        return [("perspective 55 deg vert.", pin), ("fisheye Mei KITTI-360", mei.scaled(h / mei.height)), erp]
     kb = load_example("kb_fisheye_200")
     kb = kb.scaled(h / kb.height)
-    return [("perspective 70 deg", pin), ("fisheye KB 200 deg", kb), ("360 ERP", camgeo.Equirectangular.full(erp_h))]
+    return [("perspective 70 deg", pin), ("fisheye KB 200 deg", kb), erp]
 
 
 def run_demo_views(predictor: Any, size: str = "medium", kind: str = "indoor", seed: int = 0,
-                   max_pitch_deg: float = 15.0, max_roll_deg: float = 5.0) -> List[Dict[str, Any]]:
+                   max_pitch_deg: Optional[float] = None, max_roll_deg: float = 5.0) -> List[Dict[str, Any]]:
     """Render one scene per demo camera, predict it and score it.
 
     Args:
         predictor: a :class:`~dac_models.infer.DepthAnyCamera`.
         size: see :func:`demo_cameras`.
-        kind: ``"indoor"`` or ``"outdoor"`` scenes.
+        kind: ``"indoor"`` scenes (world version 2, what the default model's demo numbers are
+            measured on) or ``"outdoor"`` (the streets of world version 3, the outdoor model's).
         seed: scene seed (camera ``i`` uses ``seed + i``).
-        max_pitch_deg: pitch range of the random poses (the pitch is given to the predictor).
+        max_pitch_deg: pitch range of the random poses (the pitch is given to the predictor);
+            default 15 indoors, 10 outdoors (the street cameras' range).
         max_roll_deg: roll range of the random poses.
 
     Returns:
@@ -73,9 +90,11 @@ def run_demo_views(predictor: Any, size: str = "medium", kind: str = "indoor", s
     from .data.render import render_view
 
     out = []
-    for i, (label, cam) in enumerate(demo_cameras(size)):
+    if max_pitch_deg is None:
+        max_pitch_deg = 15.0 if kind == "indoor" else 10.0
+    for i, (label, cam) in enumerate(demo_cameras(size, kind)):
         view = render_view(cam, seed=seed + i, kind=kind, max_pitch=math.radians(max_pitch_deg),
-                           max_roll=math.radians(max_roll_deg))
+                           max_roll=math.radians(max_roll_deg), world_version=2 if kind == "indoor" else 3)
         s = view.sample
         pred = predictor.predict(view.image, cam, pitch=s.pitch, roll=s.roll)
         m, mask, rel = _score(pred, view.depth, view.valid, float(s.depth_cap))
@@ -257,14 +276,15 @@ def run_demo(predictor: Any, untrained: bool = False, *, size: str = "medium", k
     Returns:
         The metrics document written to ``<output>/metrics.json``.
     """
-    from .weights.checkpoint import DEFAULT_MODEL_NAME
+    from .weights.checkpoint import shipped_model_name
 
     dac = predictor
     results = run_demo_views(dac, size=size, kind=kind, seed=seed)
     if untrained:
         label = f"{dac.name} (UNTRAINED: random init)"
-    elif dac.source == "default":
-        label = f"{DEFAULT_MODEL_NAME} (shipped default model)"
+    elif shipped_model_name(dac.source) is not None:
+        which = "default" if dac.source == "default" else "outdoor" if dac.source == "outdoor" else "shipped"
+        label = f"{shipped_model_name(dac.source)} (shipped {which} model)"
     else:
         label = f"{dac.name} ({dac.source})"
     title = f"Depth Any Camera demo -- {label} -- synthetic {kind} scenes, zero-shot on fisheye / 360"

@@ -210,7 +210,7 @@ def resolution_arg(text: str) -> Any:
 
 def add_model_args(p: argparse.ArgumentParser, random_help: str) -> None:
     p.add_argument("--weights", default="default",
-                   help="'default' (shipped model), a released name (dac models --pretrained; downloaded on first "
+                   help="'default' (shipped model), 'outdoor' (shipped street model), a released name (dac models --pretrained; downloaded on first "
                         "use), a checkpoint directory, a .safetensors file with its .json, or an official .pt")
     p.add_argument("--random-init", nargs="?", const="dac_tiny", default=None, metavar="MODEL",
                    help=random_help)

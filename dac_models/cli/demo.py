@@ -41,6 +41,10 @@ def _cmd_demo(args: argparse.Namespace) -> int:
             print(f"dac demo: {line}")
     elif args.image_size is not None:
         raise CLIError("--image-size goes with --image and --camera")
+    if args.outdoor:
+        args.kind = "outdoor"
+    if args.weights is None:  # the shipped model of the scenes asked for
+        args.weights = "outdoor" if args.kind == "outdoor" and args.image is None else "default"
     dac, untrained = predictor(args)
     if args.image is None:
         run_demo(dac, untrained, size=args.size, kind=args.kind, seed=args.seed, output=args.output)
@@ -62,7 +66,11 @@ def add_parser(sub: Any) -> None:
                                    "own image, and score it against --depth when given.")
     add_model_args(p, "use an untrained randomly initialised model (default dac_tiny); labelled UNTRAINED")
     p.add_argument("--size", choices=("small", "medium", "large"), default="medium", help="image sizes")
-    p.add_argument("--kind", choices=("indoor", "outdoor"), default="indoor", help="scene type")
+    p.add_argument("--kind", choices=("indoor", "outdoor"), default="indoor",
+                   help="scene type: indoor rooms (default model) or streets (world version 3; outdoor model)")
+    p.add_argument("--outdoor", action="store_true",
+                   help="street scenes seen by a pinhole, KITTI-360's Mei fisheye and a 360 ERP, predicted by the "
+                        "shipped outdoor model dac_outdoor_synthetic (short for --kind outdoor)")
     p.add_argument("--seed", type=int_in_range("--seed", 0, 2**32 - 1), default=0, help="scene seed")
     p.add_argument("-o", "--output", default="dac_demo", metavar="OUT", help="output directory (default dac_demo)")
     g = p.add_argument_group("your own image (instead of the synthetic scenes)")
@@ -79,4 +87,5 @@ def add_parser(sub: Any) -> None:
                    help="what the ground truth holds: z-depth (most sensors) or range along the ray")
     g.add_argument("--max-depth", type=positive_finite("--max-depth"), default=None,
                    help="ignore ground truth beyond this many metres (default: the model's depth range)")
-    p.set_defaults(func=_cmd_demo)
+    # --weights left out: the shipped model of the scenes (default indoors, outdoor with --outdoor)
+    p.set_defaults(func=_cmd_demo, weights=None)

@@ -20,18 +20,19 @@ def _pretrained_rows(online: bool = False) -> List[Dict[str, Any]]:
     bytes the hub gives for the release's files (one ``HEAD`` each; the first failure is one
     warning and the other rows are not asked); otherwise nothing touches the network.
     """
-    from ..weights.checkpoint import DEFAULT_MODEL_NAME, WEIGHTS_DIR
+    from ..weights.checkpoint import DEFAULT_MODEL_NAME, SHIPPED_MODELS, WEIGHTS_DIR
     from ..weights.hub import HubError, cached_files, remote_sizes
     from ..weights.pretrained import get_pretrained_cfg, list_pretrained
 
     rows = []
+    short = {stem: key for key, stem in SHIPPED_MODELS.items()}
     for w in sorted(WEIGHTS_DIR.glob("*.safetensors")):
         if w.with_suffix(".json").is_file():
+            key = short.get(w.stem)
             rows.append({"name": w.stem, "source": "shipped", "path": str(w), "available": True,
                          "size": w.stat().st_size + w.with_suffix(".json").stat().st_size, "revision": None,
-                         "spec": "default" if w.stem == DEFAULT_MODEL_NAME else str(w),
-                         "description": "shipped with dac_models" + (" (the default model)" if
-                                                                     w.stem == DEFAULT_MODEL_NAME else "")})
+                         "spec": key or str(w),
+                         "description": "shipped with dac_models" + (f" (the {key} model)" if key else "")})
     if not any(r["spec"] == "default" for r in rows):
         rows.insert(0, {"name": DEFAULT_MODEL_NAME, "source": "shipped", "path": "", "available": False, "size": None,
                         "revision": None, "spec": "default", "description": "the default model (not produced yet)"})

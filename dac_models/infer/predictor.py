@@ -319,6 +319,12 @@ class DepthAnyCamera:
         return cls("default", **kwargs)
 
     @classmethod
+    def outdoor(cls, **kwargs: Any) -> DepthAnyCamera:
+        """The shipped outdoor model (``dac_models/weights/dac_outdoor_synthetic.safetensors``: street
+        scenes, range up to 80 m; the same as ``DepthAnyCamera("outdoor")``)."""
+        return cls("outdoor", **kwargs)
+
+    @classmethod
     def from_checkpoint(cls, path: PathLike, **kwargs: Any) -> DepthAnyCamera:
         """A predictor for a checkpoint (see :func:`dac_models.load`)."""
         return cls(os.fspath(path), **kwargs)

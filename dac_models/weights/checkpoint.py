@@ -38,7 +38,10 @@ __all__ = [
     "KNOWN_JSON_KEYS",
     "DefaultWeightsMissingError",
     "DEFAULT_MODEL_NAME",
+    "OUTDOOR_MODEL_NAME",
+    "SHIPPED_MODELS",
     "CHECKPOINT_FORMAT",
+    "shipped_model_name",
     "default_weights_path",
     "default_config_path",
     "training_command",
@@ -62,6 +65,10 @@ PathLike = Union[str, "os.PathLike[str]"]
 
 #: Name of the shipped default model (``dac_models/weights/<name>.safetensors`` + ``.json``).
 DEFAULT_MODEL_NAME = "dac_r18_synthetic"
+#: Name of the shipped outdoor model (street scenes, depth up to 80 m), package data like the default.
+OUTDOOR_MODEL_NAME = "dac_outdoor_synthetic"
+#: The short names of the shipped models (``dac_models.load("outdoor")``, ``--weights outdoor``) -> file stems.
+SHIPPED_MODELS: Dict[str, str] = {"default": DEFAULT_MODEL_NAME, "outdoor": OUTDOOR_MODEL_NAME}
 WEIGHTS_DIR = Path(__file__).resolve().parent  # the shipped files sit beside the weights modules
 CHECKPOINT_FORMAT = "dac-checkpoint/1"
 
@@ -115,14 +122,29 @@ class StateDictDiff(NamedTuple):
         return parts
 
 
-def default_weights_path() -> Path:
-    """Path of the shipped default weights (``dac_models/weights/<DEFAULT_MODEL_NAME>.safetensors``)."""
-    return WEIGHTS_DIR / f"{DEFAULT_MODEL_NAME}.safetensors"
+def shipped_model_name(spec: Any) -> Optional[str]:
+    """The file stem of a shipped model named by ``spec`` (``"default"``, ``"outdoor"`` or a stem itself),
+    else ``None``."""
+    if not isinstance(spec, str):
+        return None
+    if spec in SHIPPED_MODELS:
+        return SHIPPED_MODELS[spec]
+    return spec if spec in SHIPPED_MODELS.values() else None
 
 
-def default_config_path() -> Path:
-    """Path of the shipped default model's JSON config."""
-    return WEIGHTS_DIR / f"{DEFAULT_MODEL_NAME}.json"
+def default_weights_path(name: str = "default") -> Path:
+    """Path of shipped weights (``dac_models/weights/<stem>.safetensors``); ``name``: a key of
+    :data:`SHIPPED_MODELS` or a stem (default: the default model)."""
+    stem = shipped_model_name(name)
+    if stem is None:
+        raise ValueError(f"name must be one of {sorted(SHIPPED_MODELS)} or {sorted(SHIPPED_MODELS.values())}, "
+                         f"got {name!r}")
+    return WEIGHTS_DIR / f"{stem}.safetensors"
+
+
+def default_config_path(name: str = "default") -> Path:
+    """Path of a shipped model's JSON config (``name`` as in :func:`default_weights_path`)."""
+    return default_weights_path(name).with_suffix(".json")
 
 
 def training_command() -> str:
@@ -335,7 +357,8 @@ def load_model(checkpoint: PathLike, ema: bool = False, device: Any = "cpu") -> 
     """Build a :class:`~dac_models.DACModel` from a checkpoint, validated, in eval mode.
 
     Args:
-        checkpoint: see :func:`read_checkpoint_config`; ``"default"`` is the shipped model.
+        checkpoint: see :func:`read_checkpoint_config`; ``"default"`` and ``"outdoor"`` are the
+            shipped models (:data:`SHIPPED_MODELS`).
         ema: the EMA weights of a training checkpoint.
         device: Torch device of the returned model.
 
@@ -344,14 +367,17 @@ def load_model(checkpoint: PathLike, ema: bool = False, device: Any = "cpu") -> 
 
     Raises:
         CheckpointError: missing, truncated or mismatching files (the message names the file).
-        DefaultWeightsMissingError: ``"default"`` before the default model was trained.
+        DefaultWeightsMissingError: a shipped model's files are not there.
     """
-    if isinstance(checkpoint, str) and checkpoint == "default":
-        checkpoint = default_weights_path()
+    shipped = shipped_model_name(checkpoint)
+    if shipped is not None:
+        checkpoint = default_weights_path(shipped)
         if not Path(checkpoint).is_file():
+            how = (f"Produce it with: {training_command()}" if shipped == DEFAULT_MODEL_NAME else
+                   "See dac_models/configs/outdoor_v3_r18.yaml for how it is trained")
             raise DefaultWeightsMissingError(
-                f"the shipped default model is missing: {str(checkpoint)!r} does not exist. Produce it with: "
-                f"{training_command()}  (or pass other weights, e.g. --weights PATH)"
+                f"the shipped model {shipped} is missing: {str(checkpoint)!r} does not exist. {how}  (or pass "
+                "other weights, e.g. --weights PATH)"
             )
     from ..factory import create_model
 

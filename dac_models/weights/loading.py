@@ -3,7 +3,10 @@
 ``dac_models.load(spec)`` is what :class:`~dac_models.infer.DepthAnyCamera`, every ``dac``
 command and the evaluation use.  ``spec`` is one of
 
-* ``"default"`` -- the shipped default model (:func:`dac_models.weights.checkpoint.default_weights_path`);
+* ``"default"`` -- the shipped default model (:func:`dac_models.weights.checkpoint.default_weights_path`),
+  ``"outdoor"`` -- the shipped outdoor model (street scenes; both names also by their file stems,
+  :data:`~dac_models.weights.checkpoint.SHIPPED_MODELS`); a name wins over a folder of that name
+  (give ``./outdoor`` for the folder);
 * a released ``arch.tag`` name (``"dac_resnet101.indoor"``, ``dac_models.list_pretrained()``):
   its files are fetched from the Hugging Face hub on first use, into the standard hub cache
   (:mod:`dac_models.weights.hub`);
@@ -41,7 +44,8 @@ class LoadInfo:
 
     Attributes:
         spec: what was asked for.
-        kind: ``"default"``, ``"pretrained"``, ``"checkpoint"``, ``"official"`` or ``"module"``.
+        kind: ``"default"`` (a shipped model: the default or the outdoor one), ``"pretrained"``,
+            ``"checkpoint"``, ``"official"`` or ``"module"``.
         name: the model config's name.
         weights: path of the weights file read (``None`` for a module).
         config: path (or description) of the config read.
@@ -99,7 +103,7 @@ def _load_checkpoint(spec: str, path: Any, ema: bool, device: Any, kind: str = "
     if kind == "default":
         from .checkpoint import default_config_path, default_weights_path
 
-        weights, cfg_path = str(default_weights_path()), str(default_config_path())
+        weights, cfg_path = str(default_weights_path(path)), str(default_config_path(path))
     else:
         _, w, meta = reread_checkpoint_config(path, ema=ema)
         weights, cfg_path = str(w), str(meta.get("config_path"))
@@ -137,7 +141,9 @@ def _from_pretrained(spec: str, name: str, *, ema: bool, device: Any, model_name
 def _not_found(spec: str, reg: Any) -> ModelNotFoundError:
     from .pretrained import list_pretrained
 
-    known = ["default", *list_pretrained()]
+    from .checkpoint import SHIPPED_MODELS
+
+    known = [*SHIPPED_MODELS, *list_pretrained()]
     if spec in reg.names("model"):
         return ModelNotFoundError(
             f"{spec!r} is an architecture without released weights: dac_models.create_model({spec!r}) builds it "
@@ -162,7 +168,7 @@ def load(
     """A trained model from a name or a path, validated, in eval mode.
 
     Args:
-        spec: ``"default"``, a released ``arch.tag`` name, a checkpoint directory or
+        spec: ``"default"``, ``"outdoor"``, a released ``arch.tag`` name, a checkpoint directory or
             ``.safetensors`` file, an official ``.pt`` (or the ``.json`` of a pair), or an
             ``nn.Module`` (returned unchanged).
         device: Torch device of the model.
@@ -194,8 +200,13 @@ def load(
     if not isinstance(spec, (str, os.PathLike)):
         raise TypeError(f"spec must be a name, a path or an nn.Module, got {type(spec).__name__}")
     s = os.fspath(spec)
-    if s == "default":
-        return _load_checkpoint(s, "default", ema, device, kind="default")
+    from .checkpoint import shipped_model_name
+
+    if shipped_model_name(s) is not None:
+        if s != "default" and Path(s).exists():
+            warnings.warn(f"{s!r} is the name of a shipped model and also a path here: loading the shipped model; "
+                          f"give ./{s} for the path", UserWarning, stacklevel=2)
+        return _load_checkpoint(s, s, ema, device, kind="default")
     p = Path(s).expanduser()
     if p.exists():
         return _from_path(s, p, config=config, ema=ema, device=device, model_name=model_name)
