@@ -91,6 +91,7 @@ nav:
       - Official weights: dac/official_weights.md
       - Demo: dac/demo.md
       - Default model: dac/default_model.md
+      - Outdoor model: dac/outdoor_model.md
       - "Experiment: DAC vs baseline": dac/experiment.md
   - Benchmarks: benchmarks.md
   - Contributing: contributing.md

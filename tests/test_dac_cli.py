@@ -155,6 +155,25 @@ def test_demo_with_weights_in_process(setup, tmp_path, capsys):
     assert json.loads((tmp_path / "metrics.json").read_text())["weights"] == str(weights)
 
 
+def test_demo_outdoor_uses_the_outdoor_model_and_street_cameras(tmp_path, capsys):
+    assert cli.main(["demo", "--outdoor", "--size", "small", "-o", str(tmp_path), "--device", "cpu"]) == 0
+    out = capsys.readouterr().out
+    assert "dac_outdoor_synthetic (shipped outdoor model)" in out and "fisheye Mei KITTI-360" in out
+    doc = json.loads((tmp_path / "metrics.json").read_text())
+    assert doc["kind"] == "outdoor" and doc["weights"] == "outdoor" and doc["model"] == "dac_outdoor_synthetic"
+    assert {c["camera"]["model"] for c in doc["cameras"].values()} == {"pinhole", "mei", "equirectangular"}
+    for c in doc["cameras"].values():  # street poses: pitch within the outdoor range
+        assert abs(c["pitch_deg"]) <= 10.0 and c["evaluated_pixels"] > 0
+
+
+def test_demo_outdoor_keeps_weights_given(setup, tmp_path):
+    _, weights = setup
+    assert cli.main(["demo", "--outdoor", "--weights", str(weights), "--size", "small", "-o", str(tmp_path),
+                     "--device", "cpu"]) == 0
+    doc = json.loads((tmp_path / "metrics.json").read_text())
+    assert doc["kind"] == "outdoor" and doc["weights"] == str(weights)
+
+
 def test_demo_without_default_weights_says_how_to_train(monkeypatch, tmp_path, capsys):
     monkeypatch.setattr(checkpoint, "WEIGHTS_DIR", tmp_path / "no_weights")
     assert cli.main(["demo", "--size", "small", "-o", str(tmp_path / "o")]) == 1

@@ -139,9 +139,8 @@ def _from_pretrained(spec: str, name: str, *, ema: bool, device: Any, model_name
 
 
 def _not_found(spec: str, reg: Any) -> ModelNotFoundError:
-    from .pretrained import list_pretrained
-
     from .checkpoint import SHIPPED_MODELS
+    from .pretrained import list_pretrained
 
     known = [*SHIPPED_MODELS, *list_pretrained()]
     if spec in reg.names("model"):
