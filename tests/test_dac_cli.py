@@ -128,6 +128,8 @@ def test_models_lists_the_registry():
     assert models["dac_tiny"]["erp_height"] == dac_models.get_model_config("dac_tiny").erp_height
     shipped = next(p for p in doc["pretrained"] if p["name"] == infer.DEFAULT_MODEL_NAME)
     assert shipped["available"] == (infer.default_weights_path().is_file() and infer.default_config_path().is_file())
+    outdoor = next(p for p in doc["pretrained"] if p["name"] == "dac_outdoor_synthetic")
+    assert outdoor["spec"] == "outdoor" and outdoor["available"] and outdoor["source"] == "shipped"
     text = _run("models")
     assert text.returncode == 0 and "dac_tiny" in text.stdout and "Pretrained" in text.stdout
 

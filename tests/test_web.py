@@ -212,7 +212,7 @@ def test_released_weights_not_cached_offline_say_how_to_fetch_them(app, tmp_path
     monkeypatch.setenv("HF_HUB_OFFLINE", "1")
     monkeypatch.setenv("HF_HUB_CACHE", str(tmp_path / "hub"))  # an empty cache, whatever this machine holds
     monkeypatch.setenv(HOME_ENV, str(tmp_path / "home"))
-    assert "dac_resnet101.indoor" in app.choices
+    assert "dac_resnet101.indoor" in app.choices and {"default", "outdoor"} <= set(app.choices)
     with pytest.raises(WebInputError, match=r"the weights 'dac_resnet101.indoor' could not be loaded: .*not in the "
                                             r"Hugging Face cache .*dac download dac_resnet101.indoor"):
         app.predict(_photo(tmp_path / "p.png"), weights="dac_resnet101.indoor")

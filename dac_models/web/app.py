@@ -139,7 +139,9 @@ class DemoApp:
         self.store = store if store is not None else TempStore()
         self.device, self.max_pixels, self.seed = device, int(max_pixels), int(seed)
         first = f"{RANDOM_PREFIX}{random_init}" if random_init else str(weights)
-        self.choices: List[str] = list(dict.fromkeys([first, DEFAULT_WEIGHTS, *list_pretrained()]))
+        from ..weights.checkpoint import SHIPPED_MODELS
+
+        self.choices: List[str] = list(dict.fromkeys([first, *SHIPPED_MODELS, *list_pretrained()]))
         self.first = first
         self._models: Dict[str, Any] = {}
         self._load_s: Dict[str, float] = {}
