@@ -67,7 +67,8 @@ class _Server:
                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         self.lines: queue.Queue[str] = queue.Queue()
         self.log: list = []
-        threading.Thread(target=self._read, daemon=True).start()
+        self.reader = threading.Thread(target=self._read, daemon=True)
+        self.reader.start()
 
     def _read(self) -> None:
         assert self.proc.stdout is not None
@@ -97,8 +98,12 @@ class _Server:
         try:
             return self.proc.wait(timeout=30)
         except subprocess.TimeoutExpired:
+            print("dac serve did not stop within 30 s of Ctrl-C; its stacks follow in its log", file=sys.stderr)
+            self.proc.send_signal(signal.SIGUSR1)  # dac serve prints every thread's stack: the log tells where it hung
+            time.sleep(2)
             self.proc.kill()
             self.proc.wait(timeout=10)
+            self.reader.join(timeout=5)  # the whole log, stacks included, before the test reports it
             return None
 
 

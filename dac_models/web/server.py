@@ -4,11 +4,13 @@ The server binds ``127.0.0.1`` by default; another host prints :func:`host_warni
 never reaches the internet on its own: Gradio's analytics and version check are off, there is no share
 link, no server-side rendering, the page uses the system's fonts, and the only outgoing request is the
 download of released weights that a user picks in the page.  Ctrl-C (or SIGTERM) stops it: the server
-closes and its uploads and results are removed.
+closes and its uploads and results are removed.  ``kill -USR1 <pid>`` prints every thread's stack to stderr
+(a server that seems stuck tells where), and goes on serving.
 """
 
 from __future__ import annotations
 
+import faulthandler
 import os
 import signal
 import sys
@@ -70,6 +72,8 @@ def serve(weights: str = "default", host: str = "127.0.0.1", port: int = 7860, *
         OSError: the port cannot be bound.
     """
     offline_environment()
+    if hasattr(signal, "SIGUSR1") and threading.current_thread() is threading.main_thread():
+        faulthandler.register(signal.SIGUSR1, all_threads=True)
     warning = host_warning(host, port)
     if warning:
         print(warning, file=sys.stderr, flush=True)
