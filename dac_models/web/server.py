@@ -121,18 +121,23 @@ def _close_within(demo: Any, seconds: float) -> None:
 
 
 def _wait(stop: Optional[threading.Event]) -> None:
-    """Block until ``stop`` is set or Ctrl-C / SIGTERM (which this turns into a quiet return)."""
-    previous = None
+    """Block until ``stop`` is set or Ctrl-C / SIGTERM (which this turns into a quiet return).
+
+    Both signals get this function's own handler while it waits, SIGINT too: a process started in the
+    background by a non-interactive shell (``dac serve &`` in a script, a CI job run with ``&``) inherits
+    SIGINT *ignored*, Python then installs no KeyboardInterrupt for it, and ``kill -INT`` did nothing.
+    """
+    previous: dict = {}
     if threading.current_thread() is threading.main_thread():
-        def on_term(signum: int, frame: Any) -> None:
+        def on_stop(signum: int, frame: Any) -> None:
             raise KeyboardInterrupt
 
-        previous = signal.signal(signal.SIGTERM, on_term)
+        previous = {sig: signal.signal(sig, on_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         while stop is None or not stop.is_set():
             time.sleep(0.2)
     except KeyboardInterrupt:
         pass
     finally:
-        if previous is not None:
-            signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
