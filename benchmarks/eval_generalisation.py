@@ -278,10 +278,8 @@ def main(argv: Optional[Sequence[str]] = None) -> int:
         print(f"| {key} ({'street ' if key.startswith('outdoor') else ''}pinhole views) | Pinhole | {args.views} | "
               f"x0.5: {med['0.5']:.3f} | x2: {med['2']:.3f} | | | [0.9, 1.1] ({'met' if ok else 'not met'}) |")
     if args.json:
-        Path(args.json).write_text(json.dumps({"weights": args.weights, "views": args.views, "rows": rows,
-                                               "texture_scale": ratios.get("texture_scale"), **{
-                                                   k: v for k, v in ratios.items() if k != "texture_scale"}},
-                                              indent=1) + "\n", encoding="utf-8")
+        doc = {"weights": args.weights, "views": args.views, "rows": rows, "texture_scale": None, **ratios}
+        Path(args.json).write_text(json.dumps(doc, indent=1) + "\n", encoding="utf-8")
     return 0
 
 

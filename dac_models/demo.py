@@ -276,15 +276,16 @@ def run_demo(predictor: Any, untrained: bool = False, *, size: str = "medium", k
     Returns:
         The metrics document written to ``<output>/metrics.json``.
     """
-    from .weights.checkpoint import shipped_model_name
+    from .weights.checkpoint import SHIPPED_MODELS, shipped_model_name
 
     dac = predictor
     results = run_demo_views(dac, size=size, kind=kind, seed=seed)
     if untrained:
         label = f"{dac.name} (UNTRAINED: random init)"
     elif shipped_model_name(dac.source) is not None:
-        which = "default" if dac.source == "default" else "outdoor" if dac.source == "outdoor" else "shipped"
-        label = f"{shipped_model_name(dac.source)} (shipped {which} model)"
+        stem = shipped_model_name(dac.source)
+        which = next(k for k, v in SHIPPED_MODELS.items() if v == stem)  # named by its stem too: "default" etc.
+        label = f"{stem} (shipped {which} model)"
     else:
         label = f"{dac.name} ({dac.source})"
     title = f"Depth Any Camera demo -- {label} -- synthetic {kind} scenes, zero-shot on fisheye / 360"

@@ -96,22 +96,27 @@ def views() -> Any:
 FLOORS = {"pinhole": {"d1": 0.42, "abs_rel": 0.38}, "mei": {"d1": 0.36, "abs_rel": 0.49}}
 
 
+@pytest.fixture(scope="module")
+def ours(outdoor: dac_models.DepthAnyCamera, views: Any) -> Any:
+    """The shipped outdoor model's metrics on both sets (computed once for the tests that compare them)."""
+    return {which: _metrics(outdoor, v) for which, v in views.items()}
+
+
 @pytest.mark.parametrize("which", ["pinhole", "mei"])
-def test_quality_floor_on_fixed_street_views(outdoor: dac_models.DepthAnyCamera, views: Any, which: str) -> None:
-    m = _metrics(outdoor, views[which])
+def test_quality_floor_on_fixed_street_views(ours: Any, which: str) -> None:
+    m = ours[which]
     assert m["d1"] > FLOORS[which]["d1"], m
     assert m["abs_rel"] < FLOORS[which]["abs_rel"], m
 
 
 @pytest.mark.parametrize("which", ["pinhole", "mei"])
 def test_beats_random_init_and_the_indoor_default_on_streets(outdoor: dac_models.DepthAnyCamera, views: Any,
-                                                              which: str) -> None:
+                                                              ours: Any, which: str) -> None:
     torch.manual_seed(0)
     untrained = dac_models.DepthAnyCamera(dac_models.create_model(outdoor.model.config))
-    ours = _metrics(outdoor, views[which])
     for other in (untrained, dac_models.DepthAnyCamera("default")):
         theirs = _metrics(other, views[which])
-        assert ours["d1"] > theirs["d1"] and ours["abs_rel"] < theirs["abs_rel"], (ours, theirs)
+        assert ours[which]["d1"] > theirs["d1"] and ours[which]["abs_rel"] < theirs["abs_rel"], (ours[which], theirs)
 
 
 def test_prediction_is_metric_and_finite_on_a_street_panorama(outdoor: dac_models.DepthAnyCamera) -> None:
