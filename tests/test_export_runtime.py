@@ -108,7 +108,11 @@ def test_openvino_runtime_reuses_the_exported_file(net, ref, graph_dir, onnx_dac
     ov = DepthAnyCamera(net, runtime="openvino", graph_dir=graph_dir, threads=1)
     img = _image(seed=6)
     _assert_same_prediction(ov.predict(img, PINHOLE, pitch=PITCH), ref.predict(img, PINHOLE, pitch=PITCH))
-    assert ov.graphs.exports == 0  # found in graph_dir: same weights, camera, view, resolution
+    # its own file: OpenVINO's graphs sample with GridSample, onnxruntime's with precomputed taps
+    assert ov.graphs.exports == 1 and ov.graphs.sampling == "grid_sample"
+    again = DepthAnyCamera(net, runtime="openvino", graph_dir=graph_dir, threads=1)
+    again.predict(img, PINHOLE, pitch=PITCH)
+    assert again.graphs.exports == 0  # found in graph_dir: same weights, camera, view, resolution, sampling
     ort_pred = onnx_dac.predict(img, PINHOLE, pitch=PITCH)
     np.testing.assert_allclose(ov.predict(img, PINHOLE, pitch=PITCH).range, ort_pred.range, rtol=1e-4, atol=1e-6)
     with pytest.raises(ValueError, match="precision 'fp16' is not available with runtime 'openvino'"):
@@ -219,3 +223,20 @@ def test_video_and_non_positive_depths_through_the_graph(tmp_path):
         np.testing.assert_array_equal(g.valid, w.valid)
         np.testing.assert_array_equal(g.erp_support, w.erp_support)
         np.testing.assert_allclose(g.range, w.range, rtol=1e-5, atol=1e-6)
+
+
+def test_onnxruntime_graphs_use_taps_unless_the_camera_is_too_large(onnx_dac):
+    from types import SimpleNamespace
+
+    from dac_models.export.runtime import read_metadata
+
+    by_sampling = {read_metadata(f)["sampling"] for f in onnx_dac.graphs.graph_dir.glob("*.onnx")}
+    assert "gather" in by_sampling  # what onnxruntime exported (OpenVINO's test may have added grid_sample)
+    assert onnx_dac.graphs.sampling == "gather"
+
+    def plan(h: int, w: int) -> SimpleNamespace:
+        return SimpleNamespace(camera=SimpleNamespace(height=h, width=w), patch=SimpleNamespace(height=160, width=224))
+
+    assert onnx_dac.graphs.sampling_for(plan(512, 512)) == "gather"
+    # 30 MP: its taps (41 bytes a pixel) pass half of ONNX's 2 GiB, GridSample's maps (17) do not
+    assert onnx_dac.graphs.sampling_for(plan(5000, 6000)) == "grid_sample"

@@ -20,11 +20,11 @@ Steps, for a uint8 ``(H, W, 3)`` RGB image:
 How the two bilinear samplings are written (``sampling``): ``"grid_sample"`` (the default) is ONNX
 ``GridSample`` (opset 16) with the grids as constants.  ``"gather"`` turns each fixed grid into its
 four taps once, at export -- flat source indices and bilinear weights, the weights of taps outside the
-source 0, exactly ``grid_sample``'s zero padding -- and the graph does a ``Gather``, a multiply and a
-sum per call (:func:`bilinear_taps`): no ``GridSample`` op, so it exports at opset 11 and runs on
-runtimes and accelerator compilers without that op, for 2.4x the constant bytes and (measured with
-onnxruntime and OpenVINO on the CPU, ``benchmarks/bench_export_speed.py``) no gain in speed.  Both give
-``grid_sample``'s values to float rounding.
+source 0, exactly ``grid_sample``'s zero padding -- and the graph does a ``GatherElements``, a multiply
+and a sum per call (:func:`bilinear_taps`): no ``GridSample`` op, so it exports at opset 11 and runs on
+runtimes and accelerator compilers without that op, for 2.4x the constant bytes; onnxruntime runs it
+faster than ``GridSample``, OpenVINO slower (``benchmarks/bench_export_speed.py``, docs/dac/deploy.md).
+Both give ``grid_sample``'s values to float rounding.
 """
 
 from __future__ import annotations
@@ -120,7 +120,10 @@ def bilinear_taps(grid: torch.Tensor, source_hw: Tuple[int, int]) -> Tuple[torch
 def _sample_taps(x: torch.Tensor, index: torch.Tensor, weight: torch.Tensor, out_hw: Tuple[int, int]) -> torch.Tensor:
     """``(1, C, h, w)`` bilinear samples of ``x`` ``(1, C, H, W)`` through :func:`bilinear_taps`."""
     c = x.shape[1]
-    taken = torch.index_select(x.reshape(c, -1), 1, index).reshape(c, 4, -1)
+    # torch.gather (ONNX GatherElements), not index_select (Gather): onnxruntime's Gather copies one element
+    # per index
+    flat_index = index.to(torch.int64)[None].expand(c, -1)
+    taken = torch.gather(x.reshape(c, -1), 1, flat_index).reshape(c, 4, -1)
     return (taken * weight).sum(dim=1).reshape(1, c, out_hw[0], out_hw[1])
 
 
@@ -193,7 +196,8 @@ class FixedCameraGraph(nn.Module):
         if self.sampling == "gather":  # gather the taps from the HWC bytes: no full-size float copy of the image
             index = cast(torch.Tensor, self.fwd_index)  # a buffer: nn.Module types it Tensor | Module
             weight = cast(torch.Tensor, self.fwd_weight)
-            taps = torch.index_select(image.reshape(-1, 3), 0, index).to(torch.float32)
+            rows = index.to(torch.int64)[:, None].expand(-1, 3)  # GatherElements, as in _sample_taps
+            taps = torch.gather(image.reshape(-1, 3), 0, rows).to(torch.float32)
             rgb = (taps.reshape(4, -1, 3) * weight[..., None]).sum(dim=0) / 255.0
             erp = rgb.transpose(0, 1).reshape(1, 3, self.patch_hw[0], self.patch_hw[1])
         else:

@@ -52,6 +52,9 @@ class GraphRuntime:
 
     Attributes:
         exports: graphs exported by this runtime (a file reused from ``graph_dir`` is not counted).
+        sampling: the exports' ``sampling`` (:func:`~dac_models.export.onnx_export.export_onnx`):
+            ``"gather"`` for onnxruntime, ``"grid_sample"`` for OpenVINO, each runtime's faster one
+            (:meth:`sampling_for`: a camera too large for gather's taps gets ``"grid_sample"``).
         sessions: the :class:`~camgeo._cache.LRUCache` of open graphs.
     """
 
@@ -67,6 +70,11 @@ class GraphRuntime:
                              "bf16 / fp16 autocast)")
         self.runtime, self.threads, self.precision = runtime, threads, precision
         self.opset, self.exporter = opset, exporter
+        # the graph's sampling per runtime, the faster one of each (benchmarks/bench_export_speed.py, default model,
+        # 2-core EPYC: onnxruntime gather 0.79 / 0.61 x PyTorch with 1 / 2 threads against grid_sample's 0.81 / 0.69;
+        # OpenVINO grid_sample 0.69 / 0.52 against gather's 0.88 / 0.58); a camera whose taps would not fit in
+        # one ONNX file falls back to grid_sample (:meth:`sampling_for`)
+        self.sampling = "gather" if runtime == "onnx" else "grid_sample"
         self._open_session(None)  # the runtime's package is importable (a clear error now, not at predict)
         if graph_dir is None:
             self.graph_dir = Path(tempfile.mkdtemp(prefix="dac-graphs-"))
@@ -167,6 +175,17 @@ class GraphRuntime:
                              "another; pass the weights (DepthAnyCamera(weights, runtime=...)) or export one")
         return self.sessions.get(key, lambda: self._open_session(self._export(plan, predictor)))
 
+    def sampling_for(self, plan: Any) -> str:
+        """The exported graph's sampling for ``plan``: :attr:`sampling`, or ``"grid_sample"`` where the
+        precomputed taps of ``"gather"`` (41 bytes per image pixel against 17) would pass half the ONNX limit."""
+        from .onnx_export import MAX_GRAPH_BYTES, estimate_constant_bytes
+
+        if self.sampling == "gather":
+            hw = (plan.camera.height, plan.camera.width)
+            if estimate_constant_bytes(hw, (plan.patch.height, plan.patch.width), "gather") > MAX_GRAPH_BYTES // 2:
+                return "grid_sample"
+        return self.sampling
+
     def _export(self, plan: Any, predictor: Any) -> Path:
         """The graph file of ``plan`` in :attr:`graph_dir`: reused when present, else exported (atomically)."""
         import torch
@@ -182,7 +201,7 @@ class GraphRuntime:
                  "roll": _angle_key(plan.roll), "mask": mask_digest(plan.mask), "resample": plan.resample,
                  "resolution": _rule(predictor.resolution), "min_patch": predictor.min_patch,
                  "config": predictor.config.to_dict(), "opset": self.opset, "exporter": self.exporter,
-                 "sampling": "grid_sample",
+                 "sampling": self.sampling_for(plan),
                  "dac_models": dac_models.__version__, "torch": torch.__version__}
         digest = hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:24]
         path = self.graph_dir / f"{plan.camera.model}_{plan.camera.width}x{plan.camera.height}_{digest}.onnx"
@@ -192,7 +211,7 @@ class GraphRuntime:
         try:
             export_onnx(predictor, plan.camera, tmp, pitch=plan.pitch, roll=plan.roll, mask=plan.mask,
                         resample=plan.resample, resolution=predictor.resolution, opset=self.opset,
-                        exporter=self.exporter, sampling="grid_sample")
+                        exporter=self.exporter, sampling=self.sampling_for(plan))
             os.replace(tmp, path)
         finally:
             tmp.unlink(missing_ok=True)
