@@ -280,10 +280,10 @@ def run_demo(predictor: Any, untrained: bool = False, *, size: str = "medium", k
 
     dac = predictor
     results = run_demo_views(dac, size=size, kind=kind, seed=seed)
+    stem = shipped_model_name(dac.source)
     if untrained:
         label = f"{dac.name} (UNTRAINED: random init)"
-    elif shipped_model_name(dac.source) is not None:
-        stem = shipped_model_name(dac.source)
+    elif stem is not None:
         which = next(k for k, v in SHIPPED_MODELS.items() if v == stem)  # named by its stem too: "default" etc.
         label = f"{stem} (shipped {which} model)"
     else:

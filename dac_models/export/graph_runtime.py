@@ -195,13 +195,15 @@ class GraphRuntime:
         from ..infer.plan import mask_digest
         from .onnx_export import export_onnx, weights_identity
 
+        sampling = self.sampling_for(plan)
+
         if self._weights_sha is None:
             self._weights_sha = weights_identity(predictor)["sha256"]
         ident = {"weights": self._weights_sha, "camera": plan.camera.to_dict(), "pitch": _angle_key(plan.pitch),
                  "roll": _angle_key(plan.roll), "mask": mask_digest(plan.mask), "resample": plan.resample,
                  "resolution": _rule(predictor.resolution), "min_patch": predictor.min_patch,
                  "config": predictor.config.to_dict(), "opset": self.opset, "exporter": self.exporter,
-                 "sampling": self.sampling_for(plan),
+                 "sampling": sampling,
                  "dac_models": dac_models.__version__, "torch": torch.__version__}
         digest = hashlib.sha256(json.dumps(ident, sort_keys=True).encode()).hexdigest()[:24]
         path = self.graph_dir / f"{plan.camera.model}_{plan.camera.width}x{plan.camera.height}_{digest}.onnx"
@@ -211,7 +213,7 @@ class GraphRuntime:
         try:
             export_onnx(predictor, plan.camera, tmp, pitch=plan.pitch, roll=plan.roll, mask=plan.mask,
                         resample=plan.resample, resolution=predictor.resolution, opset=self.opset,
-                        exporter=self.exporter, sampling=self.sampling_for(plan))
+                        exporter=self.exporter, sampling=sampling)
             os.replace(tmp, path)
         finally:
             tmp.unlink(missing_ok=True)
