@@ -321,8 +321,7 @@ def test_dac_serve_stops_on_sigint_even_when_started_with_it_ignored(tmp_path):
     from web_server import WebServer, free_port
 
     pytest.importorskip("gradio")
-    srv = WebServer(["--random-init", "dac_tiny", "--port", str(free_port())], tmp_path,
-                    preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    srv = WebServer(["--random-init", "dac_tiny", "--port", str(free_port())], tmp_path, sigint_ignored=True)
     try:
         root = Path(srv.wait_for(r"uploads and results in (\S+)", timeout=120).group(1))
         assert root.is_dir()

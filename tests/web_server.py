@@ -13,7 +13,7 @@ import sys
 import threading
 import time
 from pathlib import Path
-from typing import Any, Callable, Optional
+from typing import Optional
 
 ROOT = Path(__file__).resolve().parents[1]
 
@@ -24,14 +24,21 @@ def free_port() -> int:
         return int(s.getsockname()[1])
 
 
-class WebServer:
-    """``python -m dac_models serve ARGS`` with ``TMPDIR=tmp``, offline; ``preexec_fn`` runs in the child."""
+# sets SIGINT to "ignored" and execs dac serve, which inherits it (what a non-interactive shell does to `cmd &`);
+# a launcher, not Popen's preexec_fn, which is unsafe in a process with threads (the test worker has some)
+_IGNORING_SIGINT = ("import os, signal, sys; signal.signal(signal.SIGINT, signal.SIG_IGN); "
+                    "os.execv(sys.executable, [sys.executable, '-m', 'dac_models', 'serve', *sys.argv[1:]])")
 
-    def __init__(self, args: list, tmp: Path, preexec_fn: Optional[Callable[[], Any]] = None) -> None:
+
+class WebServer:
+    """``python -m dac_models serve ARGS`` with ``TMPDIR=tmp``, offline; ``sigint_ignored``: started the way
+    ``dac serve &`` in a script starts it, with SIGINT ignored."""
+
+    def __init__(self, args: list, tmp: Path, sigint_ignored: bool = False) -> None:
         env = {**os.environ, "HF_HUB_OFFLINE": "1", "PYTHONUNBUFFERED": "1", "TMPDIR": str(tmp)}
-        self.proc = subprocess.Popen([sys.executable, "-m", "dac_models", "serve", *args], cwd=str(ROOT), env=env,
-                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                                     preexec_fn=preexec_fn)
+        cmd = ["-c", _IGNORING_SIGINT] if sigint_ignored else ["-m", "dac_models", "serve"]
+        self.proc = subprocess.Popen([sys.executable, *cmd, *args], cwd=str(ROOT), env=env,
+                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
         self.lines: queue.Queue[str] = queue.Queue()
         self.log: list = []
         self.reader = threading.Thread(target=self._read, daemon=True)
