@@ -316,21 +316,57 @@ def test_dac_serve_stops_on_sigint_even_when_started_with_it_ignored(tmp_path):
     """A non-interactive shell starts background jobs (``dac serve &``) with SIGINT ignored; Python then
     installs no KeyboardInterrupt and the server used to ignore ``kill -INT`` (the browser test hung that
     way when the suite ran in the background).  Also: SIGUSR1 prints every thread's stack and serves on."""
+    import queue
+    import re
     import signal
-
-    from web_server import WebServer, free_port
+    import socket
+    import subprocess
+    import sys
+    import threading
 
     pytest.importorskip("gradio")
-    srv = WebServer(["--random-init", "dac_tiny", "--port", str(free_port())], tmp_path, sigint_ignored=True)
+    with socket.socket() as s:
+        s.bind(("127.0.0.1", 0))
+        port = s.getsockname()[1]
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "PYTHONUNBUFFERED": "1", "TMPDIR": str(tmp_path)}
+    proc = subprocess.Popen([sys.executable, "-m", "dac_models", "serve", "--random-init", "dac_tiny", "--port",
+                             str(port)], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
+                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
+    lines: queue.Queue = queue.Queue()
+    log: list = []
+
+    def read() -> None:
+        assert proc.stdout is not None
+        for line in proc.stdout:
+            log.append(line)
+            lines.put(line)
+
+    reader = threading.Thread(target=read, daemon=True)
+    reader.start()
+
+    def wait_for(pattern: str, timeout: float) -> re.Match:
+        end = time.monotonic() + timeout
+        while time.monotonic() < end and proc.poll() is None:
+            try:
+                m = re.search(pattern, lines.get(timeout=0.5))
+            except queue.Empty:
+                continue
+            if m:
+                return m
+        raise AssertionError(f"dac serve did not print {pattern!r}:\n{''.join(log)}")
+
     try:
-        root = Path(srv.wait_for(r"uploads and results in (\S+)", timeout=120).group(1))
+        root = Path(wait_for(r"uploads and results in (\S+)", timeout=120).group(1))
         assert root.is_dir()
-        srv.proc.send_signal(signal.SIGUSR1)
-        srv.wait_for(r"most recent call first", timeout=10)  # faulthandler's dump of the threads
-        assert srv.proc.poll() is None  # ... and it serves on
+        proc.send_signal(signal.SIGUSR1)
+        wait_for(r"most recent call first", timeout=10)  # faulthandler's dump of the threads
+        assert proc.poll() is None  # ... and it serves on
+        proc.send_signal(signal.SIGINT)
+        assert proc.wait(timeout=30) == 0, "".join(log)
     finally:
-        code = srv.stop()  # SIGINT; killed (None) after 30 s
-    log = "".join(srv.log)
-    assert code == 0, log
-    assert "dac serve: stopped; uploads and results removed" in log
-    assert not root.exists() and "Traceback" not in log
+        if proc.poll() is None:
+            proc.kill()
+            proc.wait(timeout=10)
+    reader.join(timeout=5)
+    assert "dac serve: stopped; uploads and results removed" in "".join(log)
+    assert not root.exists() and "Traceback" not in "".join(log)

@@ -103,10 +103,21 @@ def serve(weights: str = "default", host: str = "127.0.0.1", port: int = 7860, *
         _wait(stop)
     finally:
         if demo is not None:
-            demo.close()
+            _close_within(demo, 10.0)
         app.close()
         print("dac serve: stopped; uploads and results removed", flush=True)
     return 0
+
+
+def _close_within(demo: Any, seconds: float) -> None:
+    """``demo.close()``, waited for at most ``seconds``: Gradio's close can block on a connection of the page
+    (seen under load after Ctrl-C), and Ctrl-C must stop the server all the same (its threads are daemons)."""
+    t = threading.Thread(target=demo.close, name="dac-serve-close", daemon=True)
+    t.start()
+    t.join(seconds)
+    if t.is_alive():
+        print(f"dac serve: warning: the web server did not close within {seconds:.0f} s; stopping without it",
+              file=sys.stderr, flush=True)
 
 
 def _wait(stop: Optional[threading.Event]) -> None:
