@@ -8,6 +8,10 @@ tests read that folder.
 
 from __future__ import annotations
 
+import signal
+import subprocess
+import sys
+
 import numpy as np
 import pytest
 
@@ -240,3 +244,30 @@ def test_onnxruntime_graphs_use_taps_unless_the_camera_is_too_large(onnx_dac):
     assert onnx_dac.graphs.sampling_for(plan(512, 512)) == "gather"
     # 30 MP: its taps (41 bytes a pixel) pass half of ONNX's 2 GiB, GridSample's maps (17) do not
     assert onnx_dac.graphs.sampling_for(plan(5000, 6000)) == "grid_sample"
+
+
+_FREE_THEN_SIGNAL = """
+import gc, os, signal, sys
+from dac_models.export import OpenVinoPredictor
+predictors = [OpenVinoPredictor(sys.argv[1], threads=1) for _ in range(3)]
+for i in range(3):  # first in, first out: the order garbage collection is free to choose
+    predictors[i] = None
+    gc.collect()
+got = []
+signal.signal(signal.SIGUSR2, lambda signum, frame: got.append(signum))
+os.kill(os.getpid(), signal.SIGUSR2)
+print("handled", len(got))
+"""
+
+
+@pytest.mark.skipif(not hasattr(signal, "SIGUSR2"), reason="needs POSIX signals")
+def test_freed_openvino_predictors_leave_signal_handling_working(onnx_dac, graph_dir):
+    """Three OpenVINO predictors freed first-in first-out, then a signal handled on the main thread: with
+    one ``openvino.Core`` each, the CPU plugin left that thread's alternate signal stack pointing at unmapped
+    memory and the handler's delivery was a SIGSEGV (an xdist worker died this way in CI).  In a subprocess,
+    so a crash is a failure here and not a lost worker."""
+    pytest.importorskip("openvino")
+    path = next(graph_dir.glob("pinhole_*.onnx"))
+    run = subprocess.run([sys.executable, "-c", _FREE_THEN_SIGNAL, str(path)], capture_output=True, text=True,
+                         timeout=300)
+    assert run.returncode == 0 and "handled 1" in run.stdout, (run.returncode, run.stderr[-3000:])

@@ -12,6 +12,7 @@ import dataclasses
 import importlib
 import json
 import os
+import threading
 from typing import Any, Dict, Optional, Sequence
 
 import numpy as np
@@ -214,7 +215,7 @@ class OpenVinoPredictor:
             if isinstance(threads, bool) or not isinstance(threads, int) or threads <= 0:
                 raise ValueError(f"threads must be a positive integer, got {threads!r}")
             config["INFERENCE_NUM_THREADS"] = threads
-        core = ov.Core()
+        core = _openvino_core(ov)
         model = core.read_model(self.path)
         self.metadata = _decode(_ov_metadata(self.path), self.path)
         if self.metadata["kind"] != "fixed_camera":
@@ -242,6 +243,27 @@ class OpenVinoPredictor:
 
 def _openvino() -> Any:
     return _runtime_module("openvino", "running a graph with OpenVINO", "openvino")
+
+
+_OV_CORE: Any = None
+_OV_CORE_LOCK = threading.Lock()
+
+
+def _openvino_core(ov: Any) -> Any:
+    """The process's one ``openvino.Core``, made on first use and kept for the process's life.
+
+    One per predictor was a crash: each Core's CPU plugin gives the thread that compiles an alternate
+    signal stack of its own and, when the Core is freed, puts back the one it found there -- already
+    unmapped when an earlier Core was freed first. The next signal handled on that thread (Ctrl-C, a
+    child's exit under PyTorch's DataLoader handler) then kills the process with SIGSEGV. Seen in
+    OpenVINO 2026.5; ``tests/test_export_runtime.py`` frees three predictors first-in first-out and then
+    handles a signal, in a subprocess.
+    """
+    global _OV_CORE
+    with _OV_CORE_LOCK:
+        if _OV_CORE is None:
+            _OV_CORE = ov.Core()
+        return _OV_CORE
 
 
 def _ov_metadata(path: str) -> Dict[str, str]:
