@@ -316,57 +316,53 @@ def test_dac_serve_stops_on_sigint_even_when_started_with_it_ignored(tmp_path):
     """A non-interactive shell starts background jobs (``dac serve &``) with SIGINT ignored; Python then
     installs no KeyboardInterrupt and the server used to ignore ``kill -INT`` (the browser test hung that
     way when the suite ran in the background).  Also: SIGUSR1 prints every thread's stack and serves on."""
-    import queue
-    import re
     import signal
-    import socket
-    import subprocess
-    import sys
-    import threading
+
+    from web_server import WebServer, free_port
 
     pytest.importorskip("gradio")
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        port = s.getsockname()[1]
-    env = {**os.environ, "HF_HUB_OFFLINE": "1", "PYTHONUNBUFFERED": "1", "TMPDIR": str(tmp_path)}
-    proc = subprocess.Popen([sys.executable, "-m", "dac_models", "serve", "--random-init", "dac_tiny", "--port",
-                             str(port)], env=env, stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True,
-                            preexec_fn=lambda: signal.signal(signal.SIGINT, signal.SIG_IGN))
-    lines: queue.Queue = queue.Queue()
-    log: list = []
-
-    def read() -> None:
-        assert proc.stdout is not None
-        for line in proc.stdout:
-            log.append(line)
-            lines.put(line)
-
-    reader = threading.Thread(target=read, daemon=True)
-    reader.start()
-
-    def wait_for(pattern: str, timeout: float) -> re.Match:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end and proc.poll() is None:
-            try:
-                m = re.search(pattern, lines.get(timeout=0.5))
-            except queue.Empty:
-                continue
-            if m:
-                return m
-        raise AssertionError(f"dac serve did not print {pattern!r}:\n{''.join(log)}")
-
+    srv = WebServer(["--random-init", "dac_tiny", "--port", str(free_port())], tmp_path, sigint_ignored=True)
     try:
-        root = Path(wait_for(r"uploads and results in (\S+)", timeout=120).group(1))
+        root = Path(srv.wait_for(r"uploads and results in (\S+)", timeout=120).group(1))
         assert root.is_dir()
-        proc.send_signal(signal.SIGUSR1)
-        wait_for(r"most recent call first", timeout=10)  # faulthandler's dump of the threads
-        assert proc.poll() is None  # ... and it serves on
-        proc.send_signal(signal.SIGINT)
-        assert proc.wait(timeout=30) == 0, "".join(log)
+        srv.proc.send_signal(signal.SIGUSR1)
+        srv.wait_for(r"most recent call first", timeout=10)  # faulthandler's dump of the threads
+        assert srv.proc.poll() is None  # ... and it serves on
     finally:
-        if proc.poll() is None:
-            proc.kill()
-            proc.wait(timeout=10)
-    reader.join(timeout=5)
-    assert "dac serve: stopped; uploads and results removed" in "".join(log)
-    assert not root.exists() and "Traceback" not in "".join(log)
+        code = srv.stop()  # SIGINT; killed (None) after 30 s
+    log = "".join(srv.log)
+    assert code == 0, log
+    assert "dac serve: stopped; uploads and results removed" in log
+    assert not root.exists() and "Traceback" not in log
+
+
+_KILL_INT_ON_READY = """
+import os, signal, sys, threading
+signal.signal(signal.SIGINT, signal.SIG_IGN)  # how a background job of a script starts
+from dac_models.web.server import serve
+stop = threading.Event()
+timer = threading.Timer(30, stop.set)  # what ends serve when the SIGINT is lost
+timer.daemon = True
+timer.start()
+code = serve(random_init="dac_tiny", port=int(sys.argv[1]), preload=False, stop=stop,
+             on_ready=lambda url: os.kill(os.getpid(), signal.SIGINT))
+print("returned", code, "after", "the timer" if stop.is_set() else "SIGINT", flush=True)
+"""
+
+
+def test_kill_int_as_soon_as_the_address_is_printed_stops_the_server(tmp_path):
+    """The stop handlers are in place before the address is printed: a ``kill -INT`` sent the moment it
+    appears (here by ``on_ready``, SIGINT ignored as in a background job) stops the server.  It used to be
+    lost when it came before ``serve`` began to wait (the SIGINT test above failed that way under load)."""
+    import subprocess
+    import sys
+
+    from web_server import free_port
+
+    pytest.importorskip("gradio")
+    env = {**os.environ, "HF_HUB_OFFLINE": "1", "TMPDIR": str(tmp_path)}
+    run = subprocess.run([sys.executable, "-c", _KILL_INT_ON_READY, str(free_port())], env=env,
+                         capture_output=True, text=True, timeout=180)
+    assert run.returncode == 0, run.stderr[-3000:]
+    assert "returned 0 after SIGINT" in run.stdout, run.stdout + run.stderr[-3000:]
+    assert "dac serve: stopped; uploads and results removed" in run.stdout

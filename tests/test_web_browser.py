@@ -17,22 +17,14 @@ from __future__ import annotations
 import json
 import math
 import os
-import queue
-import re
 import shutil
-import signal
-import socket
-import subprocess
-import sys
-import threading
-import time
 from pathlib import Path
 from typing import Iterator, Optional
 
 import numpy as np
 import pytest
+from web_server import ROOT, WebServer, free_port
 
-ROOT = Path(__file__).resolve().parents[1]
 CAMERA_FILE = "camera file (upload it below)"
 
 
@@ -50,61 +42,6 @@ CHROMIUM = _chromium()
 pytestmark = pytest.mark.skipif(
     CHROMIUM is None, reason="no Chromium executable (/usr/bin/chromium, chromium, chromium-browser, google-chrome or "
                              "$DAC_CHROMIUM): install it with `apt-get install chromium` (.ci/setup does as root)")
-
-
-def _free_port() -> int:
-    with socket.socket() as s:
-        s.bind(("127.0.0.1", 0))
-        return int(s.getsockname()[1])
-
-
-class _Server:
-    """``dac serve`` in a subprocess; its stdout lines arrive in a queue (read by a thread)."""
-
-    def __init__(self, args: list, tmp: Path) -> None:
-        env = {**os.environ, "HF_HUB_OFFLINE": "1", "PYTHONUNBUFFERED": "1", "TMPDIR": str(tmp)}
-        self.proc = subprocess.Popen([sys.executable, "-m", "dac_models", "serve", *args], cwd=str(ROOT), env=env,
-                                     stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
-        self.lines: queue.Queue[str] = queue.Queue()
-        self.log: list = []
-        self.reader = threading.Thread(target=self._read, daemon=True)
-        self.reader.start()
-
-    def _read(self) -> None:
-        assert self.proc.stdout is not None
-        for line in self.proc.stdout:
-            self.log.append(line)
-            self.lines.put(line)
-
-    def wait_for(self, pattern: str, timeout: float) -> re.Match[str]:
-        end = time.monotonic() + timeout
-        while time.monotonic() < end:
-            try:
-                line = self.lines.get(timeout=0.5)
-            except queue.Empty:
-                if self.proc.poll() is not None:
-                    break
-                continue
-            m = re.search(pattern, line)
-            if m:
-                return m
-        raise AssertionError(f"dac serve did not print {pattern!r}; its output:\n{''.join(self.log)}")
-
-    def stop(self) -> Optional[int]:
-        """Ctrl-C, then (if it hangs) kill: the return code of the Ctrl-C, ``None`` when it had to be killed."""
-        if self.proc.poll() is not None:
-            return self.proc.returncode
-        self.proc.send_signal(signal.SIGINT)
-        try:
-            return self.proc.wait(timeout=30)
-        except subprocess.TimeoutExpired:
-            print("dac serve did not stop within 30 s of Ctrl-C; its stacks follow in its log", file=sys.stderr)
-            self.proc.send_signal(signal.SIGUSR1)  # dac serve prints every thread's stack: the log tells where it hung
-            time.sleep(2)
-            self.proc.kill()
-            self.proc.wait(timeout=10)
-            self.reader.join(timeout=5)  # the whole log, stacks included, before the test reports it
-            return None
 
 
 def _sample_json(path: Path, cam_params: dict) -> Path:
@@ -145,7 +82,7 @@ def _scene(tmp: Path, render: bool) -> tuple:
 def server(tmp_path) -> Iterator[tuple]:
     shot = os.environ.get("DAC_WEB_SCREENSHOT", "")
     weights = ["--weights", "default"] if shot else ["--random-init", "dac_tiny"]
-    srv = _Server([*weights, "--port", str(_free_port())], tmp_path)
+    srv = WebServer([*weights, "--port", str(free_port())], tmp_path)
     try:
         yield srv, shot  # starting: the test prepares its files and the browser meanwhile
     finally:

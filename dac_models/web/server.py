@@ -10,13 +10,14 @@ closes and its uploads and results are removed.  ``kill -USR1 <pid>`` prints eve
 
 from __future__ import annotations
 
+import contextlib
 import faulthandler
 import os
 import signal
 import sys
 import threading
 import time
-from typing import Any, Callable, Optional
+from typing import Any, Callable, Iterator, Optional
 
 __all__ = ["LOCAL_HOSTS", "host_warning", "offline_environment", "serve"]
 
@@ -82,30 +83,35 @@ def serve(weights: str = "default", host: str = "127.0.0.1", port: int = 7860, *
 
     app = DemoApp(weights, random_init=random_init, device=device, max_pixels=max_pixels or MAX_PIXELS)
     demo = None
-    try:
-        if preload:
-            try:
-                warm = app.warm_up()
-                print(f"dac serve: weights {app.first} loaded in {app.load_seconds():.1f} s (ready in {warm:.1f} s)",
-                      flush=True)
-            except WebInputError as exc:
-                print(f"dac serve: warning: {exc} (the page reports it on Predict)", file=sys.stderr, flush=True)
-        from .ui import build_ui, launch_kwargs
+    with _stop_signals():
+        try:
+            if preload:
+                try:
+                    warm = app.warm_up()
+                    print(f"dac serve: weights {app.first} loaded in {app.load_seconds():.1f} s "
+                          f"(ready in {warm:.1f} s)", flush=True)
+                except WebInputError as exc:
+                    print(f"dac serve: warning: {exc} (the page reports it on Predict)", file=sys.stderr, flush=True)
+            from .ui import build_ui, launch_kwargs
 
-        demo = build_ui(app)
-        app.store.start()
-        demo.launch(**launch_kwargs(app, host, port))
-        url = _url(host, int(demo.server_port))
-        print(f"dac serve: Depth Any Camera demo running at {url} (Ctrl-C stops it)", flush=True)
-        print(f"dac serve: uploads and results in {app.store.root} (removed after an hour, and at exit)", flush=True)
-        if on_ready is not None:
-            on_ready(url)
-        _wait(stop)
-    finally:
-        if demo is not None:
-            _close_within(demo, 10.0)
-        app.close()
-        print("dac serve: stopped; uploads and results removed", flush=True)
+            demo = build_ui(app)
+            app.store.start()
+            demo.launch(**launch_kwargs(app, host, port))
+            url = _url(host, int(demo.server_port))
+            print(f"dac serve: Depth Any Camera demo running at {url} (Ctrl-C stops it)", flush=True)
+            print(f"dac serve: uploads and results in {app.store.root} (removed after an hour, and at exit)",
+                  flush=True)
+            if on_ready is not None:
+                on_ready(url)
+            while stop is None or not stop.is_set():
+                time.sleep(0.2)
+        except KeyboardInterrupt:
+            pass
+        finally:
+            if demo is not None:
+                _close_within(demo, 10.0)
+            app.close()
+            print("dac serve: stopped; uploads and results removed", flush=True)
     return 0
 
 
@@ -120,12 +126,15 @@ def _close_within(demo: Any, seconds: float) -> None:
               file=sys.stderr, flush=True)
 
 
-def _wait(stop: Optional[threading.Event]) -> None:
-    """Block until ``stop`` is set or Ctrl-C / SIGTERM (which this turns into a quiet return).
+@contextlib.contextmanager
+def _stop_signals() -> Iterator[None]:
+    """SIGINT and SIGTERM raise KeyboardInterrupt inside, from before the server loads and prints its address
+    to after it closes (the previous handlers are put back after).
 
-    Both signals get this function's own handler while it waits, SIGINT too: a process started in the
-    background by a non-interactive shell (``dac serve &`` in a script, a CI job run with ``&``) inherits
-    SIGINT *ignored*, Python then installs no KeyboardInterrupt for it, and ``kill -INT`` did nothing.
+    SIGINT too, because a process started in the background by a non-interactive shell (``dac serve &`` in a
+    script, a CI job run with ``&``) inherits SIGINT *ignored*: Python then installs no KeyboardInterrupt for
+    it and ``kill -INT`` did nothing.  Installed before the address is printed, so a ``kill -INT`` sent once
+    it is printed always stops the server (installed after, one sent in between was lost).
     """
     previous: dict = {}
     if threading.current_thread() is threading.main_thread():
@@ -134,10 +143,7 @@ def _wait(stop: Optional[threading.Event]) -> None:
 
         previous = {sig: signal.signal(sig, on_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        while stop is None or not stop.is_set():
-            time.sleep(0.2)
-    except KeyboardInterrupt:
-        pass
+        yield
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
