@@ -34,9 +34,25 @@ from typing import Any, Iterator, Optional
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("HF_HUB_DISABLE_TELEMETRY", "1")
 
+import crash_reports  # noqa: E402
 import numpy as np  # noqa: E402
 import pytest  # noqa: E402
 from hypothesis import HealthCheck, settings  # noqa: E402
+
+# ------------------------------------------------------------- crash reports
+_CRASH_STREAM: Optional[Any] = None
+
+
+def pytest_configure(config: pytest.Config) -> None:
+    global _CRASH_STREAM
+    _CRASH_STREAM = crash_reports.stderr_copy()
+
+
+def pytest_collection_finish(session: pytest.Session) -> None:
+    """faulthandler back over what the test modules' imports installed (see tests/crash_reports.py)."""
+    if _CRASH_STREAM is not None:
+        crash_reports.enable(_CRASH_STREAM)
+
 
 # ---------------------------------------------------------------- hypothesis
 settings.register_profile(
