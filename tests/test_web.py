@@ -339,7 +339,16 @@ def test_dac_serve_stops_on_sigint_even_when_started_with_it_ignored(tmp_path):
 _KILL_INT_ON_READY = """
 import os, signal, sys, threading
 signal.signal(signal.SIGINT, signal.SIG_IGN)  # how a background job of a script starts
+from dac_models.web import app as webapp
 from dac_models.web.server import serve
+close = webapp.DemoApp.close
+
+def close_after_a_second_ctrl_c(self):  # Ctrl-C again while the server cleans up
+    os.kill(os.getpid(), signal.SIGINT)
+    close(self)
+    print("uploads removed:", not self.store.root.exists(), flush=True)
+
+webapp.DemoApp.close = close_after_a_second_ctrl_c
 stop = threading.Event()
 timer = threading.Timer(30, stop.set)  # what ends serve when the SIGINT is lost
 timer.daemon = True
@@ -353,7 +362,8 @@ print("returned", code, "after", "the timer" if stop.is_set() else "SIGINT", flu
 def test_kill_int_as_soon_as_the_address_is_printed_stops_the_server(tmp_path):
     """The stop handlers are in place before the address is printed: a ``kill -INT`` sent the moment it
     appears (here by ``on_ready``, SIGINT ignored as in a background job) stops the server.  It used to be
-    lost when it came before ``serve`` began to wait (the SIGINT test above failed that way under load)."""
+    lost when it came before ``serve`` began to wait (the SIGINT test above failed that way under load).
+    A second Ctrl-C during the clean-up is reported and does not interrupt it."""
     import subprocess
     import sys
 
@@ -365,4 +375,5 @@ def test_kill_int_as_soon_as_the_address_is_printed_stops_the_server(tmp_path):
                          capture_output=True, text=True, timeout=180)
     assert run.returncode == 0, run.stderr[-3000:]
     assert "returned 0 after SIGINT" in run.stdout, run.stdout + run.stderr[-3000:]
-    assert "dac serve: stopped; uploads and results removed" in run.stdout
+    assert "uploads removed: True" in run.stdout and "dac serve: stopped; uploads and results removed" in run.stdout
+    assert "dac serve: stopping already; removing the uploads and results" in run.stderr

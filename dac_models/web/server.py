@@ -83,7 +83,7 @@ def serve(weights: str = "default", host: str = "127.0.0.1", port: int = 7860, *
 
     app = DemoApp(weights, random_init=random_init, device=device, max_pixels=max_pixels or MAX_PIXELS)
     demo = None
-    with _stop_signals():
+    with _stop_signals() as stopping:
         try:
             if preload:
                 try:
@@ -108,6 +108,7 @@ def serve(weights: str = "default", host: str = "127.0.0.1", port: int = 7860, *
         except KeyboardInterrupt:
             pass
         finally:
+            stopping()  # the clean-up (its Gradio part bounded) runs to its end
             if demo is not None:
                 _close_within(demo, 10.0)
             app.close()
@@ -127,9 +128,10 @@ def _close_within(demo: Any, seconds: float) -> None:
 
 
 @contextlib.contextmanager
-def _stop_signals() -> Iterator[None]:
+def _stop_signals() -> Iterator[Callable[[], None]]:
     """SIGINT and SIGTERM raise KeyboardInterrupt inside, from before the server loads and prints its address
-    to after it closes (the previous handlers are put back after).
+    until the function yielded is called (the clean-up starts); after that they only print that the server is
+    stopping, so a second Ctrl-C cannot leave the uploads behind. The previous handlers are put back at exit.
 
     SIGINT too, because a process started in the background by a non-interactive shell (``dac serve &`` in a
     script, a CI job run with ``&``) inherits SIGINT *ignored*: Python then installs no KeyboardInterrupt for
@@ -137,13 +139,21 @@ def _stop_signals() -> Iterator[None]:
     it is printed always stops the server (installed after, one sent in between was lost).
     """
     previous: dict = {}
-    if threading.current_thread() is threading.main_thread():
-        def on_stop(signum: int, frame: Any) -> None:
-            raise KeyboardInterrupt
 
+    def on_stop(signum: int, frame: Any) -> None:
+        raise KeyboardInterrupt
+
+    def on_again(signum: int, frame: Any) -> None:
+        print("dac serve: stopping already; removing the uploads and results", file=sys.stderr, flush=True)
+
+    def stopping() -> None:
+        for sig in previous:
+            signal.signal(sig, on_again)
+
+    if threading.current_thread() is threading.main_thread():
         previous = {sig: signal.signal(sig, on_stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
-        yield
+        yield stopping
     finally:
         for sig, handler in previous.items():
             signal.signal(sig, handler)
