@@ -207,6 +207,7 @@ def _graph_rows(ref: Any, cam: Any, image: np.ndarray, calib: List[np.ndarray], 
     rows[0]["onnx_mb"] = round(path.stat().st_size / 2**20, 1)
     has_ov = True
     try:
+        os.environ.setdefault("OPENVINO_TELEMETRY_OPTOUT", "1")  # as the library does: no usage event
         import openvino  # noqa: F401
     except ImportError:
         has_ov = False

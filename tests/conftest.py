@@ -33,6 +33,8 @@ from typing import Any, Iterator, Optional
 # dac_models.weights.hub on every call) and without telemetry; tests/test_hub.py serves a loopback hub instead.
 os.environ.setdefault("HF_HUB_OFFLINE", "1")
 os.environ.setdefault("HF_HUB_DISABLE_TELEMETRY", "1")
+# importing openvino sends a usage event to Intel unless opted out (its ovc package), in every test process
+os.environ.setdefault("OPENVINO_TELEMETRY_OPTOUT", "1")
 
 import crash_reports  # noqa: E402
 import numpy as np  # noqa: E402

@@ -8,6 +8,7 @@ tests read that folder.
 
 from __future__ import annotations
 
+import os
 import signal
 import subprocess
 import sys
@@ -271,3 +272,30 @@ def test_freed_openvino_predictors_leave_signal_handling_working(onnx_dac, graph
     run = subprocess.run([sys.executable, "-c", _FREE_THEN_SIGNAL, str(path)], capture_output=True, text=True,
                          timeout=300)
     assert run.returncode == 0 and "handled 1" in run.stdout, (run.returncode, run.stderr[-3000:])
+
+
+_OPENVINO_THREADS = """
+import os, threading
+from dac_models.export import runtime
+runtime._openvino()
+print(os.environ.get("OPENVINO_TELEMETRY_OPTOUT"), sorted(t.name for t in threading.enumerate()))
+"""
+
+
+def test_openvino_runtime_sends_no_usage_event(tmp_path, monkeypatch):
+    """``import openvino`` starts OpenVINO's telemetry (a usage event to Intel, consent assumed) unless
+    ``OPENVINO_TELEMETRY_OPTOUT=1``: the runtime sets it before the import unless the user chose already."""
+    pytest.importorskip("openvino")
+    env = {k: v for k, v in os.environ.items() if k != "OPENVINO_TELEMETRY_OPTOUT"}  # not the tests' own opt-out
+    env["HOME"] = str(tmp_path)
+    run = subprocess.run([sys.executable, "-c", _OPENVINO_THREADS], env=env, capture_output=True, text=True,
+                         timeout=120)
+    assert run.returncode == 0, run.stderr[-2000:]
+    assert run.stdout.startswith("1 ") and "telemetry" not in run.stdout, run.stdout
+    # a user's own setting is kept (checked without importing openvino: "0" would let it send)
+    from dac_models.export import runtime
+
+    monkeypatch.setenv("OPENVINO_TELEMETRY_OPTOUT", "0")
+    monkeypatch.setattr(runtime, "_runtime_module", lambda *a: None)
+    runtime._openvino()
+    assert os.environ["OPENVINO_TELEMETRY_OPTOUT"] == "0"

@@ -242,6 +242,9 @@ class OpenVinoPredictor:
 
 
 def _openvino() -> Any:
+    # Importing openvino sends a usage event to Intel (its ovc package; consent is assumed unless opted out).
+    # A predictor does not phone home on its own: opted out unless the variable is set already (=0 allows it).
+    os.environ.setdefault("OPENVINO_TELEMETRY_OPTOUT", "1")
     return _runtime_module("openvino", "running a graph with OpenVINO", "openvino")
 
 
