@@ -109,8 +109,12 @@ def test_predict_download_error_and_ctrl_c_in_a_real_browser(server, tmp_path):
     with sync_api.sync_playwright() as p:
         # WebGL (software, SwiftShader) only for the screenshot: the point cloud's render loop costs CPU
         webgl = ["--use-angle=swiftshader", "--enable-unsafe-swiftshader"] if shot else ["--disable-gpu"]
+        # no test may reach a real host: Chromium's own services (accounts, autofill) looked up Google's hosts,
+        # so it resolves nothing but 127.0.0.1 (the page's address, an IP, needs no lookup anyway)
+        offline = ["--host-resolver-rules=MAP * ~NOTFOUND, EXCLUDE 127.0.0.1", "--disable-background-networking",
+                   "--disable-component-update", "--disable-sync", "--no-first-run"]
         browser = p.chromium.launch(executable_path=CHROMIUM, headless=True,
-                                    args=["--no-sandbox", "--disable-dev-shm-usage", *webgl])
+                                    args=["--no-sandbox", "--disable-dev-shm-usage", *offline, *webgl])
         try:
             page = browser.new_page(viewport={"width": 1400, "height": 1000}, accept_downloads=True)
             page.on("request", lambda r: hosts.add(r.url.split("/")[2]))
