@@ -367,11 +367,10 @@ def test_kill_int_as_soon_as_the_address_is_printed_stops_the_server(tmp_path):
     import subprocess
     import sys
 
-    from web_server import free_port
+    from web_server import free_port, server_env
 
     pytest.importorskip("gradio")
-    env = {**os.environ, "HF_HUB_OFFLINE": "1", "TMPDIR": str(tmp_path)}
-    run = subprocess.run([sys.executable, "-c", _KILL_INT_ON_READY, str(free_port())], env=env,
+    run = subprocess.run([sys.executable, "-c", _KILL_INT_ON_READY, str(free_port())], env=server_env(tmp_path),
                          capture_output=True, text=True, timeout=180)
     assert run.returncode == 0, run.stderr[-3000:]
     assert "returned 0 after SIGINT" in run.stdout, run.stdout + run.stderr[-3000:]

@@ -30,12 +30,17 @@ _IGNORING_SIGINT = ("import os, signal, sys; signal.signal(signal.SIGINT, signal
                     "os.execv(sys.executable, [sys.executable, '-m', 'dac_models', 'serve', *sys.argv[1:]])")
 
 
+def server_env(tmp: Path) -> dict:
+    """The environment of a test's ``dac serve``: offline, unbuffered output, its files under ``tmp``."""
+    return {**os.environ, "HF_HUB_OFFLINE": "1", "PYTHONUNBUFFERED": "1", "TMPDIR": str(tmp)}
+
+
 class WebServer:
     """``python -m dac_models serve ARGS`` with ``TMPDIR=tmp``, offline; ``sigint_ignored``: started the way
     ``dac serve &`` in a script starts it, with SIGINT ignored."""
 
     def __init__(self, args: list, tmp: Path, sigint_ignored: bool = False) -> None:
-        env = {**os.environ, "HF_HUB_OFFLINE": "1", "PYTHONUNBUFFERED": "1", "TMPDIR": str(tmp)}
+        env = server_env(tmp)
         cmd = ["-c", _IGNORING_SIGINT] if sigint_ignored else ["-m", "dac_models", "serve"]
         self.proc = subprocess.Popen([sys.executable, *cmd, *args], cwd=str(ROOT), env=env,
                                      stdout=subprocess.PIPE, stderr=subprocess.STDOUT, text=True)
