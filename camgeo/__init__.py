@@ -94,6 +94,8 @@ _LAZY = {
     "load_cameras": "io",
     "save_camera": "io",
     "save_cameras": "io",
+    "camera_from_exif": "io.exif",
+    "read_exif": "io.exif",
     "Rig": "rig",
     "load_rig": "rig",
     "save_rig": "rig",

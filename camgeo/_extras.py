@@ -21,6 +21,7 @@ OPTIONAL_MODULES: Dict[str, Tuple[str, str]] = {
     "yaml": ("pyyaml", "cv"),
     "plyfile": ("plyfile", "cv"),
     "tqdm": ("tqdm", "cv"),
+    "PIL": ("pillow", "cv"),
     "torch": ("torch", "torch"),
     "torchvision": ("torchvision", "models"),
     "timm": ("timm", "models"),

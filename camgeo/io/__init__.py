@@ -1,7 +1,8 @@
 """Camera files: read and write cameras in camgeo's own JSON/YAML and the formats
 of COLMAP, OpenCV (FileStorage, parsed without OpenCV), Kalibr / OpenVINS, ROS
 camera_info, ORB-SLAM3, camodocal / VINS-Fusion, Basalt, nerfstudio and Depth Any
-Camera; rig extrinsics through :func:`camgeo.load_rig` (``camgeo.rig``).
+Camera; rig extrinsics through :func:`camgeo.load_rig` (``camgeo.rig``); a photo's pinhole from its
+EXIF focal length through :func:`camera_from_exif` (``camgeo.io.exif``).
 
 * :func:`load_camera` / :func:`load_cameras` -- the format comes from ``format=``
   or, when not given, from the file's content (only where that is unambiguous;
@@ -34,9 +35,13 @@ _EXPORTS = {
     "load_cameras": "api",
     "save_camera": "api",
     "save_cameras": "api",
+    "PhotoExif": "exif",
+    "read_exif": "exif",
+    "camera_from_exif": "exif",
 }
 
 __all__ = ["CameraFileError", "FileFormat", "MAX_FILE_BYTES", "MAX_DEPTH", "MAX_IMAGE_SIDE", "formats", "list_formats",
-           "detect_format", "load_camera", "load_cameras", "save_camera", "save_cameras"]
+           "detect_format", "load_camera", "load_cameras", "save_camera", "save_cameras", "PhotoExif", "read_exif",
+           "camera_from_exif"]
 
 __getattr__, __dir__ = lazy_exports(__name__, _EXPORTS)
