@@ -16,6 +16,8 @@ Size = Tuple[int, int]
 
 #: the flags that set what library messages ask for as keyword arguments (camgeo.cli._util.cli_flags)
 FLAGS = {"image_size": "--image-size WxH"}
+#: ``--camera exif``: each photo's pinhole from its EXIF focal length (``dac predict`` on photos only).
+EXIF = "exif"
 
 
 class CLIError(Exception):
@@ -52,6 +54,9 @@ def load_camera(spec: str, image_size: Optional[Size] = None,
     import camgeo
     from camgeo.io import CameraFileError
 
+    if spec == EXIF:
+        raise CLIError("--camera exif (each photo's EXIF focal length) works for photos given to dac predict; "
+                       "here give a camera file or example:NAME")
     if spec.startswith("example:"):
         from camgeo.examples import load_example
 

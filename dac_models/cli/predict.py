@@ -14,6 +14,7 @@ from ..infer.gravity import AUTO
 from ..infer.video import IMAGE_EXTENSIONS
 from ..infer.writers import unique_names, write_prediction
 from ._common import (
+    EXIF,
     CLIError,
     add_image_size_arg,
     add_model_args,
@@ -104,6 +105,10 @@ class _Inputs:
                     return size, f"the first frame of {seq}"
             return None
 
+        self.upright = args.camera == EXIF
+        if self.upright:
+            self._exif_cameras(args)
+            return
         self.camera, note = load_camera(args.camera, args.image_size, first_size)
         self.notes: List[str] = [note] if note else []
         if self.images and self.first is None:
@@ -118,6 +123,33 @@ class _Inputs:
             frame_size = src.frame_size()
             self.seq_cameras.append(self.camera if frame_size is None else
                                     fit_camera(self.camera, frame_size, str(seq), args.camera, cache, self.notes))
+
+
+    def _exif_cameras(self, args: argparse.Namespace) -> None:
+        """``--camera exif``: each photo upright, with the pinhole of its EXIF focal length (one note per camera)."""
+        from camgeo.io import CameraFileError
+        from camgeo.io.exif import read_exif
+
+        from ..infer import load_image
+
+        if self.seqs:
+            raise CLIError(f"--camera exif reads the focal length of each photo; {self.seqs[0]} is a video or a "
+                           "--sequence, whose frames carry none: give --camera FILE")
+        if args.image_size is not None:
+            raise CLIError("--camera exif takes each photo's own size: drop --image-size")
+        self.camera, self.seq_cameras, self.cameras = None, [], []
+        seen: Dict[Any, List[Any]] = {}
+        for path in self.images:
+            try:
+                exif = read_exif(path)
+                cam = exif.camera(upright=True)
+            except CameraFileError as exc:
+                raise CLIError(f"--camera exif: {exc}; give a camera file (camgeo calibrate makes one) or "
+                               "example:NAME") from None
+            self.cameras.append(cam)
+            seen.setdefault(cam, [path, 0, exif.describe()])[1] += 1
+        self.notes = [f"{first}{f' (and {n - 1} more)' if n > 1 else ''}: {what}" for first, n, what in seen.values()]
+        self.first = load_image(self.images[0], upright=True) if self.images else None
 
 
 def _cmd_predict(args: argparse.Namespace) -> int:
@@ -200,7 +232,7 @@ def _predict_images(args: argparse.Namespace, dac: Any, inputs: _Inputs, out: Pa
         it = tqdm(mine, desc="dac predict", unit="img")
     for i in it:
         path = images[i]
-        image = inputs.first if i == 0 else load_image(path)
+        image = inputs.first if i == 0 else load_image(path, upright=inputs.upright)
         try:
             pred = dac.predict(image, inputs.cameras[i], pitch=angles[0], roll=angles[1])
         except ValueError as exc:
@@ -208,7 +240,8 @@ def _predict_images(args: argparse.Namespace, dac: Any, inputs: _Inputs, out: Pa
         write_prediction(pred, image, out, names[i], png_scale=args.png_scale, png_kind=args.png_kind,
                          ply=not args.no_ply, preview=not args.no_preview, ply_stride=args.ply_stride,
                          extra={"image": str(path), "model": dac.name, "weights": dac.source, "untrained": untrained,
-                                "weights_info": weights_info(dac), "runtime": dac.runtime})
+                                "weights_info": weights_info(dac), "runtime": dac.runtime,
+                                **({"camera_source": "exif", "upright": True} if inputs.upright else {})})
     return len(images)
 
 
@@ -254,8 +287,9 @@ def add_parser(sub: Any) -> None:
                    help="image files, folders, glob patterns (quoted), video files (.mp4, .avi, ...), or one "
                         "recording (ROS 1 .bag, ROS 2 bag folder, .mcap; see --image-topic)")
     p.add_argument("--camera", default=None,
-                   help="camera file (any camgeo format) or example:NAME (required, except for a recording whose "
-                        "camera comes from a CameraInfo topic)")
+                   help="camera file (any camgeo format), example:NAME, or 'exif': each photo read upright with "
+                        "the pinhole of its EXIF focal length (no distortion; photos only) -- required, except "
+                        "for a recording whose camera comes from a CameraInfo topic")
     add_image_size_arg(p)
     add_model_args(p, "use an untrained randomly initialised model (default dac_tiny) -- for testing only")
     add_runtime_args(p)

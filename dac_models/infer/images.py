@@ -29,14 +29,29 @@ def _torch() -> Any:
     return torch
 
 
-def load_image(path: PathLike) -> np.ndarray:
-    """Read an 8-bit image file as ``(H, W, 3)`` uint8 RGB; errors name the file."""
+def load_image(path: PathLike, upright: bool = False) -> np.ndarray:
+    """Read an 8-bit image file as ``(H, W, 3)`` uint8 RGB; errors name the file.
+
+    Args:
+        path: the image file.
+        upright: turn it as its EXIF orientation says (what photo viewers show; the camera must
+            then describe the upright image, e.g. :func:`camgeo.camera_from_exif`).  Default: the
+            stored pixels, which is what a calibration from this camera's images describes.
+    """
     from ..data.io import read_rgb
 
     p = Path(path)
     if not p.is_file():
         raise ValueError(f"image file {str(p)!r} does not exist")
-    return read_rgb(p)
+    img = read_rgb(p)
+    if upright:
+        from camgeo.io.exif import read_exif
+        from camgeo.io.exif import upright as turn
+
+        orientation = read_exif(p).orientation
+        if orientation != 1:
+            img = np.ascontiguousarray(turn(img, orientation))
+    return img
 
 
 def image_size(path: PathLike) -> Tuple[int, int]:

@@ -1,0 +1,152 @@
+"""A photo's camera from its EXIF: the focal length in pixels, the orientation, and ``dac predict --camera exif``.
+
+The photos are written here with Pillow's EXIF writer; Pillow's own ``ImageOps.exif_transpose`` is the
+reference for the orientations.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any, Dict, Optional
+
+import numpy as np
+import pytest
+
+import camgeo
+from camgeo.io import CameraFileError
+from camgeo.io.exif import ORIENTATIONS, read_exif, upright
+
+Image = pytest.importorskip("PIL.Image")
+from PIL import ImageOps  # noqa: E402
+from PIL.TiffImagePlugin import IFDRational  # noqa: E402
+
+EXIF_IFD = 0x8769
+
+
+def photo(path: Path, size=(40, 30), orientation: Optional[int] = None, ifd0: Optional[Dict[int, Any]] = None,
+          exif: Optional[Dict[int, Any]] = None, seed: int = 0) -> np.ndarray:
+    """Write a random RGB photo with the given EXIF tags; return its stored pixels."""
+    rgb = (np.random.default_rng(seed).random((size[1], size[0], 3)) * 255).astype(np.uint8)
+    im = Image.fromarray(rgb)
+    tags = im.getexif()
+    if orientation is not None:
+        tags[0x0112] = orientation
+    for k, v in (ifd0 or {}).items():
+        tags[k] = v
+    sub = tags.get_ifd(EXIF_IFD)
+    for k, v in (exif or {}).items():
+        sub[k] = v
+    im.save(path, exif=tags)
+    return rgb
+
+
+@pytest.mark.parametrize("orientation", sorted(ORIENTATIONS))
+def test_upright_turns_as_pillow_does(tmp_path, orientation):
+    path = tmp_path / "o.png"
+    rgb = photo(path, size=(7, 4), orientation=orientation)
+    with Image.open(path) as im:
+        ref = np.asarray(ImageOps.exif_transpose(im))
+    assert np.array_equal(upright(rgb, orientation), ref)
+    e = read_exif(path)
+    assert e.orientation == orientation
+    assert e.upright_size() == (ref.shape[1], ref.shape[0])
+    from dac_models.infer import load_image
+
+    assert np.array_equal(load_image(path, upright=True), ref)
+    assert np.array_equal(load_image(path), rgb)  # the default: the stored pixels
+
+
+def test_35mm_equivalent_focal_is_the_diagonal_ratio(tmp_path):
+    # a 36 x 24 mm frame at 100 px/mm is 3600 x 2400 px: a 50 mm lens is 5000 px; shrink it 20x -> 250 px
+    path = tmp_path / "ff.jpg"
+    photo(path, size=(180, 120), exif={0xA405: 50})
+    cam = camgeo.camera_from_exif(path)
+    assert cam.model == "pinhole" and (cam.width, cam.height) == (180, 120)
+    assert cam.params["fx"] == pytest.approx(250.0, rel=1e-12) and cam.params["fy"] == cam.params["fx"]
+    assert (cam.params["cx"], cam.params["cy"]) == (89.5, 59.5)
+    # the same lens on a phone's 4:3 sensor: f = 50 * diagonal / 43.27 mm
+    path = tmp_path / "phone.jpg"
+    photo(path, size=(400, 300), orientation=6, exif={0xA405: 26, 0x920A: IFDRational(425, 100)},
+          ifd0={0x010F: "Acme", 0x0110: "Phone 9"})
+    e = read_exif(path)
+    assert (e.make, e.model, e.focal_mm) == ("Acme", "Phone 9", 4.25)
+    f = 26 * 500 / math.hypot(36, 24)
+    up = e.camera()
+    assert (up.width, up.height) == (300, 400) and up.params["fx"] == pytest.approx(f, rel=1e-12)
+    stored = e.camera(upright=False)
+    assert (stored.width, stored.height) == (400, 300) and stored.params["fx"] == up.params["fx"]
+    assert "35 mm equivalent 26 mm" in e.describe() and "rotated 90 degrees clockwise" in e.describe()
+
+
+def test_focal_plane_resolution_scaled_to_a_resized_photo(tmp_path):
+    # 50 mm on a 6000 px wide, 23.5 mm sensor (6000 / 2.35 px per cm), saved at 600 px wide: f = 50 * 255.3 / 10
+    path = tmp_path / "dslr.jpg"
+    photo(path, size=(600, 400), exif={0x920A: IFDRational(50, 1), 0xA20E: IFDRational(600000, 235),
+                                       0xA210: 3, 0xA002: 6000})
+    e = read_exif(path)
+    assert e.focal_35mm is None and e.focal_plane_px_per_mm == pytest.approx(6000 / 23.5)
+    assert e.camera().params["fx"] == pytest.approx(50 * 6000 / 23.5 / 10, rel=1e-12)
+
+
+def test_missing_or_bad_focal_says_what_is_missing(tmp_path):
+    path = tmp_path / "nosensor.jpg"
+    photo(path, exif={0x920A: IFDRational(50, 1)})
+    with pytest.raises(CameraFileError, match="nosensor.jpg.*FocalLength 50 mm but not the sensor's size"):
+        camgeo.camera_from_exif(path)
+    bare = tmp_path / "bare.png"
+    photo(bare)
+    assert read_exif(bare).orientation == 1
+    with pytest.raises(CameraFileError, match="bare.png.*no focal length in pixels"):
+        read_exif(bare).camera()
+    odd = tmp_path / "odd.jpg"  # a zero denominator, an orientation out of range, a 0 mm equivalent
+    photo(odd, orientation=9, exif={0x920A: IFDRational(50, 0), 0xA405: 0})
+    e = read_exif(odd)
+    assert (e.orientation, e.focal_mm, e.focal_35mm) == (1, None, None)
+    (tmp_path / "text.jpg").write_text("not an image")
+    with pytest.raises(CameraFileError, match="text.jpg: not an image"):
+        read_exif(tmp_path / "text.jpg")
+    with pytest.raises(CameraFileError, match="no such image file"):
+        read_exif(tmp_path / "absent.jpg")
+    with pytest.raises(ValueError, match="orientation must be"):
+        upright(np.zeros((2, 2)), 0)
+
+
+# -- dac predict --camera exif -------------------------------------------------------------------------------
+def _predict(argv, capsys):
+    from dac_models.cli import main
+
+    rc = main(["predict", *map(str, argv), "--random-init", "--no-ply", "--no-preview", "--no-progress"])
+    out, err = capsys.readouterr()
+    return rc, out, err
+
+
+def test_dac_predict_camera_exif_predicts_the_upright_photo(tmp_path, capsys):
+    a, b = tmp_path / "a.jpg", tmp_path / "b.jpg"
+    photo(a, size=(64, 48), orientation=6, exif={0xA405: 24})
+    photo(b, size=(64, 48), exif={0xA405: 20}, seed=1)
+    rc, out, err = _predict([a, b, "--camera", "exif", "-o", tmp_path / "out"], capsys)
+    assert rc == 0, err
+    assert "a.jpg: pinhole from EXIF (35 mm equivalent 24 mm)" in out and "rotated 90 degrees clockwise" in out
+    assert "b.jpg: pinhole from EXIF (35 mm equivalent 20 mm)" in out
+    assert np.load(tmp_path / "out" / "a_range.npy").shape == (64, 48)  # upright: portrait
+    assert np.load(tmp_path / "out" / "b_range.npy").shape == (48, 64)
+    meta = json.loads((tmp_path / "out" / "a_meta.json").read_text())
+    assert camgeo.camera_from_dict(meta["camera"]) == camgeo.camera_from_exif(a)
+    assert meta["camera_source"] == "exif"
+
+
+def test_dac_predict_camera_exif_errors_name_the_photo(tmp_path, capsys):
+    good, bare = tmp_path / "good.jpg", tmp_path / "bare.jpg"
+    photo(good, exif={0xA405: 28})
+    photo(bare)
+    rc, _, err = _predict([good, bare, "--camera", "exif", "-o", tmp_path / "out"], capsys)
+    assert rc != 0 and "bare.jpg: its EXIF has no focal length" in err and "camgeo calibrate" in err
+    assert not (tmp_path / "out" / "good_range.npy").exists()  # checked before anything is predicted
+    rc, _, err = _predict([good, "--camera", "exif", "--image-size", "40x30", "-o", tmp_path / "out"], capsys)
+    assert rc != 0 and "drop --image-size" in err
+    from dac_models.cli import main
+
+    rc = main(["demo", "--image", str(good), "--camera", "exif", "-o", str(tmp_path / "demo")])
+    assert rc != 0 and "--camera exif" in capsys.readouterr().err
