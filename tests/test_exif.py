@@ -150,3 +150,45 @@ def test_dac_predict_camera_exif_errors_name_the_photo(tmp_path, capsys):
 
     rc = main(["demo", "--image", str(good), "--camera", "exif", "-o", str(tmp_path / "demo")])
     assert rc != 0 and "--camera exif" in capsys.readouterr().err
+
+
+# -- the web demo ------------------------------------------------------------------------------------------
+def test_web_demo_reads_photos_upright_and_takes_their_exif_pinhole(tmp_path):
+    pytest.importorskip("gradio")
+    from dac_models.web.app import DemoApp
+    from dac_models.web.inputs import EXIF, PINHOLE, WebInputError, camera_choices, read_photo
+    from dac_models.web.store import TempStore
+
+    assert camera_choices()[0] == EXIF  # the page's first choice and default
+    phone = tmp_path / "phone.jpg"
+    rgb = photo(phone, size=(64, 48), orientation=8, exif={0xA405: 24})
+    with Image.open(phone) as im:
+        shown = np.asarray(ImageOps.exif_transpose(im))  # what a browser shows
+    got = read_photo(phone)
+    assert got.image.shape == (64, 48, 3) and got.turned == "rotated 90 degrees counter-clockwise"
+    assert np.array_equal(got.image, shown) and not np.array_equal(got.image.shape, rgb.shape)
+    from dac_models.web.inputs import exif_fov
+
+    f = 24 * math.hypot(64, 48) / math.hypot(36, 24)  # the estimate's start: the EXIF pinhole's field of view
+    assert exif_fov(got) == pytest.approx(math.degrees(2 * math.atan(48 / 2 / f)))
+
+    app = DemoApp(random_init="dac_tiny", store=TempStore(tmp_path / "store"), device="cpu")
+    try:
+        res = app.predict(phone, camera=EXIF)
+        assert res.camera == camgeo.camera_from_exif(phone) and res.prediction.range.shape == (64, 48)
+        assert any("pinhole from EXIF (35 mm equivalent 24 mm)" in n for n in res.notes)
+        res = app.predict(phone, camera=PINHOLE, fov_deg=70)  # the slider's pinhole, said to be turned
+        assert res.camera.width == 48 and any("turned upright" in n for n in res.notes)
+        bare = tmp_path / "bare.png"
+        photo(bare, size=(64, 48))
+        res = app.predict(bare, camera=EXIF, fov_deg=70)  # no EXIF focal: the slider's field of view, said
+        assert res.camera == app.predict(bare, camera=PINHOLE, fov_deg=70).camera
+        assert any("no EXIF focal length" in n and "70 deg" in n for n in res.notes)
+        cam_file = tmp_path / "cam.json"  # calibrated on the stored 64x48 pixels: refused, and why
+        cam_file.write_text(json.dumps(camgeo.camera_from_exif(phone, upright=False).to_dict()))
+        from dac_models.web.inputs import CAMERA_FILE
+
+        with pytest.raises(WebInputError, match="turned upright as its EXIF orientation says"):
+            app.predict(phone, camera=CAMERA_FILE, camera_file=str(cam_file), camera_file_name="cam.json")
+    finally:
+        app.close()

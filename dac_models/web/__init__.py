@@ -15,7 +15,7 @@ from camgeo._lookup import exports_by_module, lazy_exports
 _EXPORTS = exports_by_module({
     "app": ("DemoApp", "DemoResult"),
     "inputs": ("WebInputError", "MAX_PIXELS", "read_photo", "camera_choices", "preset_camera", "camera_from_file",
-               "estimate_camera"),
+               "estimate_camera", "exif_camera"),
     "outputs": ("write_glb_points", "write_downloads"),
     "store": ("TempStore",),
     "ui": ("build_ui",),

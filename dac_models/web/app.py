@@ -22,12 +22,14 @@ import numpy as np
 from .inputs import (
     CAMERA_FILE,
     ESTIMATE,
+    EXIF,
     MAX_PIXELS,
-    PINHOLE,
     Photo,
     WebInputError,
     camera_from_file,
     estimate_camera,
+    exif_camera,
+    exif_fov,
     preset_camera,
     read_photo,
 )
@@ -206,17 +208,32 @@ class DemoApp:
     # ------------------------------------------------------------------------------------ camera
     def camera(self, photo: Photo, choice: str, camera_file: Optional[str] = None,
                camera_file_name: Optional[str] = None, fov_deg: float = 60.0) -> Tuple[Any, List[str]]:
-        """``(camera, notes)`` of a camera choice (a preset, :data:`~.inputs.CAMERA_FILE`, :data:`~.inputs.ESTIMATE`)."""
+        """``(camera, notes)`` of a camera choice (:data:`~.inputs.EXIF`, a preset, :data:`~.inputs.CAMERA_FILE`,
+        :data:`~.inputs.ESTIMATE`); the photo is upright, and a note says so when it was turned."""
+        if choice == EXIF:
+            return exif_camera(photo, float(fov_deg))
+        turned = [f"the photo was turned upright as its EXIF orientation says ({photo.turned})"] if photo.turned else []
         if choice == CAMERA_FILE:
             if not camera_file:
                 raise WebInputError("the camera choice is 'camera file' but no camera file was uploaded")
-            return camera_from_file(camera_file, photo.size, camera_file_name, photo.name, scratch=self.store.scratch)
+            try:
+                cam, notes = camera_from_file(camera_file, photo.size, camera_file_name, photo.name,
+                                              scratch=self.store.scratch)
+            except WebInputError as exc:
+                if not turned:
+                    raise
+                raise WebInputError(f"{exc} ({turned[0]}: the camera file may describe the photo as stored, "
+                                    "before it is turned)") from None
+            return cam, turned + notes
         if choice == ESTIMATE:
-            return estimate_camera(photo.image, float(fov_deg))
-        return preset_camera(choice, photo.size, float(fov_deg), photo.name)
+            start = exif_fov(photo)
+            cam, notes = estimate_camera(photo.image, float(fov_deg) if start is None else start)
+            return cam, turned + notes
+        cam, notes = preset_camera(choice, photo.size, float(fov_deg), photo.name)
+        return cam, turned + notes
 
     # ------------------------------------------------------------------------------------ predict
-    def predict(self, image: Any, *, image_name: Optional[str] = None, camera: str = PINHOLE,
+    def predict(self, image: Any, *, image_name: Optional[str] = None, camera: str = EXIF,
                 camera_file: Optional[str] = None, camera_file_name: Optional[str] = None, fov_deg: float = 60.0,
                 pitch_deg: Any = 0.0, roll_deg: Any = 0.0, gravity_auto: bool = False,
                 weights: Optional[str] = None, progress: Progress = None) -> DemoResult:

@@ -28,8 +28,8 @@ import numpy as np
 if TYPE_CHECKING:
     from camgeo.cameras.base import CameraModel
 
-__all__ = ["MAX_PIXELS", "WebInputError", "Photo", "read_photo", "CAMERA_FILE", "ESTIMATE", "PINHOLE",
-           "camera_choices", "preset_camera", "camera_from_file", "estimate_camera"]
+__all__ = ["MAX_PIXELS", "WebInputError", "Photo", "read_photo", "CAMERA_FILE", "ESTIMATE", "EXIF", "PINHOLE",
+           "camera_choices", "preset_camera", "exif_camera", "camera_from_file", "estimate_camera"]
 
 #: The largest photo the demo takes (pixels): 50 MP.
 MAX_PIXELS = 50_000_000
@@ -38,6 +38,8 @@ MAX_PIXELS = 50_000_000
 CAMERA_FILE = "camera file (upload it below)"
 #: The camera choice that calibrates the camera from the photo's straight lines.
 ESTIMATE = "estimate from the photo (straight lines)"
+#: The camera choice (the default) that reads the photo's EXIF focal length, else takes the slider's field of view.
+EXIF = "pinhole from the photo's EXIF focal length (else the slider's field of view)"
 #: The pinhole preset whose field of view is the slider's.
 PINHOLE = "pinhole, field of view from the slider"
 
@@ -56,12 +58,22 @@ class Photo:
     """A photo as the demo read it.
 
     Attributes:
-        image: ``(H, W, 3)`` uint8 RGB.
+        image: ``(H, W, 3)`` uint8 RGB, upright (the EXIF orientation applied, as the browser shows it).
         name: what the user called it (the upload's file name).
+        exif: its EXIF camera tags (a :class:`camgeo.io.exif.PhotoExif`), or ``None`` when Pillow cannot read them.
     """
 
     image: np.ndarray
     name: str
+    exif: Any = None
+
+    @property
+    def turned(self) -> Optional[str]:
+        """How the stored pixels were turned upright (``None``: they were not)."""
+        from camgeo.io.exif import ORIENTATIONS
+
+        o = getattr(self.exif, "orientation", 1)
+        return None if o == 1 else ORIENTATIONS[o]
 
     @property
     def size(self) -> Tuple[int, int]:
@@ -127,7 +139,22 @@ def read_photo(path: Any, name: Optional[str] = None, max_pixels: int = MAX_PIXE
     if w * h > max_pixels:  # a header Pillow could not read
         raise WebInputError(f"the image {name!r} is {w}x{h} = {w * h / 1e6:.1f} MP; the demo takes photos of up "
                             f"to {max_pixels / 1e6:g} MP")
-    return Photo(image, name)
+    exif = _read_exif(p) if size is not None else None
+    if exif is not None and exif.orientation != 1:
+        from camgeo.io.exif import upright
+
+        image = np.ascontiguousarray(upright(image, exif.orientation))
+    return Photo(image, name, exif)
+
+
+def _read_exif(path: Path) -> Any:
+    from camgeo.io import CameraFileError
+    from camgeo.io.exif import read_exif
+
+    try:
+        return read_exif(path)
+    except CameraFileError:
+        return None
 
 
 # ------------------------------------------------------------------------------------------- presets
@@ -170,8 +197,33 @@ _PRESETS: Dict[str, Tuple[Callable[[int, int, float], CameraModel], bool]] = {
 
 
 def camera_choices() -> List[str]:
-    """The camera choices of the page, in order: the presets, :data:`CAMERA_FILE`, :data:`ESTIMATE`."""
-    return [*_PRESETS, CAMERA_FILE, ESTIMATE]
+    """The camera choices of the page, in order: :data:`EXIF`, the presets, :data:`CAMERA_FILE`, :data:`ESTIMATE`."""
+    return [EXIF, *_PRESETS, CAMERA_FILE, ESTIMATE]
+
+
+def exif_camera(photo: Photo, fov_deg: float = 60.0) -> Tuple[CameraModel, List[str]]:
+    """The pinhole of the photo's EXIF focal length, else the ``fov_deg`` pinhole preset: ``(camera, notes)``."""
+    from camgeo.io import CameraFileError
+
+    if photo.exif is not None:
+        try:
+            return photo.exif.camera(upright=True), [photo.exif.describe(upright=True)]
+        except CameraFileError as exc:
+            why = exc.detail
+    else:
+        why = "its EXIF could not be read"
+    cam, _ = preset_camera(PINHOLE, photo.size, fov_deg, photo.name)
+    return cam, [f"the photo {photo.name!r} has no EXIF focal length ({why}): a pinhole of {fov_deg:g} deg across, "
+                 "the slider's field of view, was used"]
+
+
+def exif_fov(photo: Photo) -> Optional[float]:
+    """The horizontal field of view (degrees) of the photo's EXIF pinhole, or ``None``."""
+    try:
+        cam = photo.exif.camera(upright=True)
+    except Exception:  # noqa: BLE001 - no EXIF, or no focal length in it
+        return None
+    return math.degrees(2 * math.atan(cam.width / 2 / float(cam.params["fx"])))
 
 
 def _fit(camera: CameraModel, size: Tuple[int, int], what: str, photo: str) -> Tuple[CameraModel, List[str]]:

@@ -21,7 +21,7 @@ from pathlib import Path
 from typing import Any, Dict, Optional, Tuple
 
 from .app import DemoApp
-from .inputs import CAMERA_FILE, PINHOLE, WebInputError, camera_choices
+from .inputs import CAMERA_FILE, EXIF, WebInputError, camera_choices
 
 __all__ = ["build_ui", "launch_kwargs", "CAMERA_FILE_TYPES", "upload_path", "handle_predict"]
 
@@ -112,7 +112,7 @@ def build_ui(app: DemoApp) -> Any:
             with gr.Column(scale=1):
                 image = gr.Image(label="photo (upload or paste)", type="filepath", sources=["upload", "clipboard"],
                                  elem_id="dac-image", height=280)
-                camera = gr.Dropdown(camera_choices(), value=PINHOLE, label="camera", elem_id="dac-camera")
+                camera = gr.Dropdown(camera_choices(), value=EXIF, label="camera", elem_id="dac-camera")
                 camera_file = gr.File(label="camera file (any format camgeo reads: camgeo, COLMAP, OpenCV, Kalibr, "
                                             "Basalt, nerfstudio, the DAC sample JSON, ...)",
                                       file_types=CAMERA_FILE_TYPES, type="filepath", elem_id="dac-camera-file",
