@@ -33,7 +33,7 @@ def photo(path: Path, size=(40, 30), orientation: Optional[int] = None, ifd0: Op
     tags = im.getexif()
     if orientation is not None:
         tags[0x0112] = orientation
-    for k, v in (ifd0 or {}).items():
+    for k, v in {0x010F: "Test", **(ifd0 or {})}.items():  # Pillow writes no Exif sub-IFD under an empty IFD0
         tags[k] = v
     sub = tags.get_ifd(EXIF_IFD)
     for k, v in (exif or {}).items():
@@ -167,10 +167,6 @@ def test_web_demo_reads_photos_upright_and_takes_their_exif_pinhole(tmp_path):
     got = read_photo(phone)
     assert got.image.shape == (64, 48, 3) and got.turned == "rotated 90 degrees counter-clockwise"
     assert np.array_equal(got.image, shown) and not np.array_equal(got.image.shape, rgb.shape)
-    from dac_models.web.inputs import exif_fov
-
-    f = 24 * math.hypot(64, 48) / math.hypot(36, 24)  # the estimate's start: the EXIF pinhole's field of view
-    assert exif_fov(got) == pytest.approx(math.degrees(2 * math.atan(48 / 2 / f)))
 
     app = DemoApp(random_init="dac_tiny", store=TempStore(tmp_path / "store"), device="cpu")
     try:
@@ -192,3 +188,52 @@ def test_web_demo_reads_photos_upright_and_takes_their_exif_pinhole(tmp_path):
             app.predict(phone, camera=CAMERA_FILE, camera_file=str(cam_file), camera_file_name="cam.json")
     finally:
         app.close()
+
+
+# -- dac predict --camera auto: the EXIF pinhole refined by the photo's straight lines -------------------------
+def _room_photo(path: Path, f35: Optional[float], seed: int = 3) -> camgeo.CameraModel:
+    from camgeo.calib._room import render_room_scene
+
+    true = camgeo.Pinhole(width=320, height=240, fx=200, fy=200, cx=159.5, cy=119.5)
+    img = render_room_scene(true, seed=seed, yaw=0.4, pitch=0.1, roll=0.03).image
+    im = Image.fromarray(np.repeat(img[..., None], 3, axis=2))
+    tags = im.getexif()
+    tags[0x010F] = "Test"  # Pillow writes no Exif sub-IFD under an empty IFD0
+    if f35 is not None:
+        tags.get_ifd(EXIF_IFD)[0xA405] = f35
+    im.save(path, exif=tags)
+    return true
+
+
+def test_camera_from_photo_refines_the_exif_focal_with_lines(tmp_path):
+    from dac_models.infer import camera_from_photo, load_image
+
+    path = tmp_path / "room.png"
+    true = _room_photo(path, 27)  # an integer tag (EXIF SHORT): 27 mm is 249.6 px here, the truth 200 px
+    e = read_exif(path)
+    assert e.camera().params["fx"] == pytest.approx(27 * 400 / math.hypot(36, 24), rel=1e-12)
+    found = camera_from_photo(load_image(path, upright=True), e)
+    assert found.source == "lines" and "starting from the EXIF focal length" in found.note
+    assert found.camera.params["fx"] == pytest.approx(true.params["fx"], rel=0.02)  # 25 % off -> within 2 %
+    noise = tmp_path / "noise.png"  # no straight lines: the EXIF pinhole as it is, said; without EXIF an error
+    photo(noise, size=(320, 240), exif={0xA405: 24})
+    found = camera_from_photo(load_image(noise, upright=True), read_exif(noise))
+    assert found.source == "exif" and "the lines could not refine the camera (too few straight lines" in found.note
+    assert found.camera == camgeo.camera_from_exif(noise)
+    with pytest.raises(camgeo.EstimationError):
+        camera_from_photo(load_image(noise), None)
+
+
+def test_dac_predict_camera_auto(tmp_path, capsys):
+    room, noise = tmp_path / "room.png", tmp_path / "noise.png"
+    true = _room_photo(room, None)  # no EXIF: starts from a 60 deg pinhole
+    rc, out, err = _predict([room, "--camera", "auto", "-o", tmp_path / "out"], capsys)
+    assert rc == 0, err
+    assert "room.png: camera estimated from the photo's straight lines, starting from a 60 deg pinhole" in out
+    meta = json.loads((tmp_path / "out" / "room_meta.json").read_text())
+    assert meta["camera_source"] == "auto"
+    assert meta["camera"]["params"]["fx"] == pytest.approx(true.params["fx"], rel=0.02)
+    photo(noise, size=(320, 240))
+    rc, _, err = _predict([room, noise, "--camera", "auto", "-o", tmp_path / "out2"], capsys)
+    assert rc != 0 and "--camera auto: " in err and "noise.png: no camera" in err and "no EXIF focal length" in err
+    assert not (tmp_path / "out2").exists() or not any((tmp_path / "out2").iterdir())

@@ -18,6 +18,8 @@ Size = Tuple[int, int]
 FLAGS = {"image_size": "--image-size WxH"}
 #: ``--camera exif``: each photo's pinhole from its EXIF focal length (``dac predict`` on photos only).
 EXIF = "exif"
+#: ``--camera auto``: each photo's camera from its EXIF and its straight lines (``dac predict`` on photos only).
+AUTO_CAMERA = "auto"
 
 
 class CLIError(Exception):
@@ -54,8 +56,8 @@ def load_camera(spec: str, image_size: Optional[Size] = None,
     import camgeo
     from camgeo.io import CameraFileError
 
-    if spec == EXIF:
-        raise CLIError("--camera exif (each photo's EXIF focal length) works for photos given to dac predict; "
+    if spec in (EXIF, AUTO_CAMERA):
+        raise CLIError(f"--camera {spec} (each photo's own camera) works for photos given to dac predict; "
                        "here give a camera file or example:NAME")
     if spec.startswith("example:"):
         from camgeo.examples import load_example

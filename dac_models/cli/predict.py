@@ -14,6 +14,7 @@ from ..infer.gravity import AUTO
 from ..infer.video import IMAGE_EXTENSIONS
 from ..infer.writers import unique_names, write_prediction
 from ._common import (
+    AUTO_CAMERA,
     EXIF,
     CLIError,
     add_image_size_arg,
@@ -94,6 +95,9 @@ class _Inputs:
         self.images, self.seqs = _split_inputs(args.images, args.sequence)
         self.sources = [FrameSource(seq) for seq in self.seqs]  # opens videos: errors before the model
         self.first: Any = None
+        self.cameras: List[Any] = []  # of each image
+        self.seq_cameras: List[Any] = []  # of each sequence
+        self.notes: List[str] = []
 
         def first_size() -> Optional[Tuple[Tuple[int, int], str]]:
             if self.images:
@@ -105,51 +109,28 @@ class _Inputs:
                     return size, f"the first frame of {seq}"
             return None
 
-        self.upright = args.camera == EXIF
-        if self.upright:
-            self._exif_cameras(args)
+        self.upright = args.camera in (EXIF, AUTO_CAMERA)
+        if self.upright:  # each photo's own camera, the photos upright
+            from ._photo_cameras import photo_cameras
+
+            self.camera = None
+            self.cameras, self.notes = photo_cameras(self.images, args.camera, self.seqs, args.image_size,
+                                                     not args.no_progress)
+            self.first = load_image(self.images[0], upright=True) if self.images else None
             return
         self.camera, note = load_camera(args.camera, args.image_size, first_size)
-        self.notes: List[str] = [note] if note else []
+        self.notes = [note] if note else []
         if self.images and self.first is None:
             self.first = load_image(self.images[0])
         cache: Dict[Tuple[int, int], Any] = {}
-        self.cameras = []
         for i, path in enumerate(self.images):
             size = (self.first.shape[1], self.first.shape[0]) if i == 0 else image_size(path)
             self.cameras.append(fit_camera(self.camera, size, str(path), args.camera, cache, self.notes))
-        self.seq_cameras = []
         for seq, src in zip(self.seqs, self.sources):
             frame_size = src.frame_size()
             self.seq_cameras.append(self.camera if frame_size is None else
                                     fit_camera(self.camera, frame_size, str(seq), args.camera, cache, self.notes))
 
-
-    def _exif_cameras(self, args: argparse.Namespace) -> None:
-        """``--camera exif``: each photo upright, with the pinhole of its EXIF focal length (one note per camera)."""
-        from camgeo.io import CameraFileError
-        from camgeo.io.exif import read_exif
-
-        from ..infer import load_image
-
-        if self.seqs:
-            raise CLIError(f"--camera exif reads the focal length of each photo; {self.seqs[0]} is a video or a "
-                           "--sequence, whose frames carry none: give --camera FILE")
-        if args.image_size is not None:
-            raise CLIError("--camera exif takes each photo's own size: drop --image-size")
-        self.camera, self.seq_cameras, self.cameras = None, [], []
-        seen: Dict[Any, List[Any]] = {}
-        for path in self.images:
-            try:
-                exif = read_exif(path)
-                cam = exif.camera(upright=True)
-            except CameraFileError as exc:
-                raise CLIError(f"--camera exif: {exc}; give a camera file (camgeo calibrate makes one) or "
-                               "example:NAME") from None
-            self.cameras.append(cam)
-            seen.setdefault(cam, [path, 0, exif.describe()])[1] += 1
-        self.notes = [f"{first}{f' (and {n - 1} more)' if n > 1 else ''}: {what}" for first, n, what in seen.values()]
-        self.first = load_image(self.images[0], upright=True) if self.images else None
 
 
 def _cmd_predict(args: argparse.Namespace) -> int:
@@ -159,8 +140,9 @@ def _cmd_predict(args: argparse.Namespace) -> int:
     if _recording_inputs(args):
         return _cmd_recording(args, _angles)
     if args.camera is None:
-        raise UsageError("the following arguments are required: --camera (images and videos; a recording's camera "
-                         "may come from --camera-info-topic)")
+        raise UsageError("the following arguments are required: --camera (a camera file or example:NAME; for photos "
+                         "also exif or auto, the camera from each photo; a recording's camera may come from "
+                         "--camera-info-topic)")
     out = Path(args.output)
     check_writable(out, "-o", folder=True)
     check_device(args.device)
@@ -241,7 +223,7 @@ def _predict_images(args: argparse.Namespace, dac: Any, inputs: _Inputs, out: Pa
                          ply=not args.no_ply, preview=not args.no_preview, ply_stride=args.ply_stride,
                          extra={"image": str(path), "model": dac.name, "weights": dac.source, "untrained": untrained,
                                 "weights_info": weights_info(dac), "runtime": dac.runtime,
-                                **({"camera_source": "exif", "upright": True} if inputs.upright else {})})
+                                **({"camera_source": args.camera, "upright": True} if inputs.upright else {})})
     return len(images)
 
 
@@ -287,9 +269,10 @@ def add_parser(sub: Any) -> None:
                    help="image files, folders, glob patterns (quoted), video files (.mp4, .avi, ...), or one "
                         "recording (ROS 1 .bag, ROS 2 bag folder, .mcap; see --image-topic)")
     p.add_argument("--camera", default=None,
-                   help="camera file (any camgeo format), example:NAME, or 'exif': each photo read upright with "
-                        "the pinhole of its EXIF focal length (no distortion; photos only) -- required, except "
-                        "for a recording whose camera comes from a CameraInfo topic")
+                   help="camera file (any camgeo format), example:NAME, 'exif' (each photo read upright with the "
+                        "pinhole of its EXIF focal length; no distortion) or 'auto' (that pinhole, an image circle "
+                        "or a 60 deg pinhole, refined by each photo's straight lines); exif and auto: photos only. "
+                        "Required, except for a recording whose camera comes from a CameraInfo topic")
     add_image_size_arg(p)
     add_model_args(p, "use an untrained randomly initialised model (default dac_tiny) -- for testing only")
     add_runtime_args(p)

@@ -38,7 +38,7 @@ prediction costs the network plus a few remaps.  Video and frame sequences:
 
 Layout: :mod:`.predictor` (:class:`DepthAnyCamera`, :class:`DepthPrediction`),
 :mod:`.plan` (:func:`forward_ratio`, :class:`InferencePlan`, :class:`PlanCache`), :mod:`.images`
-(image and camera inputs), :mod:`.video` (frame sources and :func:`~.video.predict_video`),
+(image and camera inputs), :mod:`.photo_camera` (a photo's camera from its EXIF and lines), :mod:`.video` (frame sources and :func:`~.video.predict_video`),
 :mod:`.temporal` (the metric scale kept steady along a sequence), :mod:`.recording` (ROS bags and
 MCAP in and out), :mod:`.gravity` (pitch and roll from the image).
 """
@@ -61,6 +61,8 @@ _EXPORTS = {
     "camera_for_size": "images",
     "image_size": "images",
     "load_image": "images",
+    "PhotoCamera": "photo_camera",
+    "camera_from_photo": "photo_camera",
     "InferencePlan": "plan",
     "PlanCache": "plan",
     "forward_ratio": "plan",
@@ -92,6 +94,8 @@ __all__ = [
     "load_image",
     "image_size",
     "camera_for_size",
+    "PhotoCamera",
+    "camera_from_photo",
     "predict_recording",
     "read_recording",
     "ScaleStabilizer",

@@ -29,7 +29,6 @@ from .inputs import (
     camera_from_file,
     estimate_camera,
     exif_camera,
-    exif_fov,
     preset_camera,
     read_photo,
 )
@@ -226,8 +225,7 @@ class DemoApp:
                                     "before it is turned)") from None
             return cam, turned + notes
         if choice == ESTIMATE:
-            start = exif_fov(photo)
-            cam, notes = estimate_camera(photo.image, float(fov_deg) if start is None else start)
+            cam, notes = estimate_camera(photo.image, float(fov_deg), photo.exif)
             return cam, turned + notes
         cam, notes = preset_camera(choice, photo.size, float(fov_deg), photo.name)
         return cam, turned + notes

@@ -217,15 +217,6 @@ def exif_camera(photo: Photo, fov_deg: float = 60.0) -> Tuple[CameraModel, List[
                  "the slider's field of view, was used"]
 
 
-def exif_fov(photo: Photo) -> Optional[float]:
-    """The horizontal field of view (degrees) of the photo's EXIF pinhole, or ``None``."""
-    try:
-        cam = photo.exif.camera(upright=True)
-    except Exception:  # noqa: BLE001 - no EXIF, or no focal length in it
-        return None
-    return math.degrees(2 * math.atan(cam.width / 2 / float(cam.params["fx"])))
-
-
 def _fit(camera: CameraModel, size: Tuple[int, int], what: str, photo: str) -> Tuple[CameraModel, List[str]]:
     """``camera`` for the photo's size: as it is, or scaled for a resized photo (noted); else a size mismatch."""
     from ..infer.images import camera_for_size
@@ -353,36 +344,26 @@ def camera_from_file(path: Any, size: Tuple[int, int], name: Optional[str] = Non
 
 
 # ------------------------------------------------------------------------------------------ estimate
-def estimate_camera(image: np.ndarray, fov_deg: float = 60.0) -> Tuple[CameraModel, List[str]]:
-    """The camera of a photo from its straight lines (:func:`camgeo.self_calibrate`): ``(camera, notes)``.
+def estimate_camera(image: np.ndarray, fov_deg: float = 60.0, exif: Any = None) -> Tuple[CameraModel, List[str]]:
+    """The camera of a photo from its straight lines (:func:`dac_models.infer.camera_from_photo`): ``(camera, notes)``.
 
-    A circular fisheye (an image circle, :func:`camgeo.detect_image_circle`) starts from its
-    equidistant lens with a 190 deg field of view; any other photo from the pinhole of horizontal
-    field of view ``fov_deg``, whose focal length the lines then refine.
+    The start is the photo's EXIF pinhole (``exif``, a :class:`camgeo.io.exif.PhotoExif`) when it has a
+    focal length, else a circular fisheye's image circle (equidistant lens, 190 deg), else the pinhole of
+    horizontal field of view ``fov_deg``; the lines then refine its focal length and distortion.
 
     Raises:
-        WebInputError: the photo holds too few straight lines (the estimator's reason, and what to do).
+        WebInputError: the photo holds too few straight lines and has no EXIF focal length (the
+            estimator's reason, and what to do).
     """
     import camgeo
 
-    h, w = image.shape[:2]
-    notes: List[str] = []
-    with warnings.catch_warnings(record=True) as caught:
-        warnings.simplefilter("always", camgeo.CalibrationWarning)
-        try:
-            try:
-                init = camgeo.detect_image_circle(image).camera(fov_deg=190.0)
-                start = "its image circle (equidistant, 190 deg)"
-            except camgeo.EstimationError:
-                init, start = _pinhole(w, h, fov_deg), f"a {fov_deg:g} deg pinhole"
-            res = camgeo.self_calibrate(image, init=init)
-        except camgeo.EstimationError as exc:
-            raise WebInputError(f"the camera could not be estimated from the photo: {exc}. Pick a preset (the pinhole "
-                                "with its field of view) or upload a camera file") from None
-    cam = res.camera
-    fov = math.degrees(2 * math.atan((w / 2) / float(cam.params["fx"]))) if cam.model == "pinhole" else None
-    notes.append(f"camera estimated from the photo's straight lines, starting from {start}: {cam.model}, fx "
-                 f"{float(cam.params['fx']):.1f} px{f' (horizontal FoV {fov:.1f} deg)' if fov else ''}, "
-                 f"{res.n_lines} lines, RMS {res.rms:.2f} px")
-    notes += [f"calibration warning: {c.message}" for c in caught if issubclass(c.category, camgeo.CalibrationWarning)]
-    return cam, notes
+    from ..infer.photo_camera import camera_from_photo
+
+    try:
+        found = camera_from_photo(image, exif, fov_deg=fov_deg)
+    except camgeo.EstimationError as exc:
+        raise WebInputError(f"the camera could not be estimated from the photo: {exc}. Pick a preset (the pinhole "
+                            "with its field of view) or upload a camera file") from None
+    except ValueError as exc:  # the slider's field of view out of range
+        raise WebInputError(str(exc)) from None
+    return found.camera, [found.note] + [f"calibration warning: {w}" for w in found.warnings]
