@@ -45,10 +45,14 @@ def load_image(path: PathLike, upright: bool = False) -> np.ndarray:
         raise ValueError(f"image file {str(p)!r} does not exist")
     img = read_rgb(p)
     if upright:
+        from camgeo.io import CameraFileError
         from camgeo.io.exif import read_exif
         from camgeo.io.exif import upright as turn
 
-        orientation = read_exif(p).orientation
+        try:
+            orientation = read_exif(p).orientation
+        except CameraFileError:  # a format OpenCV reads and Pillow does not: no EXIF to apply
+            orientation = 1
         if orientation != 1:
             img = np.ascontiguousarray(turn(img, orientation))
     return img
