@@ -181,13 +181,38 @@ def test_web_demo_reads_photos_upright_and_takes_their_exif_pinhole(tmp_path):
         assert res.camera == app.predict(bare, camera=PINHOLE, fov_deg=70).camera
         assert any("no EXIF focal length" in n and "70 deg" in n for n in res.notes)
         cam_file = tmp_path / "cam.json"  # calibrated on the stored 64x48 pixels: refused, and why
-        cam_file.write_text(json.dumps(camgeo.camera_from_exif(phone, upright=False).to_dict()))
+        camgeo.save_camera(camgeo.camera_from_exif(phone, upright=False), cam_file)
         from dac_models.web.inputs import CAMERA_FILE
 
-        with pytest.raises(WebInputError, match="turned upright as its EXIF orientation says"):
+        with pytest.raises(WebInputError, match="describes 64x48 images but the photo 'phone.jpg' is 48x64.*"
+                                                "turned upright as its EXIF orientation says"):
             app.predict(phone, camera=CAMERA_FILE, camera_file=str(cam_file), camera_file_name="cam.json")
     finally:
         app.close()
+
+
+def test_dac_predict_reads_a_photo_upright_when_only_that_fits_its_camera_file(tmp_path, capsys):
+    phone, level = tmp_path / "phone.jpg", tmp_path / "level.jpg"
+    stored = photo(phone, size=(64, 48), orientation=6, exif={0xA405: 24})
+    photo(level, size=(48, 64), seed=2)  # a portrait photo stored upright: as it is
+    portrait = tmp_path / "portrait.json"  # calibrated on upright (48x64) photos, e.g. read by cv2.imread
+    camgeo.save_camera(camgeo.camera_from_exif(phone), portrait)
+    rc, out, err = _predict([phone, level, "--camera", portrait, "-o", tmp_path / "out"], capsys)
+    assert rc == 0, err
+    assert "phone.jpg: stored 64x48, its EXIF orientation turns it to 48x64, which" in out and "read upright" in out
+    assert "level.jpg" not in out
+    assert np.load(tmp_path / "out" / "phone_range.npy").shape == (64, 48)
+    assert json.loads((tmp_path / "out" / "phone_meta.json").read_text())["upright"] is True
+    assert "upright" not in json.loads((tmp_path / "out" / "level_meta.json").read_text())
+    landscape = tmp_path / "landscape.json"  # calibrated on the stored pixels: they fit, nothing is turned
+    camgeo.save_camera(camgeo.camera_from_exif(phone, upright=False), landscape)
+    rc, out, err = _predict([phone, "--camera", landscape, "-o", tmp_path / "out2"], capsys)
+    assert rc == 0 and "read upright" not in out
+    assert np.load(tmp_path / "out2" / "phone_range.npy").shape == stored.shape[:2]
+    other = tmp_path / "other.json"  # neither size fits: the stored size is the one reported
+    camgeo.save_camera(camgeo.Pinhole(width=100, height=30, fx=50, fy=50, cx=49.5, cy=14.5), other)
+    rc, _, err = _predict([phone, "--camera", other, "-o", tmp_path / "out3"], capsys)
+    assert rc != 0 and "the image is 64x48 (WxH) but the camera is 100x30" in err
 
 
 # -- dac predict --camera auto: the EXIF pinhole refined by the photo's straight lines -------------------------

@@ -98,6 +98,7 @@ class _Inputs:
         self.cameras: List[Any] = []  # of each image
         self.seq_cameras: List[Any] = []  # of each sequence
         self.notes: List[str] = []
+        self.camera: Any = None  # the camera file's (None with --camera exif / auto)
 
         def first_size() -> Optional[Tuple[Tuple[int, int], str]]:
             if self.images:
@@ -109,11 +110,10 @@ class _Inputs:
                     return size, f"the first frame of {seq}"
             return None
 
-        self.upright = args.camera in (EXIF, AUTO_CAMERA)
-        if self.upright:  # each photo's own camera, the photos upright
+        self.upright = [args.camera in (EXIF, AUTO_CAMERA)] * len(self.images)  # read image i turned upright
+        if args.camera in (EXIF, AUTO_CAMERA):  # each photo's own camera, the photos upright
             from ._photo_cameras import photo_cameras
 
-            self.camera = None
             self.cameras, self.notes = photo_cameras(self.images, args.camera, self.seqs, args.image_size,
                                                      not args.no_progress)
             self.first = load_image(self.images[0], upright=True) if self.images else None
@@ -125,12 +125,45 @@ class _Inputs:
         cache: Dict[Tuple[int, int], Any] = {}
         for i, path in enumerate(self.images):
             size = (self.first.shape[1], self.first.shape[0]) if i == 0 else image_size(path)
-            self.cameras.append(fit_camera(self.camera, size, str(path), args.camera, cache, self.notes))
+            try:
+                self.cameras.append(fit_camera(self.camera, size, str(path), args.camera, cache, self.notes))
+            except CLIError as exc:
+                self.cameras.append(self._fit_turned(i, path, args.camera, cache, exc))
         for seq, src in zip(self.seqs, self.sources):
             frame_size = src.frame_size()
             self.seq_cameras.append(self.camera if frame_size is None else
                                     fit_camera(self.camera, frame_size, str(seq), args.camera, cache, self.notes))
 
+
+
+    def _fit_turned(self, i: int, path: Path, spec: str, cache: Dict[Tuple[int, int], Any], mismatch: CLIError) -> Any:
+        """The camera of image ``i`` read upright, when only its EXIF-turned size fits the camera (else ``mismatch``).
+
+        A camera calibrated on photos that were turned upright (``cv2.imread``'s default) describes the
+        portrait size of a phone photo stored landscape; exactly one orientation fits, so it is taken.
+        """
+        from camgeo.io import CameraFileError
+        from camgeo.io.exif import read_exif
+
+        from ..infer import load_image
+
+        try:
+            exif = read_exif(path)
+        except CameraFileError:
+            exif = None
+        if exif is None or not exif.swaps_sides:
+            raise mismatch
+        turned = exif.upright_size()
+        try:
+            cam = fit_camera(self.camera, turned, str(path), spec, cache, self.notes)
+        except CLIError:
+            raise mismatch from None  # neither size fits: the stored one is the one to report
+        self.notes.append(f"{path}: stored {exif.width}x{exif.height}, its EXIF orientation turns it to "
+                          f"{turned[0]}x{turned[1]}, which {spec} fits: read upright")
+        self.upright[i] = True
+        if i == 0:
+            self.first = load_image(path, upright=True)
+        return cam
 
 
 def _cmd_predict(args: argparse.Namespace) -> int:
@@ -214,7 +247,7 @@ def _predict_images(args: argparse.Namespace, dac: Any, inputs: _Inputs, out: Pa
         it = tqdm(mine, desc="dac predict", unit="img")
     for i in it:
         path = images[i]
-        image = inputs.first if i == 0 else load_image(path, upright=inputs.upright)
+        image = inputs.first if i == 0 else load_image(path, upright=inputs.upright[i])
         try:
             pred = dac.predict(image, inputs.cameras[i], pitch=angles[0], roll=angles[1])
         except ValueError as exc:
@@ -223,7 +256,8 @@ def _predict_images(args: argparse.Namespace, dac: Any, inputs: _Inputs, out: Pa
                          ply=not args.no_ply, preview=not args.no_preview, ply_stride=args.ply_stride,
                          extra={"image": str(path), "model": dac.name, "weights": dac.source, "untrained": untrained,
                                 "weights_info": weights_info(dac), "runtime": dac.runtime,
-                                **({"camera_source": args.camera, "upright": True} if inputs.upright else {})})
+                                **({"camera_source": args.camera} if args.camera in (EXIF, AUTO_CAMERA) else {}),
+                                **({"upright": True} if inputs.upright[i] else {})})
     return len(images)
 
 
