@@ -38,10 +38,11 @@ OPTIONAL_MODULES: Dict[str, Tuple[str, str]] = {
     "rerun": ("rerun-sdk", "rerun"),
     "gradio": ("gradio", "web"),
     "hypothesis": ("hypothesis", "testing"),
+    "pillow_heif": ("pillow-heif", "heif"),
 }
 
 #: extras of their own: ``dac`` needs ``models`` for everything else, these only for one feature
-_OWN_EXTRAS = ("deploy", "openvino", "robotics", "rerun", "web", "testing")
+_OWN_EXTRAS = ("deploy", "openvino", "robotics", "rerun", "web", "testing", "heif")
 
 
 def extra_for(module: str, prog: str = "") -> Optional[str]:
@@ -49,7 +50,7 @@ def extra_for(module: str, prog: str = "") -> Optional[str]:
 
     For the ``dac`` command it is ``models`` (which includes ``cv`` and ``torch``): ``dac`` needs it all
     (but the one-feature extras -- ``deploy``, ``openvino``, ``robotics``, ``rerun``, ``web``,
-    ``testing`` -- stay their own).
+    ``testing``, ``heif`` -- stay their own).
     """
     entry = OPTIONAL_MODULES.get(module.split(".", 1)[0])
     if entry is None:

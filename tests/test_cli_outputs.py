@@ -52,7 +52,7 @@ def test_the_extras_table_matches_pyproject():
         smaller = [e for e in ("cv", "torch") if e != extra and dist.lower() in names(e)]
         assert not smaller, (module, smaller)
     listed = {d.lower() for d, _ in _extras.OPTIONAL_MODULES.values()}
-    own = ("deploy", "openvino", "robotics", "rerun", "web", "testing")
+    own = ("deploy", "openvino", "robotics", "rerun", "web", "testing", "heif")
     assert names("models").union(*(names(e) for e in own)) == listed  # every runtime dependency has an entry
     for extra in own:  # a one-feature extra is named as itself even by the dac command
         dist = next(iter(names(extra) - names("models")))

@@ -262,3 +262,45 @@ def test_dac_predict_camera_auto(tmp_path, capsys):
     rc, _, err = _predict([room, noise, "--camera", "auto", "-o", tmp_path / "out2"], capsys)
     assert rc != 0 and "--camera auto: " in err and "noise.png: no camera" in err and "no EXIF focal length" in err
     assert not (tmp_path / "out2").exists() or not any((tmp_path / "out2").iterdir())
+
+
+# -- HEIF photos (pillow-heif, the heif extra) -----------------------------------------------------------------
+def test_heif_photos_are_read_with_their_exif(tmp_path, capsys):
+    pillow_heif = pytest.importorskip("pillow_heif")
+    pillow_heif.register_heif_opener()
+    folder = tmp_path / "photos"
+    folder.mkdir()
+    rgb = np.zeros((48, 64, 3), np.uint8)
+    rgb[:, :32] = (200, 40, 20)  # two flat halves: survive the lossy codec
+    rgb[:, 32:] = (20, 90, 220)
+    im = Image.fromarray(rgb)
+    tags = im.getexif()
+    tags[0x010F] = "Test"
+    tags.get_ifd(EXIF_IFD)[0xA405] = 24
+    im.save(folder / "IMG_0001.HEIC", exif=tags, quality=95)
+    from dac_models.infer import image_size, load_image
+
+    got = load_image(folder / "IMG_0001.HEIC")
+    assert got.shape == (48, 64, 3) and np.abs(got.astype(int) - rgb).mean() < 6
+    assert image_size(folder / "IMG_0001.HEIC") == (64, 48)
+    e = read_exif(folder / "IMG_0001.HEIC")
+    assert e.focal_35mm == 24 and e.orientation == 1  # HEIF rotates in its container, never by EXIF
+    rc, out, err = _predict([folder, "--camera", "exif", "-o", tmp_path / "out"], capsys)  # found in a folder
+    assert rc == 0, err
+    assert "IMG_0001.HEIC: pinhole from EXIF (35 mm equivalent 24 mm)" in out
+    assert np.load(tmp_path / "out" / "IMG_0001_range.npy").shape == (48, 64)
+
+
+def test_heif_without_pillow_heif_names_the_extra(tmp_path):
+    import subprocess
+    import sys
+
+    bogus = tmp_path / "x.heic"
+    bogus.write_bytes(b"\x00\x00\x00\x18ftypheic" + bytes(64))
+    code = ("import sys; sys.modules['pillow_heif'] = None\n"
+            "from dac_models.infer import load_image\n"
+            f"load_image({str(bogus)!r})")
+    res = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120)
+    assert res.returncode != 0
+    assert "ModuleNotFoundError" in res.stderr and "needs pillow-heif" in res.stderr
+    assert "camgeo-dac[heif]" in res.stderr

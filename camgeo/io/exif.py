@@ -21,7 +21,9 @@ stores a landscape image with orientation 6).  :func:`upright` applies it to an 
 :meth:`PhotoExif.camera` describes the upright image by default (``upright=False``: the stored
 pixels, as a calibration from those pixels would).
 
-Reading needs Pillow (imported on first use); ``import camgeo`` still needs NumPy only.
+Reading needs Pillow (imported on first use); ``import camgeo`` still needs NumPy only.  HEIF photos
+(``.heic``, iPhones' default) are read too when pillow-heif is installed (the ``heif`` extra); they
+carry their rotation in the HEIF container, which the decoder applies, so their EXIF orientation is 1.
 """
 
 from __future__ import annotations
@@ -37,7 +39,8 @@ import numpy as np
 from ..cameras.pinhole import Pinhole
 from ._limits import CameraFileError
 
-__all__ = ["PhotoExif", "read_exif", "camera_from_exif", "upright", "ORIENTATIONS"]
+__all__ = ["PhotoExif", "read_exif", "camera_from_exif", "upright", "read_heif", "register_heif", "ORIENTATIONS",
+           "HEIF_SUFFIXES"]
 
 #: EXIF orientation -> how the stored image is turned upright (Pillow's ``ImageOps.exif_transpose``).
 ORIENTATIONS: Dict[int, str] = {
@@ -126,6 +129,10 @@ class PhotoExif:
         return f"pinhole from EXIF ({source}): f = {f:.1f} px, {fov[0]:.1f} x {fov[1]:.1f} deg{turned}"
 
 
+#: Suffixes of HEIF photos (iPhones' default): read through Pillow with pillow-heif (the ``heif`` extra).
+HEIF_SUFFIXES = (".heic", ".heif", ".hif")
+
+
 def _pillow() -> Any:
     try:
         from PIL import Image
@@ -133,7 +140,46 @@ def _pillow() -> Any:
         from .._extras import install_hint
 
         raise ModuleNotFoundError(f"reading EXIF needs Pillow: {install_hint('PIL')}", name="PIL") from exc
+    register_heif()
     return Image
+
+
+def register_heif() -> bool:
+    """Let Pillow open HEIF photos when pillow-heif is installed (once); returns whether it can."""
+    global _HEIF
+    if _HEIF is None:
+        try:
+            import pillow_heif
+        except ModuleNotFoundError:
+            _HEIF = False
+        else:
+            pillow_heif.register_heif_opener()
+            _HEIF = True
+    return _HEIF
+
+
+_HEIF: Optional[bool] = None
+
+
+def read_heif(path: Union[str, os.PathLike[str]]) -> np.ndarray:
+    """A HEIF photo as ``(H, W, 3)`` uint8 RGB, as displayed (HEIF's own rotation and mirror applied by libheif;
+    its EXIF orientation is ignored, as the HEIF standard says).
+
+    Raises:
+        ModuleNotFoundError: pillow-heif is not installed (the message names the extra).
+        CameraFileError: not a readable HEIF file.
+    """
+    Image = _pillow()
+    if not register_heif():
+        from .._extras import install_hint
+
+        raise ModuleNotFoundError(f"reading {Path(path).name} (HEIF) needs pillow-heif: {install_hint('pillow_heif')}",
+                                  name="pillow_heif")
+    try:
+        with Image.open(path) as im:
+            return np.asarray(im.convert("RGB"))
+    except Exception as exc:  # noqa: BLE001 - Pillow / libheif raise many types for a bad file
+        raise CameraFileError(path, f"not a readable HEIF image ({type(exc).__name__}: {exc})") from None
 
 
 def _number(value: Any) -> Optional[float]:

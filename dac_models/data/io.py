@@ -85,9 +85,23 @@ def _imread(path: PathLike, what: str) -> np.ndarray:
     p = require_file(path, what)
     cv2 = _cv2()
     img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
+    if img is None and p.suffix.lower() in _heif_suffixes():
+        from camgeo.io import CameraFileError
+        from camgeo.io.exif import read_heif
+
+        try:
+            return np.ascontiguousarray(read_heif(p)[..., ::-1])  # BGR, as OpenCV returns
+        except CameraFileError:
+            pass  # reported below, as any unreadable image
     if img is None:
         raise DatasetFormatError(f"{what} {str(p)!r} is not a readable image")
     return img
+
+
+def _heif_suffixes() -> tuple:
+    from camgeo.io.exif import HEIF_SUFFIXES
+
+    return HEIF_SUFFIXES
 
 
 def read_rgb(path: PathLike) -> np.ndarray:

@@ -70,6 +70,9 @@ def image_size(path: PathLike) -> Tuple[int, int]:
     try:
         from PIL import Image
 
+        from camgeo.io.exif import register_heif
+
+        register_heif()  # HEIF photos' headers too, when pillow-heif is installed
         with Image.open(p) as im:
             size, mode = (int(im.size[0]), int(im.size[1])), im.mode
             args = im.tile[0][3] if im.tile else ""

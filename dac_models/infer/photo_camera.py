@@ -100,7 +100,7 @@ def camera_from_photo(image: Any, exif: Any = None, *, fov_deg: float = 60.0) ->
         except camgeo.EstimationError as exc:
             if exif_cam is None:
                 raise
-            return PhotoCamera(exif_cam, "exif", f"the lines could not refine the camera ({exc}), so the "
+            return PhotoCamera(exif_cam, "exif", f"the lines could not refine the camera ({exc}); used the "
                                f"{exif.describe(upright=True)}")
     notes = [str(c.message) for c in caught if issubclass(c.category, camgeo.CalibrationWarning)]
     note = (f"camera estimated from the photo's straight lines, starting from {start}: {_focal_text(res.camera)}, "

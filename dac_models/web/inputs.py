@@ -92,6 +92,9 @@ def _header_size(path: Path) -> Optional[Tuple[int, int]]:
     """``(width, height)`` from the file's header (Pillow), ``None`` when Pillow cannot identify it."""
     from PIL import Image
 
+    from camgeo.io.exif import register_heif
+
+    register_heif()  # HEIF photos (pillow-heif installed) have a header Pillow reads
     try:
         with warnings.catch_warnings():
             warnings.simplefilter("ignore")  # Pillow's decompression-bomb warning: the size check is ours
@@ -133,7 +136,7 @@ def read_photo(path: Any, name: Optional[str] = None, max_pixels: int = MAX_PIXE
         msg = _scrub(str(exc), {str(p): name})
         if "not a readable image" in msg:
             msg = (f"the image {name!r} cannot be read: it is not an image file the demo decodes "
-                   "(PNG, JPEG, BMP, TIFF, WebP)")
+                   "(PNG, JPEG, BMP, TIFF, WebP; HEIC when the server has pillow-heif)")
         raise WebInputError(msg) from None
     h, w = image.shape[:2]
     if w * h > max_pixels:  # a header Pillow could not read

@@ -101,6 +101,9 @@ def build_ui(app: DemoApp) -> Any:
     to it, so build one app per process) and Gradio's own cache is swept at the app's age limit too.
     """
     os.environ["GRADIO_ANALYTICS_ENABLED"] = "False"
+    from camgeo.io.exif import register_heif
+
+    register_heif()  # Gradio opens an uploaded photo with Pillow before the app sees it: HEIF too, when installed
     os.environ["GRADIO_TEMP_DIR"] = str(app.store.uploads)
     import gradio as gr
 
