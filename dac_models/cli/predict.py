@@ -134,8 +134,6 @@ class _Inputs:
             self.seq_cameras.append(self.camera if frame_size is None else
                                     fit_camera(self.camera, frame_size, str(seq), args.camera, cache, self.notes))
 
-
-
     def _fit_turned(self, i: int, path: Path, spec: str, cache: Dict[Tuple[int, int], Any], mismatch: CLIError) -> Any:
         """The camera of image ``i`` read upright, when only its EXIF-turned size fits the camera (else ``mismatch``).
 
