@@ -304,3 +304,24 @@ def test_heif_without_pillow_heif_names_the_extra(tmp_path):
     assert res.returncode != 0
     assert "ModuleNotFoundError" in res.stderr and "needs pillow-heif" in res.stderr
     assert "camgeo-dac[heif]" in res.stderr
+
+
+# -- camgeo info / convert --exif: a camera file from a photo ---------------------------------------------------
+def test_camgeo_commands_take_a_photos_exif_camera(tmp_path, capsys):
+    from camgeo.cli.app import main
+
+    phone = tmp_path / "phone.jpg"
+    photo(phone, size=(64, 48), orientation=6, exif={0xA405: 24})
+    assert main(["info", "--exif", str(phone)]) == 0
+    out = capsys.readouterr().out
+    assert "pinhole from EXIF (35 mm equivalent 24 mm)" in out and "pinhole camera, 48 x 64 px" in out
+    cam_file = tmp_path / "cam.yaml"
+    assert main(["convert", "--exif", str(phone), "-o", str(cam_file)]) == 0
+    assert camgeo.load_camera(cam_file) == camgeo.camera_from_exif(phone)
+    capsys.readouterr()
+    assert main(["info", "--exif", str(phone), "--example", "kb_fisheye_200"]) == 2
+    assert "give one of CAMERA, --example NAME or --exif PHOTO, not both --example and --exif" in capsys.readouterr().err
+    bare = tmp_path / "bare.jpg"
+    photo(bare)
+    assert main(["info", "--exif", str(bare)]) == 1
+    assert "bare.jpg: its EXIF has no focal length in pixels" in capsys.readouterr().err

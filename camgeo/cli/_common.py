@@ -66,21 +66,28 @@ def _load(spec: str, args: argparse.Namespace) -> Tuple[str, CameraModel]:
 
 
 def _camera_arg(args: argparse.Namespace) -> Tuple[str, CameraModel]:
-    if args.example and args.camera_file:
-        raise UsageError("give either CAMERA or --example NAME, not both")
+    exif = getattr(args, "exif", None)
+    given = [flag for flag, v in (("CAMERA", args.camera_file), ("--example", args.example), ("--exif", exif)) if v]
+    if len(given) > 1:
+        raise UsageError(f"give one of CAMERA, --example NAME or --exif PHOTO, not both {' and '.join(given)}")
     if args.example:
         return _load(f"example:{args.example}", args)
+    if exif:
+        from ..io.exif import read_exif
+
+        e = read_exif(exif)
+        return f"{exif} ({e.describe()})", e.camera()
     if not args.camera_file:
-        raise UsageError("a CAMERA file (or --example NAME) is required")
+        raise UsageError("a CAMERA file (or --example NAME, or --exif PHOTO) is required")
     return _load(args.camera_file, args)
-
-
 
 
 def _add_camera(p: argparse.ArgumentParser, positional: bool = True) -> None:
     if positional:
         p.add_argument("camera_file", nargs="?", metavar="CAMERA", help="camera file (any supported format)")
         p.add_argument("--example", metavar="NAME", help="use an embedded example camera instead of a file")
+        p.add_argument("--exif", metavar="PHOTO", help="use the pinhole of a photo's EXIF focal length (the upright "
+                                                       "photo; camgeo.camera_from_exif) instead of a file")
     p.add_argument("--format", metavar="FMT", help="input format (default: detected from the content)")
     p.add_argument("--camera", metavar="KEY", help="which camera of a multi-camera file")
     p.add_argument("--image-size", metavar="WxH", help="image size for files that lack it (DAC samples, omnidir)")
