@@ -12,6 +12,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import Any, Dict, List, Sequence, Tuple
 
+import numpy as np
+
 from ._common import AUTO_CAMERA, CLIError
 
 __all__ = ["photo_cameras"]
@@ -33,16 +35,18 @@ def _exif_camera(path: Path) -> Tuple[Any, Any]:
 def _auto_camera(path: Path) -> Tuple[Any, str]:
     import camgeo
     from camgeo.io import CameraFileError
-    from camgeo.io.exif import read_exif
+    from camgeo.io.exif import read_exif, upright
 
     from ..infer import camera_from_photo, load_image
 
+    image = load_image(path)
     try:
         exif = read_exif(path)
+        image = np.ascontiguousarray(upright(image, exif.orientation))  # load_image(upright=True), one header read
     except CameraFileError:
         exif = None  # a format Pillow does not read: no EXIF, the lines alone
     try:
-        found = camera_from_photo(load_image(path, upright=True), exif)
+        found = camera_from_photo(image, exif)
     except camgeo.EstimationError as exc:
         raise CLIError(f"--camera auto: {path}: no camera: {exc}, and the photo has no EXIF focal length; "
                        f"{_ADVICE}") from None

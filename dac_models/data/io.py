@@ -15,6 +15,8 @@ from typing import Any, Optional, Union
 
 import numpy as np
 
+from camgeo.io.exif import HEIF_SUFFIXES
+
 __all__ = [
     "DatasetNotFoundError",
     "DatasetFormatError",
@@ -85,7 +87,7 @@ def _imread(path: PathLike, what: str) -> np.ndarray:
     p = require_file(path, what)
     cv2 = _cv2()
     img = cv2.imread(str(p), cv2.IMREAD_UNCHANGED)
-    if img is None and p.suffix.lower() in _heif_suffixes():
+    if img is None and p.suffix.lower() in HEIF_SUFFIXES:
         from camgeo.io import CameraFileError
         from camgeo.io.exif import read_heif
 
@@ -96,12 +98,6 @@ def _imread(path: PathLike, what: str) -> np.ndarray:
     if img is None:
         raise DatasetFormatError(f"{what} {str(p)!r} is not a readable image")
     return img
-
-
-def _heif_suffixes() -> tuple:
-    from camgeo.io.exif import HEIF_SUFFIXES
-
-    return HEIF_SUFFIXES
 
 
 def read_rgb(path: PathLike) -> np.ndarray:

@@ -21,7 +21,7 @@ from typing import TYPE_CHECKING, Any, List, Optional
 if TYPE_CHECKING:
     from camgeo.cameras.base import CameraModel
 
-__all__ = ["PhotoCamera", "camera_from_photo"]
+__all__ = ["PhotoCamera", "camera_from_photo", "pinhole_of_fov"]
 
 #: the field of view of the image-circle start (a 190 degree fisheye is the common circular lens)
 CIRCLE_FOV_DEG = 190.0
@@ -51,6 +51,20 @@ def _focal_text(cam: Any) -> str:
     return f"pinhole, f {fx:.1f} px ({math.degrees(2 * math.atan(cam.width / 2 / fx)):.1f} deg across)"
 
 
+def pinhole_of_fov(width: int, height: int, fov_deg: float) -> CameraModel:
+    """The pinhole of horizontal field of view ``fov_deg`` (degrees), square pixels, principal point at the centre.
+
+    Raises:
+        ValueError: ``fov_deg`` is not in [1, 179].
+    """
+    import camgeo
+
+    if not (math.isfinite(fov_deg) and 1.0 <= fov_deg <= 179.0):
+        raise ValueError(f"the pinhole field of view must lie in [1, 179] degrees, got {fov_deg:g}")
+    f = (width / 2) / math.tan(math.radians(fov_deg) / 2)
+    return camgeo.Pinhole(width=width, height=height, fx=f, fy=f, cx=(width - 1) / 2, cy=(height - 1) / 2)
+
+
 def _start(image: Any, exif_camera: Optional[CameraModel], fov_deg: float) -> tuple:
     import camgeo
 
@@ -61,10 +75,7 @@ def _start(image: Any, exif_camera: Optional[CameraModel], fov_deg: float) -> tu
         return camgeo.detect_image_circle(image).camera(fov_deg=CIRCLE_FOV_DEG), \
             f"its image circle (equidistant, {CIRCLE_FOV_DEG:g} deg)"
     except camgeo.EstimationError:
-        if not (math.isfinite(fov_deg) and 1.0 <= fov_deg <= 179.0):
-            raise ValueError(f"fov_deg must lie in [1, 179] degrees, got {fov_deg!r}") from None
-        f = (w / 2) / math.tan(math.radians(fov_deg) / 2)
-        return camgeo.Pinhole(width=w, height=h, fx=f, fy=f, cx=(w - 1) / 2, cy=(h - 1) / 2), f"a {fov_deg:g} deg pinhole"
+        return pinhole_of_fov(w, h, fov_deg), f"a {fov_deg:g} deg pinhole"
 
 
 def camera_from_photo(image: Any, exif: Any = None, *, fov_deg: float = 60.0) -> PhotoCamera:

@@ -15,7 +15,6 @@ from __future__ import annotations
 
 import dataclasses
 import json
-import math
 import re
 import shutil
 import tempfile
@@ -162,12 +161,12 @@ def _read_exif(path: Path) -> Any:
 
 # ------------------------------------------------------------------------------------------- presets
 def _pinhole(w: int, h: int, fov_deg: float) -> CameraModel:
-    import camgeo
+    from ..infer.photo_camera import pinhole_of_fov
 
-    if not (math.isfinite(fov_deg) and 1.0 <= fov_deg <= 179.0):
-        raise WebInputError(f"the pinhole field of view must lie in [1, 179] degrees, got {fov_deg:g}")
-    f = (w / 2) / math.tan(math.radians(fov_deg) / 2)
-    return camgeo.Pinhole(width=w, height=h, fx=f, fy=f, cx=(w - 1) / 2, cy=(h - 1) / 2)
+    try:
+        return pinhole_of_fov(w, h, fov_deg)
+    except ValueError as exc:
+        raise WebInputError(str(exc)) from None
 
 
 def _panorama(w: int, h: int, fov_deg: float) -> CameraModel:
